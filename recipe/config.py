@@ -1,0 +1,158 @@
+"""RunConfig: one run of the study, frozen, flat and typed.
+
+Every option is a Literal, so a wrong value is refused with the field name and the allowed values.
+Defaults are layered: the global defaults below, then the task's own (`recipe.tasks`), then the
+paper's normalization default for the chosen decomposition, then what the user passed.
+`run_id()` hashes only the options that apply, so an expectile given to a TD run cannot make a
+second copy of the same run.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+Decomposition = Literal["cen", "mix", "vdn", "dec"]
+ValueLearning = Literal["td", "sarsa", "iql"]
+Extraction = Literal["brac", "awr"]
+Normalization = Literal["none", "actor", "svn"]
+Device = Literal["cpu", "cuda", "auto"]
+
+# The paper's defaults: SVN keeps the non-linear mixer stable; the other decompositions use the
+# actor-side remedy (paper, footnote of "Policy extraction").
+DEFAULT_NORMALIZATION: dict[str, str] = {"mix": "svn", "cen": "actor", "vdn": "actor", "dec": "actor"}
+
+# Fields that say how a run is executed, not what it computes: left out of run_id.
+EXECUTION_FIELDS = frozenset({"device"})
+
+
+class RunConfig(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", use_attribute_docstrings=True)
+
+    # --- what is learned from what
+    task: str = "two_step_game"
+    """Task name (see `recipe.tasks.TASKS`)."""
+    dataset: str = ""
+    """Dataset of the task; empty = the task's default dataset."""
+    seed: int = Field(0, ge=0)
+    """Seed of network initialisation, batch sampling and evaluation."""
+
+    # --- the three design axes (plus normalization)
+    decomposition: Decomposition = "mix"
+    """Value decomposition: cen (centralized critic), mix (QMIX hypernetwork mixer), vdn, dec."""
+    value_learning: ValueLearning = "td"
+    """Bellman target: td (policy action at s'), sarsa (dataset action at s'), iql (expectile V)."""
+    expectile: float = Field(0.7, gt=0.0, lt=1.0)
+    """IQL expectile tau (applies only to value_learning=iql)."""
+    extraction: Extraction = "brac"
+    """Policy extraction: brac (Q + alpha * behaviour cloning) or awr (exp(alpha * A) weighted BC)."""
+    alpha: float = Field(1.0, ge=0.0)
+    """BRAC: weight of the behaviour-cloning term. AWR: inverse temperature on the advantage."""
+    normalization: Normalization = "svn"
+    """none; actor (actor-side remedy); svn (SVN on the critic plus the actor-side remedy).
+    Default: svn for mix, actor otherwise."""
+
+    # --- optimisation
+    num_updates: int = Field(500_000, ge=1)
+    """Number of gradient updates."""
+    batch_sequences: int = Field(32, ge=1)
+    """Sequences per batch (the paper's code: 32)."""
+    sequence_length: int = Field(20, ge=1)
+    """Consecutive transitions per sequence (the paper's code: 20)."""
+    lr: float = Field(3e-4, gt=0.0)
+    """Adam learning rate of actor, critic, mixer and V."""
+    discount: float = Field(0.99, ge=0.0, le=1.0)
+    """Discount gamma."""
+    polyak: float = Field(0.005, gt=0.0, le=1.0)
+    """Polyak coefficient of the target critic and mixer."""
+    awr_max_weight: float = Field(100.0, gt=0.0)
+    """AWR weights are clipped at this value."""
+
+    # --- networks
+    hidden_dim: int = Field(512, ge=1)
+    """Width of actor and critic hidden layers (paper: 512)."""
+    hidden_layers: int = Field(4, ge=1)
+    """Hidden layers of actor and critic (paper: 4)."""
+    critic_heads: int = Field(2, ge=1)
+    """Ensemble heads of the critic; targets take their minimum (paper: 2)."""
+    critic_layernorm: bool = True
+    """LayerNorm on every critic layer (paper: yes)."""
+    mixer_embed_dim: int = Field(32, ge=1)
+    """Mixer embedding width (paper: 32)."""
+    hypernet_hidden_dim: int = Field(128, ge=1)
+    """Hidden width of the mixer's hypernetworks (paper: 128)."""
+
+    # --- logging, evaluation, divergence
+    log_every: int = Field(1000, ge=1)
+    """Diagnostics row every N updates (the only host synchronisation of the loop)."""
+    eval_every: int = Field(50_000, ge=1)
+    """Evaluation in the task's environment every N updates (and at the end)."""
+    eval_episodes: int = Field(10, ge=1)
+    """Episodes per evaluation."""
+    divergence_bound: float = Field(1e8, gt=0.0)
+    """A run whose max |Q_tot| passes this bound, or whose loss is not finite, ends as diverged."""
+    device: Device = "auto"
+    """cpu, cuda, or auto (cuda when available)."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _layer_defaults(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        unknown = [k for k in data if k not in cls.model_fields]
+        if unknown:
+            msgs = []
+            for key in unknown:
+                close = difflib.get_close_matches(key, list(cls.model_fields), n=1)
+                msgs.append(f"unknown config key '{key}'" + (f" (did you mean '{close[0]}'?)" if close else ""))
+            raise ValueError("; ".join(msgs) + f". Known keys: {', '.join(cls.model_fields)}")
+        from recipe.tasks import get_task  # late: tasks import envs, which import nothing of ours back
+
+        task = get_task(data.get("task", cls.model_fields["task"].default))
+        merged = {**task.defaults, **data}
+        merged.setdefault("dataset", task.default_dataset)
+        if not merged["dataset"]:
+            merged["dataset"] = task.default_dataset
+        if merged["dataset"] not in task.datasets:
+            close = difflib.get_close_matches(str(merged["dataset"]), task.datasets, n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise ValueError(
+                f"dataset: '{merged['dataset']}' is not a dataset of task '{task.name}'{hint}; "
+                f"allowed: {', '.join(task.datasets)}"
+            )
+        decomposition = merged.get("decomposition", cls.model_fields["decomposition"].default)
+        if "normalization" not in merged and decomposition in DEFAULT_NORMALIZATION:
+            merged["normalization"] = DEFAULT_NORMALIZATION[decomposition]
+        return merged
+
+    def active(self) -> dict[str, Any]:
+        """The options that change what the run computes (inapplicable ones dropped)."""
+        values = self.model_dump()
+        if self.value_learning != "iql":
+            values.pop("expectile")
+        for key in EXECUTION_FIELDS:
+            values.pop(key)
+        return values
+
+    def run_id(self) -> str:
+        blob = json.dumps(self.active(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    @property
+    def batch_size(self) -> int:
+        return self.batch_sequences * self.sequence_length
+
+
+def parse_overrides(pairs: list[str]) -> dict[str, str]:
+    """`key=value` strings from the command line; pydantic coerces the values."""
+    out: dict[str, str] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ValueError(f"expected key=value, got '{pair}'")
+        out[key.strip()] = value.strip()
+    return out

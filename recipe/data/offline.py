@@ -1,0 +1,92 @@
+"""An offline dataset in memory, on the training device, sampled as the paper's code does:
+`batch_sequences` windows of `sequence_length` consecutive transitions.
+
+Steps are stored once (episodes concatenated along T); the next observation of step t is row
+`next_index[t]`, so next_* fields cost no memory. A step ending its episode by termination points
+at itself (its bootstrap is masked by done); a step ending it by truncation has no stored next
+observation and is never sampled.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from recipe.batch import Batch
+
+STEP_FIELDS = ("obs", "state", "actions", "legal", "rewards", "terminated", "truncated")
+
+
+@dataclass
+class OfflineData:
+    obs: torch.Tensor  # [T, N, O]
+    state: torch.Tensor  # [T, S]
+    actions: torch.Tensor  # [T, N, A]
+    legal: torch.Tensor  # [T, N, A] bool
+    rewards: torch.Tensor  # [T, N]
+    terminated: torch.Tensor  # [T] float
+    next_index: torch.Tensor  # [T] long
+    sample_positions: torch.Tensor  # [V] long: the steps that can be sampled
+    checksum: str
+    metadata: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_steps(cls, steps: dict[str, np.ndarray], metadata: dict | None = None) -> OfflineData:
+        missing = [k for k in STEP_FIELDS if k not in steps]
+        if missing:
+            raise ValueError(f"dataset is missing fields: {', '.join(missing)}")
+        terminated = np.asarray(steps["terminated"], dtype=bool)
+        truncated = np.asarray(steps["truncated"], dtype=bool)
+        t = len(terminated)
+        index = np.arange(t)
+        ends = terminated | truncated
+        ends[-1] = True  # an unfinished last episode cannot bootstrap past the end of the data
+        next_index = np.where(ends, index, index + 1)
+        can_sample = ~ends | terminated
+        if not can_sample.any():
+            raise ValueError("dataset has no transition with a next observation")
+        digest = hashlib.sha256()
+        for key in STEP_FIELDS:
+            digest.update(np.ascontiguousarray(steps[key]).tobytes())
+        return cls(
+            obs=torch.as_tensor(steps["obs"], dtype=torch.float32),
+            state=torch.as_tensor(steps["state"], dtype=torch.float32),
+            actions=torch.as_tensor(steps["actions"], dtype=torch.float32),
+            legal=torch.as_tensor(steps["legal"], dtype=torch.bool),
+            rewards=torch.as_tensor(steps["rewards"], dtype=torch.float32),
+            terminated=torch.as_tensor(terminated, dtype=torch.float32),
+            next_index=torch.as_tensor(next_index, dtype=torch.long),
+            sample_positions=torch.as_tensor(index[can_sample], dtype=torch.long),
+            checksum=digest.hexdigest(),
+            metadata=dict(metadata or {}),
+        )
+
+    def __len__(self) -> int:
+        return len(self.sample_positions)
+
+    def to(self, device: torch.device) -> OfflineData:
+        tensors = {k: getattr(self, k).to(device) for k in ("obs", "state", "actions", "legal", "rewards", "terminated", "next_index", "sample_positions")}
+        return OfflineData(**tensors, checksum=self.checksum, metadata=self.metadata)
+
+    def sample(self, sequences: int, length: int, generator: torch.Generator) -> Batch:
+        """`sequences` windows of `length` consecutive sampleable steps (wrapping at the end)."""
+        n = len(self.sample_positions)
+        starts = torch.randint(n, (sequences, 1), generator=generator, device=self.sample_positions.device)
+        offsets = torch.arange(length, device=starts.device)
+        idx = self.sample_positions[((starts + offsets) % n).reshape(-1)]  # [B]
+        nxt = self.next_index[idx]
+        return Batch(
+            obs=self.obs[idx],
+            state=self.state[idx],
+            actions=self.actions[idx],
+            legal=self.legal[idx],
+            rewards=self.rewards[idx],
+            done=self.terminated[idx],
+            next_obs=self.obs[nxt],
+            next_state=self.state[nxt],
+            next_actions=self.actions[nxt],
+            next_legal=self.legal[nxt],
+        )

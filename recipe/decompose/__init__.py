@@ -1,0 +1,1 @@
+"""Value decomposition: one file per option behind `base.Decomposition`."""

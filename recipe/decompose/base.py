@@ -1,0 +1,60 @@
+"""The value-decomposition interface: Q values per value group, shapes checked once here.
+
+Joint decompositions (cen, mix, vdn) give one group, Q_tot(s, u), trained on the team reward
+(the mean of per-agent rewards). Decentralized critics give one group per agent, each trained on
+its agent's own reward.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from recipe.envs.base import EnvSpec
+from recipe.nets import EnsembleMLP, with_agent_ids
+
+
+class Decomposition(nn.Module):
+    n_groups: int = 1  # K
+
+    def __init__(self, spec: EnvSpec, heads: int):
+        super().__init__()
+        self.spec, self.heads = spec, heads
+
+    def forward(self, obs: torch.Tensor, state: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """[B, N, O], [B, S], [B, N, A] -> Q [H, B, K]."""
+        q = self.q_values(obs, state, actions)
+        expected = (self.heads, obs.shape[0], self.n_groups)
+        if q.shape != expected:
+            raise RuntimeError(f"{type(self).__name__} returned Q of shape {tuple(q.shape)}, expected {expected}")
+        return q
+
+    def q_values(self, obs: torch.Tensor, state: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError
+
+    def group_rewards(self, rewards: torch.Tensor) -> torch.Tensor:
+        """[B, N] -> [B, K]: the team reward R = mean of per-agent rewards."""
+        return rewards.mean(-1, keepdim=True)
+
+    @property
+    def value_input_dim(self) -> int:
+        return self.spec.state_dim
+
+    def value_input(self, obs: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        """What a state value V of each group sees (IQL): the global state, [B, K, D]."""
+        return state.unsqueeze(1)
+
+
+class AgentUtilities(nn.Module):
+    """Per-agent Q^a(o^a, u^a), one network shared by all agents (agent id on the input)."""
+
+    def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool):
+        super().__init__()
+        in_dim = spec.obs_dim + spec.n_agents + spec.action_dim
+        self.net = EnsembleMLP(in_dim, 1, hidden_dim, hidden_layers, heads, layernorm)
+
+    def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """[B, N, O], [B, N, A] -> [H, B, N]."""
+        b, n, _ = obs.shape
+        x = torch.cat([with_agent_ids(obs), actions], dim=-1).reshape(b * n, -1)
+        return self.net(x).reshape(-1, b, n)

@@ -1,0 +1,27 @@
+"""Dec: independent critics Q^a(o^a, u^a), each trained on its own agent's reward; no Q_tot."""
+
+from __future__ import annotations
+
+from recipe.decompose.base import AgentUtilities, Decomposition
+from recipe.envs.base import EnvSpec
+from recipe.nets import with_agent_ids
+
+
+class Decentralized(Decomposition):
+    def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool):
+        super().__init__(spec, heads)
+        self.n_groups = spec.n_agents
+        self.utilities = AgentUtilities(spec, hidden_dim, hidden_layers, heads, layernorm)
+
+    def q_values(self, obs, state, actions):
+        return self.utilities(obs, actions)  # [H, B, N]
+
+    def group_rewards(self, rewards):
+        return rewards  # [B, N]: each agent learns from its own reward
+
+    @property
+    def value_input_dim(self) -> int:
+        return self.spec.obs_dim + self.spec.n_agents
+
+    def value_input(self, obs, state):
+        return with_agent_ids(obs)  # [B, N, O + N]: V^a sees only its agent's observation

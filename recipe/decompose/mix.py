@@ -1,0 +1,45 @@
+"""Mix: the QMIX-style monotonic mixer, Q_tot = f_mix(Q^1..Q^N; s) with dQ_tot/dQ^a >= 0.
+
+Hypernetworks of the global state produce the mixing weights; their absolute value keeps the
+mixer monotonic, so each agent's greedy action is the joint greedy action (IGM). The mixer's
+parameters belong to this module, so the optimizer and the target copy both include them.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from recipe.decompose.base import AgentUtilities, Decomposition
+from recipe.envs.base import EnvSpec
+
+
+class MonotonicMixer(nn.Module):
+    def __init__(self, n_agents: int, state_dim: int, embed_dim: int, hypernet_hidden_dim: int):
+        super().__init__()
+        self.n_agents, self.embed_dim = n_agents, embed_dim
+        self.hyper_w1 = nn.Sequential(nn.Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), nn.Linear(hypernet_hidden_dim, n_agents * embed_dim))
+        self.hyper_b1 = nn.Linear(state_dim, embed_dim)
+        self.hyper_w2 = nn.Sequential(nn.Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), nn.Linear(hypernet_hidden_dim, embed_dim))
+        self.hyper_b2 = nn.Sequential(nn.Linear(state_dim, embed_dim), nn.ReLU(), nn.Linear(embed_dim, 1))
+
+    def forward(self, agent_qs: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        """[H, B, N], [B, S] -> Q_tot [H, B, 1]; the state's hypernetworks are shared by the heads."""
+        b = state.shape[0]
+        w1 = self.hyper_w1(state).abs().view(b, self.n_agents, self.embed_dim)  # [B, N, E]
+        b1 = self.hyper_b1(state)  # [B, E]
+        w2 = self.hyper_w2(state).abs()  # [B, E]
+        b2 = self.hyper_b2(state)  # [B, 1]
+        hidden = F.elu(torch.einsum("hbn,bne->hbe", agent_qs, w1) + b1)  # [H, B, E]
+        return (hidden * w2).sum(-1, keepdim=True) + b2  # [H, B, 1]
+
+
+class Mix(Decomposition):
+    def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool, embed_dim: int, hypernet_hidden_dim: int):
+        super().__init__(spec, heads)
+        self.utilities = AgentUtilities(spec, hidden_dim, hidden_layers, heads, layernorm)
+        self.mixer = MonotonicMixer(spec.n_agents, spec.state_dim, embed_dim, hypernet_hidden_dim)
+
+    def q_values(self, obs, state, actions):
+        return self.mixer(self.utilities(obs, actions), state)  # [H, B, 1]

@@ -1,0 +1,15 @@
+"""VDN: Q_tot = sum over agents of Q^a(o^a, u^a)."""
+
+from __future__ import annotations
+
+from recipe.decompose.base import AgentUtilities, Decomposition
+from recipe.envs.base import EnvSpec
+
+
+class VDN(Decomposition):
+    def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool):
+        super().__init__(spec, heads)
+        self.utilities = AgentUtilities(spec, hidden_dim, hidden_layers, heads, layernorm)
+
+    def q_values(self, obs, state, actions):
+        return self.utilities(obs, actions).sum(-1, keepdim=True)  # [H, B, 1]

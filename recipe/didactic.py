@@ -1,0 +1,51 @@
+"""The paper's didactic study: learned Q_tot matrices of VDN and Mix on the two-step game over
+seeds, and the payoff each greedy joint policy earns (VDN settles for 7, Mix finds 8)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from recipe.config import RunConfig
+from recipe.envs.two_step import STATE_NAMES
+from recipe.train import RunResult, train
+
+
+@torch.no_grad()
+def q_tot_matrices(result: RunResult) -> np.ndarray:
+    """[3 states, 2 (u_A), 2 (u_B)] of min-over-heads Q_tot (mean over groups for dec)."""
+    agent = result.agent
+    device = next(agent.parameters()).device
+    states = torch.eye(3, device=device).repeat_interleave(4, 0)  # [12, 3]
+    joint = torch.tensor([[a, b] for a in (0, 1) for b in (0, 1)] * 3, device=device)  # [12, 2]
+    obs = states.unsqueeze(1).expand(12, 2, 3)
+    actions = torch.nn.functional.one_hot(joint, 2).float()
+    q = agent.critic(obs, states, actions).min(0).values.mean(-1)  # [12]
+    return q.reshape(3, 2, 2).cpu().numpy()
+
+
+def format_matrices(mean: np.ndarray, two_std: np.ndarray | None = None) -> str:
+    lines = []
+    for s, name in enumerate(STATE_NAMES):
+        lines.append(f"  {name:<14} u_B=0            u_B=1")
+        for a in (0, 1):
+            cells = [f"{mean[s, a, b]:7.2f}" + (f" ± {two_std[s, a, b]:5.2f}" if two_std is not None else "") for b in (0, 1)]
+            lines.append(f"    u_A={a}      " + "   ".join(cells))
+    return "\n".join(lines)
+
+
+def run_didactic(seeds: int = 5, value_learning: str = "td", progress: bool = True, **overrides) -> dict[str, dict]:
+    """Train VDN and Mix over `seeds` seeds; return per decomposition the greedy payoffs and matrices."""
+    out = {}
+    for decomposition in ("vdn", "mix"):
+        payoffs, matrices = [], []
+        for seed in range(seeds):
+            cfg = RunConfig(task="two_step_game", decomposition=decomposition, value_learning=value_learning, seed=seed, **overrides)
+            result = train(cfg, progress=progress)
+            if result.status != "ok":
+                raise RuntimeError(f"{decomposition} seed {seed} ended {result.status}: {result.error}")
+            payoffs.append(result.summary()["eval_return_mean"])
+            matrices.append(q_tot_matrices(result))
+        m = np.stack(matrices)
+        out[decomposition] = {"payoffs": payoffs, "q_mean": m.mean(0), "q_two_std": 2 * m.std(0)}
+    return out

@@ -1,0 +1,1 @@
+"""Policy extraction: one loss function per option."""

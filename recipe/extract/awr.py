@@ -1,0 +1,34 @@
+"""AWR: behaviour cloning weighted by exp(alpha * A), A = Q(s, u) - V(s) of the dataset action,
+clipped at max_weight. Under the actor-side remedy A is divided by the detached batch mean |Q|,
+which makes the weights invariant to the value scale."""
+
+from __future__ import annotations
+
+import torch
+
+from recipe.batch import Batch
+from recipe.decompose.base import Decomposition
+from recipe.nets import Actor
+from recipe.normalize import actor_q_scale
+from recipe.value.base import ValueLearning
+
+
+def awr_weights(advantage: torch.Tensor, alpha: torch.Tensor, max_weight: float) -> torch.Tensor:
+    return torch.exp(alpha * advantage).clamp(max=max_weight)
+
+
+def awr_loss(batch: Batch, actor: Actor, target_critic: Decomposition, value: ValueLearning, alpha: torch.Tensor, normalize: bool, max_weight: float) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    with torch.no_grad():
+        q = target_critic(batch.obs, batch.state, batch.actions).min(0).values  # [B, K]
+        advantage = q - value.baseline(batch, target_critic, actor)  # [B, K]
+        if normalize:
+            advantage = advantage / actor_q_scale(q)
+        weights = awr_weights(advantage, alpha, max_weight)  # [B, K]; K = 1 broadcasts over agents
+    log_prob = actor.log_prob(batch.obs, batch.legal, batch.actions)  # [B, N]
+    loss = -(weights * log_prob).mean()
+    return loss, {
+        "actor_loss": loss.detach(),
+        "awr_weight_mean": weights.mean(),
+        "awr_weight_max": weights.max(),
+        "awr_weight_clipped": (weights >= max_weight).float().mean(),
+    }

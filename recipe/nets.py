@@ -1,0 +1,135 @@
+"""Networks: ensembled critic MLP, shared-parameter actor, Polyak update, frozen()."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Iterator
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+ILLEGAL_LOGIT = -1e9  # finite, so a softmax over masked logits never produces NaN
+
+
+def with_agent_ids(obs: torch.Tensor) -> torch.Tensor:
+    """[B, N, O] -> [B, N, O + N]: a one-hot agent id lets agents share parameters."""
+    b, n, _ = obs.shape
+    ids = torch.eye(n, device=obs.device, dtype=obs.dtype).expand(b, n, n)
+    return torch.cat([obs, ids], dim=-1)
+
+
+class EnsembleMLP(nn.Module):
+    """H independent MLPs evaluated as one batched matmul per layer (no Python loop over heads).
+
+    Input [B, D] (shared by every head) or [H, B, D]; output [H, B, out_dim].
+    """
+
+    def __init__(self, in_dim: int, out_dim: int, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool):
+        super().__init__()
+        dims = [in_dim] + [hidden_dim] * hidden_layers + [out_dim]
+        self.heads, self.layernorm = heads, layernorm
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        self.ln_scales = nn.ParameterList()
+        self.ln_shifts = nn.ParameterList()
+        for i, (d_in, d_out) in enumerate(zip(dims[:-1], dims[1:], strict=True)):
+            bound = 1.0 / math.sqrt(d_in)  # nn.Linear's default initialisation, per head
+            self.weights.append(nn.Parameter(torch.empty(heads, d_in, d_out).uniform_(-bound, bound)))
+            self.biases.append(nn.Parameter(torch.empty(heads, 1, d_out).uniform_(-bound, bound)))
+            if layernorm and i < hidden_layers:
+                self.ln_scales.append(nn.Parameter(torch.ones(heads, 1, d_out)))
+                self.ln_shifts.append(nn.Parameter(torch.zeros(heads, 1, d_out)))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if x.dim() == 2:
+            x = x.expand(self.heads, *x.shape)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            x = torch.baddbmm(b, x, w)  # [H, B, d_out]
+            if i < last:
+                if self.layernorm:
+                    x = F.layer_norm(x, x.shape[-1:]) * self.ln_scales[i] + self.ln_shifts[i]
+                x = F.relu(x)
+        return x
+
+
+def mlp(in_dim: int, out_dim: int, hidden_dim: int, hidden_layers: int) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    d = in_dim
+    for _ in range(hidden_layers):
+        layers += [nn.Linear(d, hidden_dim), nn.ReLU()]
+        d = hidden_dim
+    layers.append(nn.Linear(d, out_dim))
+    return nn.Sequential(*layers)
+
+
+class Actor(nn.Module):
+    """One policy network shared by all agents (agent id on the input), acting on its own observation.
+
+    Continuous: Gaussian with mean tanh(mu(o)) and a learned state-independent std; mode = mean.
+    Discrete: logits over actions, illegal ones masked; mode = argmax over legal actions.
+    """
+
+    def __init__(self, obs_dim: int, n_agents: int, action_dim: int, discrete: bool, hidden_dim: int, hidden_layers: int):
+        super().__init__()
+        self.discrete = discrete
+        self.net = mlp(obs_dim + n_agents, action_dim, hidden_dim, hidden_layers)
+        self.log_std = None if discrete else nn.Parameter(torch.zeros(action_dim))
+
+    def logits(self, obs: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:
+        """[B, N, O], [B, N, A] -> masked logits (discrete) or pre-tanh means (continuous) [B, N, A]."""
+        out = self.net(with_agent_ids(obs))
+        return out.masked_fill(~legal, ILLEGAL_LOGIT) if self.discrete else out
+
+    def mode(self, obs: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:
+        """Greedy action [B, N, A]: one-hot argmax over legal actions, or tanh(mean)."""
+        out = self.logits(obs, legal)
+        if self.discrete:
+            return F.one_hot(out.argmax(-1), out.shape[-1]).to(out.dtype)
+        return torch.tanh(out)
+
+    def relaxed(self, obs: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:
+        """Differentiable action for BRAC [B, N, A]: softmax over legal actions, or tanh(mean)."""
+        out = self.logits(obs, legal)
+        return torch.softmax(out, -1) if self.discrete else torch.tanh(out)
+
+    def log_prob(self, obs: torch.Tensor, legal: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Log-likelihood of the given actions [B, N]."""
+        out = self.logits(obs, legal)
+        if self.discrete:
+            return (torch.log_softmax(out, -1) * actions).sum(-1)
+        log_std = self.log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+        z = (actions - torch.tanh(out)) / log_std.exp()
+        return (-0.5 * z.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+
+    def bc_loss(self, obs: torch.Tensor, legal: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Behaviour cloning per agent [B, N]: squared error of the mode, or cross-entropy."""
+        if self.discrete:
+            return -self.log_prob(obs, legal, actions)
+        return (self.mode(obs, legal) - actions).pow(2).sum(-1)
+
+
+@torch.no_grad()
+def polyak_update(target: nn.Module, online: nn.Module, coefficient: float) -> None:
+    """target <- (1 - c) * target + c * online, in one fused foreach op."""
+    t_params = list(target.parameters())
+    o_params = list(online.parameters())
+    if len(t_params) != len(o_params):
+        raise ValueError("target and online networks differ in structure")
+    torch._foreach_lerp_(t_params, o_params, coefficient)
+
+
+@contextlib.contextmanager
+def frozen(*modules: nn.Module) -> Iterator[None]:
+    """Build the graph without these modules' parameters: a loss computed inside trains only the rest."""
+    params = [p for m in modules for p in m.parameters() if p.requires_grad]
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p in params:
+            p.requires_grad_(True)

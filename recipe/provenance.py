@@ -1,0 +1,37 @@
+"""What produced a result: code version, library versions, dataset checksum."""
+
+from __future__ import annotations
+
+import functools
+import platform
+import subprocess
+from importlib import metadata
+from pathlib import Path
+
+LIBRARIES = ("torch", "numpy", "pydantic", "pyarrow")
+
+
+@functools.cache
+def code_version() -> str:
+    """git commit (with -dirty) of the checkout this package runs from, else the package version."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        out = subprocess.run(["git", "describe", "--always", "--dirty", "--abbrev=12"], cwd=root, capture_output=True, text=True, timeout=5)
+        if out.returncode == 0 and out.stdout.strip():
+            return out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        pass
+    try:
+        return metadata.version("marl-recipe")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def provenance(dataset_checksum: str) -> dict[str, str]:
+    libs = {}
+    for name in LIBRARIES:
+        try:
+            libs[f"version_{name}"] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            libs[f"version_{name}"] = "absent"
+    return {"code_version": code_version(), "dataset_checksum": dataset_checksum, "python": platform.python_version(), **libs}

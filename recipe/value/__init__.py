@@ -1,0 +1,1 @@
+"""Value learning: one file per option behind `base.ValueLearning`."""

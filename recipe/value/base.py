@@ -1,0 +1,32 @@
+"""Value learning: what Q regresses to. All options share the one Bellman target below and differ
+only in the value of the next state they bootstrap from."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from recipe.batch import Batch
+from recipe.decompose.base import Decomposition
+from recipe.nets import Actor
+
+
+def bellman_target(reward: torch.Tensor, done: torch.Tensor, next_value: torch.Tensor, discount: float) -> torch.Tensor:
+    """y = r + gamma * (1 - done) * V(s'); [B, K], [B], [B, K] -> [B, K]. Truncation bootstraps."""
+    return reward + discount * (1.0 - done).unsqueeze(-1) * next_value
+
+
+class ValueLearning(nn.Module):
+    """Subclasses say which next-state value Q bootstraps from; IQL also learns a V of its own."""
+
+    def next_value(self, batch: Batch, target_critic: Decomposition, actor: Actor) -> torch.Tensor:
+        """Value of s' [B, K], computed without gradients."""
+        raise NotImplementedError
+
+    def loss(self, batch: Batch, target_critic: Decomposition) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """This option's own loss (IQL's expectile V); nothing for TD and SARSA."""
+        return torch.zeros((), device=batch.obs.device), {}
+
+    def baseline(self, batch: Batch, target_critic: Decomposition, actor: Actor) -> torch.Tensor:
+        """State value for AWR's advantage [B, K]: Q(s, pi(s)) with the policy's mode."""
+        return target_critic(batch.obs, batch.state, actor.mode(batch.obs, batch.legal)).min(0).values

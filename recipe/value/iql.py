@@ -1,0 +1,42 @@
+"""IQL: an expectile state value V regresses to the target Q of dataset actions; Q bootstraps
+from V(s'). As in Kostrikov et al., V is used directly (detached) in the target."""
+
+from __future__ import annotations
+
+import torch
+
+from recipe.decompose.base import Decomposition
+from recipe.nets import EnsembleMLP
+from recipe.value.base import ValueLearning
+
+
+def expectile_loss(diff: torch.Tensor, expectile: float) -> torch.Tensor:
+    """Asymmetric L2: |tau - 1(diff < 0)| * diff^2, with diff = Q - V."""
+    weight = torch.where(diff < 0, 1.0 - expectile, expectile)
+    return weight * diff.pow(2)
+
+
+class IQL(ValueLearning):
+    def __init__(self, critic: Decomposition, expectile: float, hidden_dim: int, hidden_layers: int, layernorm: bool):
+        super().__init__()
+        self.expectile = expectile
+        self.value_input = critic.value_input
+        self.v_net = EnsembleMLP(critic.value_input_dim, 1, hidden_dim, hidden_layers, heads=1, layernorm=layernorm)
+
+    def value(self, obs: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        x = self.value_input(obs, state)  # [B, K, D]
+        b, k, d = x.shape
+        return self.v_net(x.reshape(b * k, d)).reshape(b, k)
+
+    def next_value(self, batch, target_critic, actor):
+        return self.value(batch.next_obs, batch.next_state)
+
+    def loss(self, batch, target_critic):
+        with torch.no_grad():
+            q = target_critic(batch.obs, batch.state, batch.actions).min(0).values  # [B, K]
+        v = self.value(batch.obs, batch.state)
+        loss = expectile_loss(q - v, self.expectile).mean()
+        return loss, {"v_loss": loss.detach(), "v_mean": v.detach().mean()}
+
+    def baseline(self, batch, target_critic, actor):
+        return self.value(batch.obs, batch.state)
