@@ -34,7 +34,7 @@ class Agent(nn.Module):
         # A tensor, not a Python float: a compiled update need not be rebuilt per alpha value.
         self.register_buffer("alpha", torch.tensor(float(cfg.alpha)))
         trainable = [p for p in self.parameters() if p.requires_grad]
-        self.optimizer = torch.optim.Adam(trainable, lr=cfg.lr)
+        self.optimizer = torch.optim.Adam(trainable, lr=cfg.lr, foreach=True)
 
     def trainable_parameters(self) -> list[nn.Parameter]:
         return [p for group in self.optimizer.param_groups for p in group["params"]]

@@ -35,7 +35,7 @@ class RunConfig(BaseModel):
 
     # --- what is learned from what
     task: str = "two_step_game"
-    """Task name (see `recipe.tasks.TASKS`)."""
+    """Task name (`recipe.tasks.task_names()`; so far: two_step_game)."""
     dataset: str = ""
     """Dataset of the task; empty = the task's default dataset."""
     seed: int = Field(0, ge=0)

@@ -37,10 +37,11 @@ def _two_step_game() -> Task:
         make_env=two_step.TwoStepGame,
         load_dataset=load,
         datasets=("uniform",),
-        # Small enough that one run takes seconds on a laptop CPU, large enough to fit the payoffs.
+        # One run takes about five seconds on 2 CPU cores. The whole dataset is 32 transitions, so a
+        # batch of 64 covers it; the paper's 32 x 20 would only repeat it.
         defaults=dict(
-            hidden_dim=64, hidden_layers=2, num_updates=1500, lr=1e-3, alpha=0.1, polyak=0.01,
-            log_every=100, eval_every=500, eval_episodes=1,
+            hidden_dim=64, hidden_layers=2, num_updates=1000, lr=1e-3, alpha=0.1, polyak=0.01,
+            batch_sequences=8, sequence_length=8, log_every=100, eval_every=500, eval_episodes=1,
         ),
     )
 

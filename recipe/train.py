@@ -90,7 +90,7 @@ def train(cfg: RunConfig, *, data: OfflineData | None = None, progress: bool = F
                 row.update(evaluate(env, agent.actor, cfg.eval_episodes, seed=cfg.seed * 100_003, device=device))
             rows.append(row)
             bar.update(window_steps)
-            bar.set_postfix(q=f"{row['q_tot_mean']:.3g}", td=f"{row['td_loss_raw']:.3g}", ret=row.get("eval_return_mean", ""))
+            bar.set_postfix({"q": f"{row['q_tot_mean']:.3g}", "td": f"{row['td_loss_raw']:.3g}", **({"ret": f"{row['eval_return_mean']:.3g}"} if do_eval else {})})
             window_start, window_steps = time.perf_counter(), 0
     except Exception as exc:  # a crash in the loop is recorded as a failed run, keeping its rows
         status, error = "failed", f"{type(exc).__name__}: {exc}"

@@ -1,0 +1,103 @@
+"""`recipe`: the command line. Subcommands import what they need inside, so `recipe train`
+starts fast and the trainer never depends on the sweep, job or analysis packages."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+
+def _config_help() -> str:
+    from recipe.config import RunConfig
+
+    lines = ["config keys (key=value):"]
+    for name, f in RunConfig.model_fields.items():
+        doc = " ".join((f.description or "").split())
+        lines.append(f"  {name} (default {f.default!r}): {doc}")
+    return "\n".join(lines)
+
+
+def _jsonable(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return value
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from recipe.config import RunConfig, parse_overrides
+    from recipe.train import train
+
+    try:
+        cfg = RunConfig(**parse_overrides(args.overrides))
+    except (ValidationError, ValueError) as exc:
+        print(f"recipe train: invalid config: {exc}", file=sys.stderr)
+        return 2
+    result = train(cfg, progress=not args.no_progress)
+    summary = {**result.summary(), "provenance": result.provenance}
+    if cfg.task == "two_step_game" and result.agent is not None:
+        from recipe.didactic import format_matrices, q_tot_matrices
+
+        matrices = q_tot_matrices(result)
+        print(f"Learned Q_tot ({cfg.decomposition}, {cfg.value_learning}, seed {cfg.seed}):\n{format_matrices(matrices)}")
+        summary["q_tot_matrices"] = matrices.round(4).tolist()
+    if args.out:
+        from recipe.io import write_run_parquet
+
+        print(f"rows written to {write_run_parquet(result, args.out)}", file=sys.stderr)
+    if args.json:
+        print(json.dumps({k: _jsonable(v) for k, v in summary.items()}))
+    else:
+        print(f"run {summary['run_id']}: {summary['status']} after {summary['steps']} updates, "
+              f"{summary['updates_per_second']:.1f} updates/s, final eval return {summary['eval_return_mean']}")
+        if result.error:
+            print(result.error, file=sys.stderr)
+    return 0 if result.status != "failed" else 1
+
+
+def cmd_didactic(args: argparse.Namespace) -> int:
+    from recipe.didactic import format_matrices, run_didactic
+
+    out = run_didactic(seeds=args.seeds, value_learning=args.value_learning, progress=not args.no_progress)
+    summary = {}
+    for decomposition, res in out.items():
+        payoffs = res["payoffs"]
+        print(f"\n{decomposition.upper()} ({args.value_learning}), Q_tot mean ± 2 std over {args.seeds} seeds:")
+        print(format_matrices(res["q_mean"], res["q_two_std"]))
+        print(f"  greedy joint payoff per seed: {payoffs}")
+        summary[decomposition] = {"payoffs": payoffs, "q_mean": res["q_mean"].round(3).tolist()}
+    print("\nThe paper: VDN settles on the safe state (7); Mix finds the coordinated 8.")
+    if args.json:
+        print(json.dumps(summary))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="recipe", description="Offline multi-agent RL: the paper's design space as one trainer.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("train", help="one run from key=value settings", epilog=_config_help(), formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("overrides", nargs="*", metavar="key=value")
+    p.add_argument("--json", action="store_true", help="last line of stdout: the run's summary as JSON")
+    p.add_argument("--out", metavar="FILE.parquet", help="write the run's metric rows to Parquet")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("didactic", help="the two-step game study: VDN vs Mix over seeds, Q_tot matrices")
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--value-learning", default="td", choices=["td", "sarsa", "iql"])
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_didactic)
+
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
