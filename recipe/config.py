@@ -70,7 +70,7 @@ class RunConfig(BaseModel):
     polyak: float = Field(0.005, gt=0.0, le=1.0)
     """Polyak coefficient of the target critic and mixer."""
     awr_max_weight: float = Field(100.0, gt=0.0)
-    """AWR weights are clipped at this value."""
+    """AWR weights are clipped at this value (applies only to extraction=awr)."""
 
     # --- networks
     hidden_dim: int = Field(512, ge=1)
@@ -82,9 +82,9 @@ class RunConfig(BaseModel):
     critic_layernorm: bool = True
     """LayerNorm on every critic layer (paper: yes)."""
     mixer_embed_dim: int = Field(32, ge=1)
-    """Mixer embedding width (paper: 32)."""
+    """Mixer embedding width (paper: 32; applies only to mix)."""
     hypernet_hidden_dim: int = Field(128, ge=1)
-    """Hidden width of the mixer's hypernetworks (paper: 128)."""
+    """Hidden width of the mixer's hypernetworks (paper: 128; applies only to mix)."""
 
     # --- logging, evaluation, divergence
     log_every: int = Field(1000, ge=1)
@@ -134,6 +134,11 @@ class RunConfig(BaseModel):
         values = self.model_dump()
         if self.value_learning != "iql":
             values.pop("expectile")
+        if self.extraction != "awr":
+            values.pop("awr_max_weight")
+        if self.decomposition != "mix":
+            values.pop("mixer_embed_dim")
+            values.pop("hypernet_hidden_dim")
         for key in EXECUTION_FIELDS:
             values.pop(key)
         return values

@@ -6,9 +6,10 @@ in Q_hat - y_hat, so the loss is ((Q - y) / sigma)^2: the same minimiser, the gr
 divided by sigma^2. Each head regresses to the target (the listing trains min(Q1, Q2) only,
 which would leave the larger head untrained on that sample).
 
-The actor-side remedy divides the actor's Q signal by its detached batch mean |Q|, after
-centring it on its detached batch mean, so the policy gradient no longer grows with the value
-scale. Normalization `svn` applies both; `actor` the remedy only; `none` neither.
+The actor-side remedy divides BRAC's Q term by its detached batch mean |Q|, after centring it
+on its detached batch mean, so the policy gradient no longer grows with the value scale (AWR's
+form of it, a standardised advantage, is in extract/awr.py). Normalization `svn` applies both;
+`actor` the remedy only; `none` neither.
 """
 
 from __future__ import annotations

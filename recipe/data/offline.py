@@ -20,6 +20,23 @@ from recipe.batch import Batch
 STEP_FIELDS = ("obs", "state", "actions", "legal", "rewards", "terminated", "truncated")
 
 
+def _check_shapes(steps: dict[str, np.ndarray]) -> None:
+    """obs [T, N, O], state [T, S], actions and legal [T, N, A], rewards [T, N], flags [T]."""
+    shapes = {k: np.shape(steps[k]) for k in STEP_FIELDS}
+    ranks = {"obs": 3, "state": 2, "actions": 3, "legal": 3, "rewards": 2, "terminated": 1, "truncated": 1}
+    for key, rank in ranks.items():
+        if len(shapes[key]) != rank:
+            raise ValueError(f"dataset field '{key}' has shape {shapes[key]}, expected rank {rank} (see recipe/batch.py)")
+    t, n = shapes["obs"][:2]
+    expected = {"state": (t,), "actions": (t, n), "legal": shapes["actions"], "rewards": (t, n), "terminated": (t,), "truncated": (t,)}
+    for key, prefix in expected.items():
+        if shapes[key][: len(prefix)] != prefix:
+            raise ValueError(f"dataset field '{key}' has shape {shapes[key]}, expected it to start with {prefix} (T={t} steps, N={n} agents)")
+    illegal = ~np.asarray(steps["legal"], bool) & (np.asarray(steps["actions"]) != 0)  # one-hot on an illegal action
+    if illegal.any():
+        raise ValueError(f"dataset has {int(illegal.any(-1).sum())} agent-steps whose action is not legal")
+
+
 @dataclass
 class OfflineData:
     obs: torch.Tensor  # [T, N, O]
@@ -38,6 +55,7 @@ class OfflineData:
         missing = [k for k in STEP_FIELDS if k not in steps]
         if missing:
             raise ValueError(f"dataset is missing fields: {', '.join(missing)}")
+        _check_shapes(steps)
         terminated = np.asarray(steps["terminated"], dtype=bool)
         truncated = np.asarray(steps["truncated"], dtype=bool)
         t = len(terminated)
@@ -50,7 +68,9 @@ class OfflineData:
             raise ValueError("dataset has no transition with a next observation")
         digest = hashlib.sha256()
         for key in STEP_FIELDS:
-            digest.update(np.ascontiguousarray(steps[key]).tobytes())
+            array = np.ascontiguousarray(steps[key])
+            digest.update(f"{key}{array.shape}{array.dtype.str}".encode())
+            digest.update(array.tobytes())
         return cls(
             obs=torch.as_tensor(steps["obs"], dtype=torch.float32),
             state=torch.as_tensor(steps["state"], dtype=torch.float32),

@@ -1,6 +1,8 @@
 """AWR: behaviour cloning weighted by exp(alpha * A), A = Q(s, u) - V(s) of the dataset action,
-clipped at max_weight. Under the actor-side remedy A is divided by the detached batch mean |Q|,
-which makes the weights invariant to the value scale."""
+clipped at max_weight. Under the actor-side remedy (normalization actor or svn) A is standardised
+over the batch (detached mean and std), as the paper's public code does: the weights no longer
+depend on the value scale and alpha is a temperature on relative advantages. With
+normalization=none, A is used raw (classic AWR)."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ import torch
 from recipe.batch import Batch
 from recipe.decompose.base import Decomposition
 from recipe.nets import Actor
-from recipe.normalize import actor_q_scale
+from recipe.normalize import EPS
 from recipe.value.base import ValueLearning
 
 
@@ -22,7 +24,7 @@ def awr_loss(batch: Batch, actor: Actor, target_critic: Decomposition, value: Va
         q = target_critic(batch.obs, batch.state, batch.actions).min(0).values  # [B, K]
         advantage = q - value.baseline(batch, target_critic, actor)  # [B, K]
         if normalize:
-            advantage = advantage / actor_q_scale(q)
+            advantage = (advantage - advantage.mean(0)) / (advantage.std(0) + EPS)
         weights = awr_weights(advantage, alpha, max_weight)  # [B, K]; K = 1 broadcasts over agents
     log_prob = actor.log_prob(batch.obs, batch.legal, batch.actions)  # [B, N]
     loss = -(weights * log_prob).mean()

@@ -12,7 +12,8 @@ from recipe.nets import Actor
 
 
 def bellman_target(reward: torch.Tensor, done: torch.Tensor, next_value: torch.Tensor, discount: float) -> torch.Tensor:
-    """y = r + gamma * (1 - done) * V(s'); [B, K], [B], [B, K] -> [B, K]. Truncation bootstraps."""
+    """y = r + gamma * (1 - done) * V(s'); [B, K], [B], [B, K] -> [B, K]. done is termination only:
+    a time-limit end is not done (datasets without its next observation do not sample it)."""
     return reward + discount * (1.0 - done).unsqueeze(-1) * next_value
 
 

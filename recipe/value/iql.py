@@ -1,5 +1,6 @@
 """IQL: an expectile state value V regresses to the target Q of dataset actions; Q bootstraps
-from V(s'). As in Kostrikov et al., V is used directly (detached) in the target."""
+from V(s'). As in Kostrikov et al., the online V (detached) is the target; V has no target copy
+of its own because it already regresses on the target critic."""
 
 from __future__ import annotations
 
