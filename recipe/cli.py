@@ -57,7 +57,7 @@ def cmd_train(args: argparse.Namespace) -> int:
               f"{summary['updates_per_second']:.1f} updates/s, final eval return {summary['eval_return_mean']}")
         if result.error:
             print(result.error, file=sys.stderr)
-    return 0 if result.status != "failed" else 1
+    return 0 if result.status in ("ok", "diverged") else 1
 
 
 def cmd_didactic(args: argparse.Namespace) -> int:
@@ -74,6 +74,38 @@ def cmd_didactic(args: argparse.Namespace) -> int:
     print("\nThe paper: VDN settles on the safe state (7); Mix finds the coordinated 8.")
     if args.json:
         print(json.dumps(summary))
+    return 0
+
+
+def cmd_env_info(args: argparse.Namespace) -> int:
+    import time
+
+    from recipe.evaluate import random_episode_return
+    from recipe.scores import REFERENCES
+    from recipe.tasks import get_task
+
+    try:
+        task = get_task(args.task)
+        env = task.make_env()
+    except (ValueError, ImportError) as exc:
+        print(f"recipe env info: {exc}", file=sys.stderr)
+        return 2
+    spec = env.spec
+    start = time.perf_counter()
+    random_return = random_episode_return(env, seed=args.seed)
+    env.close()
+    info = {
+        "task": task.name, "agents": spec.n_agents, "obs_dims": list(spec.obs_dims), "obs_dim": spec.obs_dim,
+        "state_dim": spec.state_dim, "action_dim": spec.action_dim, "discrete": spec.discrete,
+        "episode_limit": spec.episode_limit, "random_return": random_return,
+        "random_episode_seconds": time.perf_counter() - start, "datasets": list(task.datasets),
+        "reference": REFERENCES[task.name].__dict__ if task.name in REFERENCES else None,
+    }
+    if args.json:
+        print(json.dumps(info))
+    else:
+        for key, value in info.items():
+            print(f"{key:>22}: {value}")
     return 0
 
 
@@ -94,6 +126,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_didactic)
+
+    p = sub.add_parser("env", help="environments: `recipe env info TASK`")
+    env_sub = p.add_subparsers(dest="env_command", required=True)
+    p = env_sub.add_parser("info", help="agents, observation/state/action sizes, episode limit, one random episode's return")
+    p.add_argument("task")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_env_info)
 
     args = parser.parse_args(argv)
     return args.func(args)

@@ -21,13 +21,15 @@ ValueLearning = Literal["td", "sarsa", "iql"]
 Extraction = Literal["brac", "awr"]
 Normalization = Literal["none", "actor", "svn"]
 Device = Literal["cpu", "cuda", "auto"]
+Mode = Literal["offline", "online", "offline_to_online"]
 
 # The paper's defaults: SVN keeps the non-linear mixer stable; the other decompositions use the
 # actor-side remedy (paper, footnote of "Policy extraction").
 DEFAULT_NORMALIZATION: dict[str, str] = {"mix": "svn", "cen": "actor", "vdn": "actor", "dec": "actor"}
 
 # Fields that say how a run is executed, not what it computes: left out of run_id.
-EXECUTION_FIELDS = frozenset({"device"})
+EXECUTION_FIELDS = frozenset({"device", "checkpoint_dir"})
+ONLINE_FIELDS = ("env_steps_per_update", "learning_starts", "exploration_noise", "buffer_capacity")
 
 
 class RunConfig(BaseModel):
@@ -39,7 +41,10 @@ class RunConfig(BaseModel):
     dataset: str = ""
     """Dataset of the task; empty = the task's default dataset."""
     seed: int = Field(0, ge=0)
-    """Seed of network initialisation, batch sampling and evaluation."""
+    """Seed of network initialisation, batch sampling, exploration and evaluation."""
+    mode: Mode = "offline"
+    """offline (dataset only); online (environment interaction into a replay buffer);
+    offline_to_online (num_updates offline, then online_updates on purely online rollouts)."""
 
     # --- the three design axes (plus normalization)
     decomposition: Decomposition = "mix"
@@ -72,6 +77,18 @@ class RunConfig(BaseModel):
     awr_max_weight: float = Field(100.0, gt=0.0)
     """AWR weights are clipped at this value (applies only to extraction=awr)."""
 
+    # --- online interaction (modes online and offline_to_online)
+    online_updates: int = Field(500_000, ge=1)
+    """Updates of the online phase of offline_to_online (the paper: 500K)."""
+    env_steps_per_update: int = Field(1, ge=1)
+    """Environment steps collected before each online update."""
+    learning_starts: int = Field(1000, ge=0)
+    """Environment steps collected before the first online update (random actions in mode=online)."""
+    exploration_noise: float = Field(0.1, ge=0.0)
+    """Gaussian std on continuous actions in [-1, 1]; epsilon of a random legal action if discrete."""
+    buffer_capacity: int = Field(1_000_000, ge=1)
+    """Replay buffer size of online training (the oldest transitions are overwritten)."""
+
     # --- networks
     hidden_dim: int = Field(512, ge=1)
     """Width of actor and critic hidden layers (paper: 512)."""
@@ -97,6 +114,10 @@ class RunConfig(BaseModel):
     """A run whose max |Q_tot| passes this bound, or whose loss is not finite, ends as diverged."""
     device: Device = "auto"
     """cpu, cuda, or auto (cuda when available)."""
+    checkpoint_every: int = Field(0, ge=0)
+    """Save a resumable checkpoint every N updates (0: never)."""
+    checkpoint_dir: str = ""
+    """Folder of checkpoints (<run_id>.pt); a run resumes from its checkpoint there."""
 
     @model_validator(mode="before")
     @classmethod
@@ -114,10 +135,12 @@ class RunConfig(BaseModel):
 
         task = get_task(data.get("task", cls.model_fields["task"].default))
         merged = {**task.defaults, **data}
-        merged.setdefault("dataset", task.default_dataset)
-        if not merged["dataset"]:
+        if not merged.get("dataset"):
             merged["dataset"] = task.default_dataset
-        if merged["dataset"] not in task.datasets:
+        needs_data = merged.get("mode", "offline") != "online"
+        if needs_data and not task.datasets:
+            raise ValueError(f"dataset: task '{task.name}' has no offline dataset yet; use mode=online")
+        if needs_data and merged["dataset"] not in task.datasets:
             close = difflib.get_close_matches(str(merged["dataset"]), task.datasets, n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
             raise ValueError(
@@ -139,6 +162,13 @@ class RunConfig(BaseModel):
         if self.decomposition != "mix":
             values.pop("mixer_embed_dim")
             values.pop("hypernet_hidden_dim")
+        if self.mode == "offline":
+            for key in ONLINE_FIELDS:
+                values.pop(key)
+        if self.mode != "offline_to_online":
+            values.pop("online_updates")
+        if self.mode == "online":
+            values.pop("dataset")
         for key in EXECUTION_FIELDS:
             values.pop(key)
         return values

@@ -1,9 +1,16 @@
-"""Tasks: what a `task=` name means. Each knows its environment spec, how to make its environment,
-its datasets, and the defaults that make one of its runs sensible (the config layers them in)."""
+"""Tasks: what a `task=` name means. Each knows how to make its environment (and so its spec),
+its datasets, and the defaults that make one of its runs sensible (the config layers them in).
+
+Names: two_step_game; the paper's MA-MuJoCo tasks 2ant, 3hopper, 6halfcheetah and any
+`mamujoco:<Scenario>:<agent_conf>` (e.g. mamujoco:Walker2d:2x3); MPE simple_spread
+(continuous) and simple_spread_discrete; SMAX maps 3m, 2s3z, terran_5_vs_5, zerg_5_vs_5
+(the `smax` extra).
+"""
 
 from __future__ import annotations
 
 import difflib
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -14,26 +21,37 @@ from recipe.envs.base import EnvSpec, MultiAgentEnv
 @dataclass(frozen=True)
 class Task:
     name: str
-    spec: EnvSpec
-    make_env: Callable[[], MultiAgentEnv] | None
-    load_dataset: Callable[[str], OfflineData]
-    datasets: tuple[str, ...]
+    make_env: Callable[[], MultiAgentEnv]
+    load_dataset: Callable[[str], OfflineData] | None = None
+    datasets: tuple[str, ...] = ()
     defaults: dict = field(default_factory=dict)
 
     @property
     def default_dataset(self) -> str:
-        return self.datasets[0]
+        return self.datasets[0] if self.datasets else ""
+
+    @functools.cached_property
+    def spec(self) -> EnvSpec:
+        env = self.make_env()
+        try:
+            return env.spec
+        finally:
+            env.close()
+
+    def dataset(self, name: str) -> OfflineData:
+        if self.load_dataset is None or name not in self.datasets:
+            raise ValueError(f"dataset: task '{self.name}' has no dataset '{name}'; allowed: {', '.join(self.datasets) or 'none yet'}")
+        return self.load_dataset(name)
 
 
-def _two_step_game() -> Task:
+def _two_step_game(name: str) -> Task:
     from recipe.envs import two_step
 
-    def load(name: str) -> OfflineData:
-        return OfflineData.from_steps(two_step.uniform_dataset_arrays(), {"task": "two_step_game", "quality": name, "source": "recipe"})
+    def load(quality: str) -> OfflineData:
+        return OfflineData.from_steps(two_step.uniform_dataset_arrays(), {"task": name, "quality": quality, "source": "recipe"})
 
     return Task(
-        name="two_step_game",
-        spec=two_step.SPEC,
+        name=name,
         make_env=two_step.TwoStepGame,
         load_dataset=load,
         datasets=("uniform",),
@@ -42,23 +60,56 @@ def _two_step_game() -> Task:
         defaults=dict(
             hidden_dim=64, hidden_layers=2, num_updates=1000, lr=1e-3, alpha=0.1, polyak=0.01,
             batch_sequences=8, sequence_length=8, log_every=100, eval_every=500, eval_episodes=1,
+            online_updates=1000, learning_starts=64, exploration_noise=0.2,
         ),
     )
 
 
-_FACTORIES: dict[str, Callable[[], Task]] = {"two_step_game": _two_step_game}
+def _mamujoco(name: str) -> Task:
+    from recipe.envs.mamujoco import PAPER_TASKS, MaMuJoCo
+
+    if name in PAPER_TASKS:
+        scenario, agent_conf = PAPER_TASKS[name]
+    else:
+        parts = name.split(":")
+        if len(parts) != 3 or not all(parts[1:]):
+            raise ValueError(f"task: '{name}' should look like mamujoco:<Scenario>:<agent_conf>, e.g. mamujoco:Walker2d:2x3")
+        scenario, agent_conf = parts[1], parts[2]
+    return Task(name=name, make_env=functools.partial(MaMuJoCo, scenario, agent_conf))
+
+
+def _simple_spread(name: str) -> Task:
+    from recipe.envs.mpe import SimpleSpread
+
+    return Task(name=name, make_env=functools.partial(SimpleSpread, continuous=name == "simple_spread"))
+
+
+def _smax(name: str) -> Task:
+    from recipe.envs.smax import SMAX
+
+    return Task(name=name, make_env=functools.partial(SMAX, name))
+
+
+_FACTORIES: dict[str, Callable[[str], Task]] = {
+    "two_step_game": _two_step_game,
+    **{n: _mamujoco for n in ("2ant", "3hopper", "6halfcheetah")},
+    "simple_spread": _simple_spread,
+    "simple_spread_discrete": _simple_spread,
+    **{n: _smax for n in ("3m", "2s3z", "terran_5_vs_5", "zerg_5_vs_5")},
+}
 _CACHE: dict[str, Task] = {}
 
 
 def task_names() -> list[str]:
-    return sorted(_FACTORIES)
+    return sorted(_FACTORIES) + ["mamujoco:<Scenario>:<agent_conf>"]
 
 
 def get_task(name: str) -> Task:
-    if name not in _FACTORIES:
+    factory = _mamujoco if str(name).startswith("mamujoco:") else _FACTORIES.get(name)
+    if factory is None:
         close = difflib.get_close_matches(str(name), _FACTORIES, n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
         raise ValueError(f"task: unknown task '{name}'{hint}; allowed: {', '.join(task_names())}")
     if name not in _CACHE:
-        _CACHE[name] = _FACTORIES[name]()
+        _CACHE[name] = factory(name)
     return _CACHE[name]

@@ -1,12 +1,21 @@
-"""One run: sample batches from the in-memory dataset, update, log diagnostics every `log_every`
-updates (the loop's only host synchronisation), evaluate every `eval_every`, and stop a run whose
-loss is not finite or whose |Q_tot| passes the divergence bound: divergence is a result."""
+"""One run: update from batches of the offline dataset or of the online replay buffer, log
+diagnostics every `log_every` updates (the offline loop's only host synchronisation), evaluate
+every `eval_every`, checkpoint every `checkpoint_every`, and stop a run whose loss is not finite
+or whose |Q_tot| passes the divergence bound: divergence is a result.
+
+Modes are phases over one update counter: offline = [offline], online = [online],
+offline_to_online = [offline for num_updates, then online for online_updates on purely online
+rollouts with a fresh replay buffer, as the paper does it].
+"""
 
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -16,15 +25,17 @@ from recipe.agent import Agent
 from recipe.build import resolve_device
 from recipe.config import RunConfig
 from recipe.data.offline import OfflineData
+from recipe.data.replay import ReplayBuffer
 from recipe.evaluate import evaluate
+from recipe.online import Collector
 from recipe.provenance import provenance
-from recipe.tasks import get_task
+from recipe.tasks import Task, get_task
 
 
 @dataclass
 class RunResult:
     config: RunConfig
-    status: str  # ok | diverged | failed
+    status: str  # ok | diverged | failed | interrupted (stopped at a checkpoint, resumable)
     rows: list[dict[str, Any]]
     provenance: dict[str, str]
     error: str = ""
@@ -46,56 +57,172 @@ class RunResult:
             "updates_per_second": float(sum(speeds) / len(speeds)) if speeds else float("nan"),
             "eval_return_mean": evals[-1]["eval_return_mean"] if evals else None,
         }
+        if evals:
+            out.update({k: v for k, v in evals[-1].items() if k.startswith("eval_")})
         if self.error:
             out["error"] = self.error
         out.update({k: v for k, v in last.items() if k not in out})
         return out
 
 
-def _diverged(row: dict[str, float], bound: float) -> bool:
+def phases(cfg: RunConfig) -> list[tuple[str, int]]:
+    """(phase, last update of the phase) in order."""
+    match cfg.mode:
+        case "offline":
+            return [("offline", cfg.num_updates)]
+        case "online":
+            return [("online", cfg.num_updates)]
+        case "offline_to_online":
+            return [("offline", cfg.num_updates), ("online", cfg.num_updates + cfg.online_updates)]
+    raise ValueError(f"mode: '{cfg.mode}'")
+
+
+def _diverged(row: dict[str, Any], bound: float) -> bool:
     values = (row.get("loss", 0.0), row.get("grad_norm", 0.0), row.get("q_tot_abs_max", 0.0))
     return not all(math.isfinite(v) for v in values) or row.get("q_tot_abs_max", 0.0) > bound
 
 
-def train(cfg: RunConfig, *, data: OfflineData | None = None, progress: bool = False) -> RunResult:
+def checkpoint_path(cfg: RunConfig) -> Path | None:
+    return Path(cfg.checkpoint_dir) / f"{cfg.run_id()}.pt" if cfg.checkpoint_dir else None
+
+
+def _save(path: Path, payload: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.save(payload, tmp)
+        os.replace(tmp, path)  # atomic: a crash leaves the previous checkpoint intact
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class _Run:
+    """The mutable state of one run, so the loop, checkpointing and resuming share it."""
+
+    def __init__(self, cfg: RunConfig, task: Task, data: OfflineData | None, device: torch.device):
+        self.cfg, self.task, self.device = cfg, task, device
+        self.data = data
+        self.eval_env = task.make_env()
+        with torch.random.fork_rng(devices=[device] if device.type == "cuda" else []):
+            torch.manual_seed(cfg.seed)
+            self.agent = Agent(cfg, task.spec).to(device)
+        self.generator = torch.Generator(device=device).manual_seed(cfg.seed)
+        self.step, self.rows = 0, []
+        self.buffer: ReplayBuffer | None = None
+        self.collector: Collector | None = None
+
+    def start_online(self) -> None:
+        cfg = self.cfg
+        self.buffer = ReplayBuffer(self.task.spec, cfg.buffer_capacity, self.device)
+        self.collector = Collector(self.task.make_env(), self.agent.actor, self.buffer, cfg.exploration_noise, seed=cfg.seed * 100_003 + 7, device=self.device)
+
+    def checkpoint(self, phase: str) -> dict:
+        payload = {
+            "run_id": self.cfg.run_id(), "step": self.step, "phase": phase, "rows": self.rows,
+            "agent": self.agent.state_dict(), "optimizer": self.agent.optimizer.state_dict(),
+            "generator": self.generator.get_state(),
+        }
+        if phase == "online":
+            payload["buffer"], payload["collector"] = self.buffer.state_dict(), self.collector.state_dict()
+        return payload
+
+    def restore(self, payload: dict) -> str:
+        if payload["run_id"] != self.cfg.run_id():
+            raise ValueError(f"checkpoint belongs to run {payload['run_id']}, not {self.cfg.run_id()}")
+        self.step, self.rows = int(payload["step"]), list(payload["rows"])
+        self.agent.load_state_dict(payload["agent"])
+        self.agent.optimizer.load_state_dict(payload["optimizer"])
+        self.generator.set_state(payload["generator"])
+        if payload["phase"] == "online":
+            self.start_online()
+            self.buffer.load_state_dict(payload["buffer"])
+            self.collector.load_state_dict(payload["collector"])
+        return payload["phase"]
+
+    def close(self) -> None:
+        self.eval_env.close()
+        if self.collector is not None:
+            self.collector.env.close()
+
+
+def train(cfg: RunConfig, *, data: OfflineData | None = None, progress: bool = False, stop_at: int | None = None) -> RunResult:
+    """Run `cfg` to the end (or resume it from its checkpoint). `stop_at`: stop as `interrupted`
+    at the first checkpoint written at or after that update, as a preempted job would."""
     device = resolve_device(cfg.device)
     task = get_task(cfg.task)
-    data = (data if data is not None else task.load_dataset(cfg.dataset)).to(device)
-    env = task.make_env() if task.make_env else None
-    with torch.random.fork_rng(devices=[device] if device.type == "cuda" else []):
-        torch.manual_seed(cfg.seed)
-        agent = Agent(cfg, task.spec).to(device)
-    generator = torch.Generator(device=device).manual_seed(cfg.seed)
-    rows: list[dict[str, Any]] = []
+    plan = phases(cfg)
+    if data is None and plan[0][0] == "offline":
+        data = task.dataset(cfg.dataset)
+    run = _Run(cfg, task, data.to(device) if data is not None else None, device)
+    ckpt = checkpoint_path(cfg)
+    resumed_phase = run.restore(torch.load(ckpt, weights_only=True, map_location=device)) if ckpt and ckpt.exists() else None
     status, error = "ok", ""
-    bar = tqdm(total=cfg.num_updates, desc=f"{cfg.task} {cfg.decomposition}/{cfg.value_learning}/{cfg.extraction} s{cfg.seed}", disable=not progress, leave=False, unit="upd")
-    window_start, window_steps = time.perf_counter(), 0
+    bar = tqdm(total=plan[-1][1], initial=run.step, disable=not progress, leave=False, unit="upd",
+               desc=f"{cfg.task} {cfg.decomposition}/{cfg.value_learning}/{cfg.extraction} s{cfg.seed}")
     try:
-        for step in range(1, cfg.num_updates + 1):
-            metrics = agent.update(data.sample(cfg.batch_sequences, cfg.sequence_length, generator))
-            window_steps += 1
-            last = step == cfg.num_updates
-            log, do_eval = step % cfg.log_every == 0 or last, env is not None and (step % cfg.eval_every == 0 or last)
-            if not (log or do_eval):
+        for phase, end in plan:
+            if run.step >= end:
                 continue
-            names = list(metrics)
-            values = torch.stack([metrics[k].float() for k in names]).tolist()  # one host sync
-            now = time.perf_counter()
-            row: dict[str, Any] = {"step": step, **dict(zip(names, values, strict=True)), "updates_per_second": window_steps / (now - window_start)}
-            if _diverged(row, cfg.divergence_bound):
-                rows.append(row)
-                status = "diverged"
+            if phase == "online" and resumed_phase != "online":
+                run.start_online()
+                run.collector.collect(cfg.learning_starts, random_policy=cfg.mode == "online")
+            status = _loop(run, phase, end, bar, stop_at)
+            if status != "ok":
                 break
-            if do_eval:
-                row.update(evaluate(env, agent.actor, cfg.eval_episodes, seed=cfg.seed * 100_003, device=device))
-            rows.append(row)
-            bar.update(window_steps)
-            bar.set_postfix({"q": f"{row['q_tot_mean']:.3g}", "td": f"{row['td_loss_raw']:.3g}", **({"ret": f"{row['eval_return_mean']:.3g}"} if do_eval else {})})
-            window_start, window_steps = time.perf_counter(), 0
     except Exception as exc:  # a crash in the loop is recorded as a failed run, keeping its rows
         status, error = "failed", f"{type(exc).__name__}: {exc}"
     finally:
         bar.close()
-        if env is not None:
-            env.close()
-    return RunResult(config=cfg, status=status, rows=rows, provenance=provenance(data.checksum), error=error, agent=agent)
+        run.close()
+    if status == "ok" and ckpt and ckpt.exists():
+        ckpt.unlink()  # finished: the result lives in the rows
+    return RunResult(config=cfg, status=status, rows=run.rows, provenance=provenance(data.checksum if data is not None else "online"), error=error, agent=run.agent)
+
+
+def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> str:
+    cfg, agent = run.cfg, run.agent
+    online = phase == "online"
+    ckpt = checkpoint_path(cfg)
+    checkpoint_due = False
+    window_start, window_steps = time.perf_counter(), 0
+    while run.step < end:
+        if online:
+            run.collector.collect(cfg.env_steps_per_update)
+            batch = run.buffer.sample(cfg.batch_sequences, cfg.sequence_length, run.generator)
+        else:
+            batch = run.data.sample(cfg.batch_sequences, cfg.sequence_length, run.generator)
+        metrics = agent.update(batch)
+        run.step += 1
+        window_steps += 1
+        step, last = run.step, run.step == end
+        if ckpt and cfg.checkpoint_every and step % cfg.checkpoint_every == 0:
+            checkpoint_due = True
+        log, do_eval = step % cfg.log_every == 0 or last, step % cfg.eval_every == 0 or last
+        if log or do_eval:
+            names = list(metrics)
+            values = torch.stack([metrics[k].float() for k in names]).tolist()  # one host sync
+            row: dict[str, Any] = {"step": step, "phase": phase, **dict(zip(names, values, strict=True)),
+                                   "updates_per_second": window_steps / (time.perf_counter() - window_start)}
+            if online:
+                finished, run.collector.finished = run.collector.finished, []
+                row["env_steps"] = run.collector.env_steps
+                if finished:
+                    row["train_return_mean"] = sum(finished) / len(finished)
+            if _diverged(row, cfg.divergence_bound):
+                run.rows.append(row)
+                return "diverged"
+            if do_eval:
+                row.update(evaluate(run.eval_env, agent.actor, cfg.eval_episodes, seed=cfg.seed * 100_003, device=run.device, task=cfg.task))
+            run.rows.append(row)
+            bar.update(window_steps)
+            bar.set_postfix({"q": f"{row['q_tot_mean']:.3g}", "td": f"{row['td_loss_raw']:.3g}", **({"ret": f"{row['eval_return_mean']:.4g}"} if do_eval else {})})
+            window_start, window_steps = time.perf_counter(), 0
+        # Online state is reproducible only between episodes (the environment cannot be saved).
+        if checkpoint_due and not last and (not online or run.collector.at_episode_start):
+            _save(ckpt, run.checkpoint(phase))
+            checkpoint_due = False
+            if stop_at is not None and step >= stop_at:
+                return "interrupted"
+    return "ok"
