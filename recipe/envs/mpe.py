@@ -1,0 +1,99 @@
+"""MPE simple_spread (mpe2.simple_spread_v3) behind the one interface.
+
+N agents cover N landmarks. Each agent's reward mixes the shared coverage reward with its own
+collision penalty (local_ratio=0.5), so per-agent rewards differ. The episode always runs
+max_cycles steps and ends in a truncation, never a termination.
+
+Continuous: the env's Box(0, 1, (5,)) per agent ([no-op, left, right, down, up] forces); actions
+in [-1, 1] are mapped linearly onto it (-1 -> 0, +1 -> 1). Discrete: Discrete(5), all legal.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from recipe.envs.base import EnvSpec, MultiAgentEnv, TimeStep, pad_observations
+
+
+class SimpleSpread(MultiAgentEnv):
+    def __init__(self, continuous: bool = True, n_agents: int = 3, max_cycles: int = 25, local_ratio: float = 0.5) -> None:
+        from mpe2 import simple_spread_v3
+
+        for name, value in (("n_agents", n_agents), ("max_cycles", max_cycles)):
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"SimpleSpread: {name} must be an int >= 1, got {value!r}")
+        if not 0.0 <= float(local_ratio) <= 1.0:
+            raise ValueError(f"SimpleSpread: local_ratio must lie in [0, 1], got {local_ratio!r}")
+        self.continuous, self.n_agents = bool(continuous), int(n_agents)
+        self.max_cycles, self.local_ratio = int(max_cycles), float(local_ratio)
+        self.env = simple_spread_v3.parallel_env(
+            N=self.n_agents, local_ratio=self.local_ratio, max_cycles=self.max_cycles, continuous_actions=self.continuous
+        )
+        self.agents: list[str] = list(self.env.possible_agents)
+        spaces = [self.env.action_space(a) for a in self.agents]
+        if self.continuous:
+            self._low = np.stack([np.asarray(s.low, np.float64) for s in spaces])
+            self._high = np.stack([np.asarray(s.high, np.float64) for s in spaces])
+            action_dim = int(self._low.shape[1])
+        else:
+            action_dim = int(spaces[0].n)
+        self.spec = EnvSpec(
+            n_agents=len(self.agents),
+            obs_dims=tuple(int(self.env.observation_space(a).shape[0]) for a in self.agents),
+            state_dim=int(self.env.state_space.shape[0]),
+            action_dim=action_dim,
+            discrete=not self.continuous,
+            episode_limit=self.max_cycles,
+        )
+        self._legal = np.ones((self.spec.n_agents, self.spec.action_dim), dtype=bool)
+        self._running = False
+
+    def __repr__(self) -> str:
+        return f"SimpleSpread(continuous={self.continuous}, n_agents={self.n_agents}, max_cycles={self.max_cycles})"
+
+    def env_actions(self, actions: np.ndarray) -> dict:
+        """Continuous [N, A] in [-1, 1] (clipped) -> {agent: float32 in [low, high]};
+        discrete [N] ints -> {agent: int}."""
+        n, dim = self.spec.n_agents, self.spec.action_dim
+        a = np.asarray(actions)
+        if not self.continuous:
+            a = a.reshape(-1) if a.size == n else a
+            if a.shape != (n,) or not np.all(np.equal(np.mod(a, 1), 0)) or a.min() < 0 or a.max() >= dim:
+                raise ValueError(f"{self!r}: actions must be {n} ints in [0, {dim}), got {actions!r}")
+            return {agent: int(a[i]) for i, agent in enumerate(self.agents)}
+        a = a.astype(np.float64)
+        if a.shape != (n, dim) or not np.isfinite(a).all():
+            raise ValueError(f"{self!r}: actions must be finite with shape {(n, dim)}, got shape {a.shape}")
+        scaled = self._low + (np.clip(a, -1.0, 1.0) + 1.0) * 0.5 * (self._high - self._low)
+        return {agent: scaled[i].astype(np.float32) for i, agent in enumerate(self.agents)}
+
+    def _timestep(self, obs: dict, rewards: dict | None = None, terminated: bool = False, truncated: bool = False) -> TimeStep:
+        raw = self.env.unwrapped
+        per_agent = [np.asarray(obs[a]) if a in obs else raw.observe(a) for a in self.agents]
+        r = np.zeros(self.spec.n_agents, np.float32)
+        if rewards is not None:
+            r[:] = [rewards.get(a, 0.0) for a in self.agents]
+        return TimeStep(
+            obs=pad_observations(per_agent, self.spec.obs_dim),
+            state=np.asarray(self.env.state(), dtype=np.float32),
+            legal=self._legal.copy(),
+            rewards=r,
+            terminated=bool(terminated),
+            truncated=bool(truncated),
+        )
+
+    def reset(self, seed: int | None = None) -> TimeStep:
+        obs, _ = self.env.reset(seed=None if seed is None else int(seed))
+        self._running = True
+        return self._timestep(obs)
+
+    def step(self, actions: np.ndarray) -> TimeStep:
+        if not self._running:
+            raise RuntimeError(f"{self!r}: call reset() before step() (and again after the episode ends)")
+        obs, rewards, terms, truncs, _ = self.env.step(self.env_actions(actions))
+        terminated, truncated = any(terms.values()), any(truncs.values())
+        self._running = not (terminated or truncated)
+        return self._timestep(obs, rewards, terminated, truncated)
+
+    def close(self) -> None:
+        self.env.close()

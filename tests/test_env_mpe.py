@@ -1,0 +1,165 @@
+"""The MPE simple_spread adapter on the real environment: specs, whole random episodes (a
+truncation at 25, never a termination), seeding, the [-1, 1] -> Box(0, 1) map, refused arguments."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import mpe2  # noqa: E402,F401  (a core dependency: a missing install must fail, not skip)
+
+from recipe.envs.base import TimeStep  # noqa: E402
+from recipe.envs.mpe import SimpleSpread  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _tmp_cwd(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+
+
+def record_steps(env: SimpleSpread, monkeypatch) -> list:
+    """Wrap the real env's step to keep what went in and what came out."""
+    calls, original = [], env.env.step
+
+    def step(actions):
+        sent = {k: np.array(v) for k, v in actions.items()}
+        out = original(actions)
+        calls.append({"actions": sent, "out": out, "agents_after": list(env.env.agents), "state": np.array(env.env.state())})
+        return out
+
+    monkeypatch.setattr(env.env, "step", step)
+    return calls
+
+
+def random_actions(env: SimpleSpread, rng: np.random.Generator, legal: np.ndarray | None = None) -> np.ndarray:
+    n, a = env.spec.n_agents, env.spec.action_dim
+    if env.spec.discrete:
+        legal = np.ones((n, a), bool) if legal is None else legal
+        return np.array([rng.choice(np.flatnonzero(legal[i])) for i in range(n)])
+    return rng.uniform(-1, 1, (n, a)).astype(np.float32)
+
+
+def check_timestep(ts: TimeStep, env: SimpleSpread) -> None:
+    spec = env.spec
+    assert ts.obs.shape == (spec.n_agents, spec.obs_dim) and ts.obs.dtype == np.float32
+    assert ts.state.shape == (spec.state_dim,) and ts.state.dtype == np.float32
+    assert ts.legal.shape == (spec.n_agents, spec.action_dim) and ts.legal.dtype == np.bool_ and ts.legal.all()
+    assert ts.rewards.shape == (spec.n_agents,) and ts.rewards.dtype == np.float32
+    assert np.isfinite(ts.obs).all() and np.isfinite(ts.state).all() and np.isfinite(ts.rewards).all()
+    assert isinstance(ts.terminated, bool) and isinstance(ts.truncated, bool)
+    for i, d in enumerate(spec.obs_dims):
+        assert (ts.obs[i, d:] == 0).all()
+
+
+@pytest.mark.parametrize("continuous", [True, False], ids=["continuous", "discrete"])
+def test_spec(continuous):
+    env = SimpleSpread(continuous=continuous)
+    s = env.spec
+    assert (s.n_agents, s.obs_dims, s.state_dim, s.action_dim, s.discrete, s.episode_limit) == (
+        3, (18, 18, 18), 54, 5, not continuous, 25)
+    assert env.agents == list(env.env.possible_agents) == ["agent_0", "agent_1", "agent_2"]
+    space = env.env.action_space("agent_0")
+    if continuous:
+        assert space.shape == (5,) and (space.low == 0).all() and (space.high == 1).all()
+    else:
+        assert space.n == 5
+    env.close()
+
+
+def test_other_sizes():
+    env = SimpleSpread(n_agents=4, max_cycles=7)
+    assert env.spec.n_agents == 4 and env.spec.episode_limit == 7
+    assert env.spec.state_dim == sum(env.spec.obs_dims)  # state() is every agent's observation
+    ts, steps = env.reset(seed=0), 0
+    while not ts.last:
+        ts, steps = env.step(random_actions(env, np.random.default_rng(steps))), steps + 1
+        check_timestep(ts, env)
+    assert steps == 7 and ts.truncated and not ts.terminated
+    env.close()
+
+
+@pytest.mark.parametrize("continuous", [True, False], ids=["continuous", "discrete"])
+def test_random_episode(continuous, monkeypatch):
+    env = SimpleSpread(continuous=continuous)
+    calls = record_steps(env, monkeypatch)
+    rng = np.random.default_rng(0)
+    ts = env.reset(seed=0)
+    check_timestep(ts, env)
+    assert (ts.rewards == 0).all() and not ts.last
+    for t in range(1, 26):
+        ts = env.step(random_actions(env, rng, ts.legal))
+        check_timestep(ts, env)
+        obs, rewards, terms, truncs, _ = calls[-1]["out"]
+        assert not ts.terminated and not any(terms.values())  # simple_spread never terminates
+        assert ts.truncated == (t == 25) == any(truncs.values())
+        np.testing.assert_array_equal(ts.rewards, np.array([rewards[a] for a in env.agents], np.float32))
+        for i, a in enumerate(env.agents):
+            np.testing.assert_array_equal(ts.obs[i], obs[a])
+        np.testing.assert_array_equal(ts.state, calls[-1]["state"])
+        np.testing.assert_array_equal(ts.state, ts.obs.reshape(-1))  # state = the agents' observations
+        assert (ts.rewards < 0).all()  # minus distances (and collisions): never positive
+    assert calls[-1]["agents_after"] == []  # the env dropped its agents; the final observations remain
+    assert (np.abs(ts.obs).sum(axis=1) > 0).all()
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(random_actions(env, rng))
+    env.close()
+
+
+@pytest.mark.parametrize("continuous", [True, False], ids=["continuous", "discrete"])
+def test_seeded_reset(continuous):
+    env, other = SimpleSpread(continuous=continuous), SimpleSpread(continuous=continuous)
+    rng = np.random.default_rng(3)
+    actions = [random_actions(env, rng) for _ in range(5)]
+    a, b = env.reset(seed=11), other.reset(seed=11)
+    np.testing.assert_array_equal(a.obs, b.obs)
+    np.testing.assert_array_equal(a.state, b.state)
+    for u in actions:
+        a, b = env.step(u), other.step(u)
+        np.testing.assert_array_equal(a.obs, b.obs)
+        np.testing.assert_array_equal(a.rewards, b.rewards)
+    first = env.reset(seed=11).obs
+    np.testing.assert_array_equal(first, other.reset(seed=11).obs)
+    assert not np.array_equal(env.reset(seed=12).obs, first)
+    env.close()
+    other.close()
+
+
+def test_continuous_actions_map_to_box_bounds(monkeypatch):
+    env = SimpleSpread(continuous=True)
+    calls = record_steps(env, monkeypatch)
+    env.reset(seed=0)
+    for value, bound in ((-1.0, "low"), (1.0, "high")):
+        env.step(np.full((3, 5), value, np.float32))
+        for a in env.agents:
+            space, sent = env.env.action_space(a), calls[-1]["actions"][a]
+            assert sent.shape == space.shape and sent.dtype == space.dtype and space.contains(sent)
+            np.testing.assert_array_equal(sent, getattr(space, bound))
+    mid = env.env_actions(np.zeros((3, 5)))
+    assert all(np.allclose(v, 0.5) for v in mid.values())
+    assert all(np.allclose(v, 1.0) for v in env.env_actions(np.full((3, 5), 4.0)).values())  # clipped
+    with pytest.raises(ValueError, match="shape"):
+        env.env_actions(np.zeros((3, 4)))
+    env.close()
+
+
+def test_discrete_actions_pass_through(monkeypatch):
+    env = SimpleSpread(continuous=False)
+    calls = record_steps(env, monkeypatch)
+    env.reset(seed=0)
+    env.step(np.array([0, 2, 4]))
+    assert calls[-1]["actions"] == {"agent_0": 0, "agent_1": 2, "agent_2": 4}
+    for bad in (np.array([0, 1, 5]), np.array([-1, 0, 0]), np.array([0.5, 1, 2]), np.array([0, 1])):
+        with pytest.raises(ValueError, match="ints"):
+            env.step(bad)
+    env.close()
+
+
+@pytest.mark.parametrize("kwargs,bad", [
+    ({"n_agents": 0}, "n_agents"),
+    ({"max_cycles": 0}, "max_cycles"),
+    ({"n_agents": 2.5}, "n_agents"),
+    ({"local_ratio": 1.5}, "local_ratio"),
+])
+def test_bad_arguments_are_refused(kwargs, bad):
+    with pytest.raises(ValueError, match=bad):
+        SimpleSpread(**kwargs)
