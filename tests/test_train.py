@@ -81,6 +81,7 @@ def test_command_line_train_json_and_parquet(tmp_path):
     assert np.asarray(summary["q_tot_matrices"]).shape == (3, 2, 2)
     table = pq.read_table(out)
     assert table.num_rows == 1 and table.column("run_id")[0].as_py() == summary["run_id"]
+    assert table.column("eval_return_mean")[0].as_py() == summary["eval_return_mean"]
     assert json.loads(table.schema.metadata[b"recipe.config"])["decomposition"] == "mix"
 
 
@@ -102,3 +103,13 @@ def test_dataset_with_wrong_shapes_is_refused_naming_the_field():
     illegal = {**steps, "legal": np.zeros_like(steps["legal"])}
     with pytest.raises(ValueError, match="not legal"):
         OfflineData.from_steps(illegal)
+
+
+def test_parquet_keeps_columns_that_only_evaluation_rows_have(tmp_path):
+    from recipe.io import write_run_parquet
+
+    result = train(_quick())  # rows at 20 (no eval), 30 (eval), 40, 60 (eval)
+    table = pq.read_table(write_run_parquet(result, tmp_path / "r.parquet"))
+    assert table.column("step").to_pylist() == [20, 30, 40, 60]
+    evals = table.column("eval_return_mean").to_pylist()
+    assert evals[0] is None and evals[1] is not None and evals[3] is not None

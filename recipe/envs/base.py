@@ -52,6 +52,42 @@ class MultiAgentEnv(ABC):
         pass
 
 
+class ParallelEnvAdapter(MultiAgentEnv):
+    """reset/step/close over a PettingZoo parallel env `self.env`; subclasses turn our actions
+    into the env's (`env_actions`) and the env's outputs into a TimeStep (`_timestep`)."""
+
+    env: object
+    _running = False
+
+    def env_actions(self, actions: np.ndarray) -> dict:
+        raise NotImplementedError
+
+    def _timestep(self, obs: dict, rewards: dict | None = None, terminated: bool = False, truncated: bool = False) -> TimeStep:
+        raise NotImplementedError
+
+    def reset(self, seed: int | None = None) -> TimeStep:
+        obs, _ = self.env.reset(seed=None if seed is None else int(seed))
+        self._running = True
+        return self._timestep(obs)
+
+    def step(self, actions: np.ndarray) -> TimeStep:
+        if not self._running:
+            raise RuntimeError(f"{self!r}: call reset() before step() (and again after the episode ends)")
+        obs, rewards, terms, truncs, _ = self.env.step(self.env_actions(actions))
+        terminated, truncated = any(terms.values()), any(truncs.values())
+        # After a terminal step env.agents is empty, but obs still holds every agent's final observation.
+        self._running = not (terminated or truncated)
+        return self._timestep(obs, rewards, terminated, truncated)
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def to_box(actions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Actions in [-1, 1] (clipped) -> linearly into [low, high]."""
+    return low + (np.clip(actions, -1.0, 1.0) + 1.0) * 0.5 * (high - low)
+
+
 def pad_observations(per_agent: list[np.ndarray], obs_dim: int) -> np.ndarray:
     """Per-agent observations of different sizes -> [N, obs_dim] float32, zero padded."""
     out = np.zeros((len(per_agent), obs_dim), dtype=np.float32)

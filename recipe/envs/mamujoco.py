@@ -19,7 +19,7 @@ import logging
 
 import numpy as np
 
-from recipe.envs.base import EnvSpec, MultiAgentEnv, TimeStep, pad_observations
+from recipe.envs.base import EnvSpec, ParallelEnvAdapter, TimeStep, pad_observations, to_box
 
 # The paper's tasks: name -> (scenario, agent_conf).
 PAPER_TASKS: dict[str, tuple[str, str]] = {
@@ -73,7 +73,7 @@ def _check_names(scenario: str, agent_conf: str) -> None:
         ) from None
 
 
-class MaMuJoCo(MultiAgentEnv):
+class MaMuJoCo(ParallelEnvAdapter):
     """`MaMuJoCo("Ant", "2x4")`; extra keyword arguments go to `mamujoco_v1.parallel_env` (e.g.
     `gym_env=gymnasium.make("Ant-v4")`, `local_categories=...` for v4 bodies)."""
 
@@ -106,7 +106,6 @@ class MaMuJoCo(MultiAgentEnv):
             episode_limit=int(limit or DEFAULT_EPISODE_LIMIT),
         )
         self._legal = np.ones((self.spec.n_agents, self.spec.action_dim), dtype=bool)
-        self._running = False
 
     def __repr__(self) -> str:
         return f"MaMuJoCo({self.scenario!r}, {self.agent_conf!r}, agent_obsk={self.agent_obsk})"
@@ -119,12 +118,7 @@ class MaMuJoCo(MultiAgentEnv):
             raise ValueError(f"{self!r}: actions must have shape {(n, dim)}, got {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError(f"{self!r}: actions must be finite, got {a}")
-        a = np.clip(a, -1.0, 1.0)
-        out = {}
-        for i, agent in enumerate(self.agents):
-            lo, hi = self._low[i], self._high[i]
-            out[agent] = (lo + (a[i, : self.action_dims[i]] + 1.0) * 0.5 * (hi - lo)).astype(np.float32)
-        return out
+        return {agent: to_box(a[i, : self.action_dims[i]], self._low[i], self._high[i]).astype(np.float32) for i, agent in enumerate(self.agents)}
 
     def _timestep(self, obs: dict, rewards: dict | None = None, terminated: bool = False, truncated: bool = False) -> TimeStep:
         n = self.spec.n_agents
@@ -137,20 +131,3 @@ class MaMuJoCo(MultiAgentEnv):
             terminated=bool(terminated),
             truncated=bool(truncated),
         )
-
-    def reset(self, seed: int | None = None) -> TimeStep:
-        obs, _ = self.env.reset(seed=None if seed is None else int(seed))
-        self._running = True
-        return self._timestep(obs)
-
-    def step(self, actions: np.ndarray) -> TimeStep:
-        if not self._running:
-            raise RuntimeError(f"{self!r}: call reset() before step() (and again after the episode ends)")
-        obs, rewards, terms, truncs, _ = self.env.step(self.env_actions(actions))
-        terminated, truncated = any(terms.values()), any(truncs.values())
-        # After a terminal step env.agents is empty, but obs still holds every agent's final observation.
-        self._running = not (terminated or truncated)
-        return self._timestep(obs, rewards, terminated, truncated)
-
-    def close(self) -> None:
-        self.env.close()

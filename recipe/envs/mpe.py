@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from recipe.envs.base import EnvSpec, MultiAgentEnv, TimeStep, pad_observations
+from recipe.envs.base import EnvSpec, ParallelEnvAdapter, TimeStep, pad_observations, to_box
 
 
-class SimpleSpread(MultiAgentEnv):
+class SimpleSpread(ParallelEnvAdapter):
     def __init__(self, continuous: bool = True, n_agents: int = 3, max_cycles: int = 25, local_ratio: float = 0.5) -> None:
         from mpe2 import simple_spread_v3
 
@@ -46,7 +46,6 @@ class SimpleSpread(MultiAgentEnv):
             episode_limit=self.max_cycles,
         )
         self._legal = np.ones((self.spec.n_agents, self.spec.action_dim), dtype=bool)
-        self._running = False
 
     def __repr__(self) -> str:
         return f"SimpleSpread(continuous={self.continuous}, n_agents={self.n_agents}, max_cycles={self.max_cycles})"
@@ -64,7 +63,7 @@ class SimpleSpread(MultiAgentEnv):
         a = a.astype(np.float64)
         if a.shape != (n, dim) or not np.isfinite(a).all():
             raise ValueError(f"{self!r}: actions must be finite with shape {(n, dim)}, got shape {a.shape}")
-        scaled = self._low + (np.clip(a, -1.0, 1.0) + 1.0) * 0.5 * (self._high - self._low)
+        scaled = to_box(a, self._low, self._high)
         return {agent: scaled[i].astype(np.float32) for i, agent in enumerate(self.agents)}
 
     def _timestep(self, obs: dict, rewards: dict | None = None, terminated: bool = False, truncated: bool = False) -> TimeStep:
@@ -81,19 +80,3 @@ class SimpleSpread(MultiAgentEnv):
             terminated=bool(terminated),
             truncated=bool(truncated),
         )
-
-    def reset(self, seed: int | None = None) -> TimeStep:
-        obs, _ = self.env.reset(seed=None if seed is None else int(seed))
-        self._running = True
-        return self._timestep(obs)
-
-    def step(self, actions: np.ndarray) -> TimeStep:
-        if not self._running:
-            raise RuntimeError(f"{self!r}: call reset() before step() (and again after the episode ends)")
-        obs, rewards, terms, truncs, _ = self.env.step(self.env_actions(actions))
-        terminated, truncated = any(terms.values()), any(truncs.values())
-        self._running = not (terminated or truncated)
-        return self._timestep(obs, rewards, terminated, truncated)
-
-    def close(self) -> None:
-        self.env.close()
