@@ -141,3 +141,17 @@ def test_missing_jaxmarl_message(monkeypatch):
     monkeypatch.setitem(__import__("sys").modules, "jaxmarl", None)  # as if not installed
     with pytest.raises(ImportError, match=r"pip install -e '\.\[smax\]'"):
         SMAX("3m")
+
+
+def test_online_training_on_smax_acts_only_legally():
+    """The trainer end to end on a real SMAX map: exploration and evaluation go through the legal
+    masks (the adapter raises on an illegal action, which would end the run as failed)."""
+    from recipe.config import RunConfig
+    from recipe.train import train
+
+    cfg = RunConfig(task="3m", mode="online", decomposition="mix", hidden_dim=16, hidden_layers=1, batch_sequences=4,
+                    sequence_length=4, num_updates=40, learning_starts=40, log_every=20, eval_every=40, eval_episodes=2,
+                    exploration_noise=0.5, device="cpu")
+    result = train(cfg)
+    assert result.status == "ok", result.error
+    assert result.summary()["eval_return_mean"] is not None

@@ -1,0 +1,58 @@
+"""Every task through the command line and the trainer: `recipe env info`, online runs with
+evaluation statistics and normalized scores, and clear errors where a task has no dataset."""
+
+import json
+import subprocess
+
+import pytest
+from pydantic import ValidationError
+
+from recipe.config import RunConfig
+from recipe.scores import normalized_score
+from recipe.train import train
+from tests.test_train import _recipe
+
+
+def test_env_info_reports_per_agent_sizes_and_a_random_return():
+    proc = subprocess.run([*_recipe(), "env", "info", "3hopper", "--json"], capture_output=True, text=True, timeout=120, check=True)
+    info = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert info["obs_dims"] == [8, 9, 8] and info["obs_dim"] == 9
+    assert (info["agents"], info["state_dim"], info["action_dim"], info["discrete"], info["episode_limit"]) == (3, 11, 1, False, 1000)
+    assert isinstance(info["random_return"], float)
+
+
+def test_env_info_refuses_an_unknown_task():
+    proc = subprocess.run([*_recipe(), "env", "info", "2antt"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "did you mean '2ant'" in proc.stderr
+
+
+TINY = dict(hidden_dim=16, hidden_layers=1, batch_sequences=4, sequence_length=4, num_updates=30, learning_starts=40,
+            log_every=15, eval_every=30, eval_episodes=2, device="cpu")
+
+
+@pytest.mark.parametrize("task", ["3hopper", "simple_spread", "simple_spread_discrete", "mamujoco:Walker2d:2x3"])
+def test_online_runs_on_real_environments_with_evaluation(task, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo may write MUJOCO_LOG.TXT into the working directory
+    result = train(RunConfig(task=task, mode="online", decomposition="mix", **TINY))
+    assert result.status == "ok", result.error
+    summary = result.summary()
+    for key in ("eval_return_mean", "eval_return_std", "eval_return_min", "eval_return_max"):
+        assert summary[key] is not None
+    if task in ("3hopper", "simple_spread"):
+        assert summary["eval_normalized_mean"] == pytest.approx(normalized_score(task, summary["eval_return_mean"]))
+    else:
+        assert "eval_normalized_mean" not in summary
+
+
+def test_normalized_score_uses_the_paper_references():
+    assert normalized_score("2ant", 2124.15) == pytest.approx(1.0)
+    assert normalized_score("6halfcheetah", -198.76) == pytest.approx(0.0)
+    assert normalized_score("simple_spread", (159.8 + 516.8) / 2) == pytest.approx(0.5)
+    assert normalized_score("two_step_game", 8.0) is None
+
+
+def test_offline_mode_without_a_dataset_is_refused_clearly():
+    with pytest.raises(ValidationError, match="task '2ant' has no offline dataset yet; use mode=online"):
+        RunConfig(task="2ant")
+    with pytest.raises(ValidationError, match="unknown task"):
+        RunConfig(task="4ant")
