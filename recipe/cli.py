@@ -109,6 +109,69 @@ def cmd_env_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _dataset_info(target: str) -> dict:
+    """Statistics of a built name TASK/QUALITY, one of our dataset folders, or a vault quality folder."""
+    from pathlib import Path
+
+    from recipe.data.store import is_dataset, load_meta
+
+    path = Path(target)
+    if ".vlt" in path.parts[:-1] or target.rstrip("/").endswith(".vlt"):
+        from recipe.data.vault import vault_info
+
+        return vault_info(target)
+    if not is_dataset(path):
+        from recipe.data.build import build
+        from recipe.tasks import get_task
+
+        task_name, sep, quality = target.rpartition("/")
+        if not sep:
+            raise ValueError(f"'{target}' is neither a dataset folder nor a name TASK/QUALITY")
+        path = build(task_name, quality, get_task(task_name).make_env)
+    meta = load_meta(path)
+    shapes = meta["shapes"]
+    return {"path": str(path), "agents": shapes["obs"][1], "obs_dim": shapes["obs"][2], "action_dim": shapes["actions"][2],
+            "state_dim": shapes["state"][1], "discrete": meta.get("environment", {}).get("discrete"),
+            **{k: meta[k] for k in ("transitions", "episodes", "episode_return_mean", "episode_return_min", "episode_return_max",
+                                    "episode_length_mean", "checksum", "task", "quality", "source") if k in meta}}
+
+
+def cmd_data(args: argparse.Namespace) -> int:
+    try:
+        if args.data_command == "list":
+            from recipe.data.build import dataset_path, qualities
+            from recipe.data.download import DATASETS
+            from recipe.data.store import is_dataset
+            from recipe.tasks import _FACTORIES
+
+            print("built by marl-recipe (recipe data build TASK QUALITY; * = in the cache):")
+            for task in sorted(_FACTORIES):
+                names = [q + ("*" if is_dataset(dataset_path(task, q)) else "") for q in qualities(task)]
+                if names:
+                    print(f"  {task:<24} {' '.join(names)}")
+            print("published OG-MARL datasets (recipe data download NAME):")
+            for name in sorted(DATASETS):
+                print(f"  {name}")
+        elif args.data_command == "build":
+            from recipe.data.build import build
+            from recipe.tasks import get_task
+
+            path = build(args.task, args.quality, get_task(args.task).make_env, force=args.force)
+            print(json.dumps(_dataset_info(str(path))))
+        elif args.data_command == "download":
+            from recipe.data.build import cache_dir
+            from recipe.data.download import download
+
+            print(download(args.name, args.cache or cache_dir() / "og-marl"))
+        elif args.data_command == "info":
+            info = _dataset_info(args.target)
+            print(json.dumps(info) if args.json else "\n".join(f"{k:>20}: {v}" for k, v in info.items()))
+    except (ValueError, FileNotFoundError, ImportError, OSError) as exc:
+        print(f"recipe data {args.data_command}: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="recipe", description="Offline multi-agent RL: the paper's design space as one trainer.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -134,6 +197,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_env_info)
+
+    p = sub.add_parser("data", help="datasets: list, build, download, info")
+    data_sub = p.add_subparsers(dest="data_command", required=True)
+    data_sub.add_parser("list", help="built tiers per task and the published OG-MARL datasets")
+    p = data_sub.add_parser("build", help="build TASK QUALITY from its committed behaviour policies into the cache")
+    p.add_argument("task")
+    p.add_argument("quality")
+    p.add_argument("--force", action="store_true", help="rebuild even if cached")
+    p = data_sub.add_parser("download", help="download a published OG-MARL dataset, e.g. omiga/mamujoco/2ant")
+    p.add_argument("name")
+    p.add_argument("--cache", help="cache folder (default: $RECIPE_DATA_DIR/og-marl)")
+    p = data_sub.add_parser("info", help="statistics of TASK/QUALITY, a dataset folder or a vault folder .../<scenario>.vlt/<quality>")
+    p.add_argument("target", metavar="PATH_OR_NAME")
+    p.add_argument("--json", action="store_true")
+    for p in data_sub.choices.values():
+        p.set_defaults(func=cmd_data)
 
     args = parser.parse_args(argv)
     return args.func(args)

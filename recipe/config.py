@@ -28,7 +28,7 @@ Mode = Literal["offline", "online", "offline_to_online"]
 DEFAULT_NORMALIZATION: dict[str, str] = {"mix": "svn", "cen": "actor", "vdn": "actor", "dec": "actor"}
 
 # Fields that say how a run is executed, not what it computes: left out of run_id.
-EXECUTION_FIELDS = frozenset({"device", "checkpoint_dir"})
+EXECUTION_FIELDS = frozenset({"device", "checkpoint_dir", "policy_every", "policy_dir"})
 ONLINE_FIELDS = ("env_steps_per_update", "learning_starts", "exploration_noise", "buffer_capacity")
 
 
@@ -118,6 +118,10 @@ class RunConfig(BaseModel):
     """Save a resumable checkpoint every N updates (0: never)."""
     checkpoint_dir: str = ""
     """Folder of checkpoints (<run_id>.pt); a run resumes from its checkpoint there."""
+    policy_every: int = Field(0, ge=0)
+    """Save the actor as a behaviour policy (policy_dir/actor_<step>.pt) every N updates (0: never)."""
+    policy_dir: str = ""
+    """Folder of saved behaviour policies."""
 
     @model_validator(mode="before")
     @classmethod
@@ -138,9 +142,9 @@ class RunConfig(BaseModel):
         if not merged.get("dataset"):
             merged["dataset"] = task.default_dataset
         needs_data = merged.get("mode", "offline") != "online"
-        if needs_data and not task.datasets:
-            raise ValueError(f"dataset: task '{task.name}' has no offline dataset yet; use mode=online")
-        if needs_data and merged["dataset"] not in task.datasets:
+        if needs_data and not task.datasets and not merged["dataset"]:
+            raise ValueError(f"dataset: task '{task.name}' has no offline dataset yet; build one (`recipe data build`), give a dataset path, or use mode=online")
+        if needs_data and not task.accepts_dataset(str(merged["dataset"])):
             close = difflib.get_close_matches(str(merged["dataset"]), task.datasets, n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
             raise ValueError(

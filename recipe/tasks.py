@@ -14,7 +14,10 @@ import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from pathlib import Path
+
 from recipe.data.offline import OfflineData
+from recipe.data.store import is_dataset, load_dataset
 from recipe.envs.base import EnvSpec, MultiAgentEnv
 
 
@@ -38,10 +41,52 @@ class Task:
         finally:
             env.close()
 
+    def accepts_dataset(self, name: str) -> bool:
+        """A quality of this task, `<task>/<quality>`, or a dataset folder (ours or a vault's quality)."""
+        return _quality(self.name, name) in self.datasets or is_dataset(name) or ".vlt" in Path(name).parts[:-1]
+
     def dataset(self, name: str) -> OfflineData:
-        if self.load_dataset is None or name not in self.datasets:
-            raise ValueError(f"dataset: task '{self.name}' has no dataset '{name}'; allowed: {', '.join(self.datasets) or 'none yet'}")
-        return self.load_dataset(name)
+        quality = _quality(self.name, name)
+        if quality in self.datasets and self.load_dataset is not None:
+            return self.load_dataset(quality)
+        if is_dataset(name):
+            steps, meta = load_dataset(name)
+        elif ".vlt" in Path(name).parts[:-1] or str(name).rstrip("/").endswith(".vlt"):
+            from recipe.data.vault import read_vault
+
+            steps, meta = read_vault(name)
+        else:
+            raise ValueError(f"dataset: task '{self.name}' has no dataset '{name}'; allowed: {', '.join(self.datasets) or 'none yet'}, or a dataset path")
+        return OfflineData.from_steps(steps, meta)
+
+
+def _quality(task: str, name: str) -> str:
+    prefix = f"{task}/"
+    return name[len(prefix):] if name.startswith(prefix) else name
+
+
+def _built(name: str, make_env: Callable[[], MultiAgentEnv]) -> Callable[[str], OfflineData]:
+    """Load a built tier (building it into the cache on first use); its scores use the tiers' own
+    reference (the paper's rule) under the key `<task>@recipe`."""
+
+    def load(quality: str) -> OfflineData:
+        from recipe.data.build import build, reference
+        from recipe.scores import register_reference
+
+        steps, meta = load_dataset(build(name, quality, make_env))
+        ref = reference(name, make_env)
+        if ref is not None:
+            register_reference(f"{name}@recipe", *ref, source="marl-recipe built tiers (medium_replay min, expert max)")
+            meta["reference_key"] = f"{name}@recipe"
+        return OfflineData.from_steps(steps, meta)
+
+    return load
+
+
+def _env_task(name: str, make_env: Callable[[], MultiAgentEnv]) -> Task:
+    from recipe.data.build import qualities
+
+    return Task(name=name, make_env=make_env, load_dataset=_built(name, make_env), datasets=qualities(name))
 
 
 def _two_step_game(name: str) -> Task:
@@ -75,19 +120,19 @@ def _mamujoco(name: str) -> Task:
         if len(parts) != 3 or not all(parts[1:]):
             raise ValueError(f"task: '{name}' should look like mamujoco:<Scenario>:<agent_conf>, e.g. mamujoco:Walker2d:2x3")
         scenario, agent_conf = parts[1], parts[2]
-    return Task(name=name, make_env=functools.partial(MaMuJoCo, scenario, agent_conf))
+    return _env_task(name, functools.partial(MaMuJoCo, scenario, agent_conf))
 
 
 def _simple_spread(name: str) -> Task:
     from recipe.envs.mpe import SimpleSpread
 
-    return Task(name=name, make_env=functools.partial(SimpleSpread, continuous=name == "simple_spread"))
+    return _env_task(name, functools.partial(SimpleSpread, continuous=name == "simple_spread"))
 
 
 def _smax(name: str) -> Task:
     from recipe.envs.smax import SMAX
 
-    return Task(name=name, make_env=functools.partial(SMAX, name))
+    return _env_task(name, functools.partial(SMAX, name))
 
 
 _FACTORIES: dict[str, Callable[[str], Task]] = {

@@ -28,6 +28,7 @@ from recipe.data.offline import OfflineData
 from recipe.data.replay import ReplayBuffer
 from recipe.evaluate import evaluate
 from recipe.online import Collector
+from recipe.policy import save_policy
 from recipe.provenance import provenance
 from recipe.tasks import Task, get_task
 
@@ -77,6 +78,17 @@ def phases(cfg: RunConfig) -> list[tuple[str, int]]:
     raise ValueError(f"mode: '{cfg.mode}'")
 
 
+def check_dataset_matches(data: OfflineData, task: Task) -> None:
+    """A dataset from another environment configuration would train and evaluate nonsense."""
+    spec = task.spec
+    sizes = {"agents": (data.obs.shape[1], spec.n_agents), "obs_dim": (data.obs.shape[2], spec.obs_dim),
+             "state_dim": (data.state.shape[1], spec.state_dim), "action_dim": (data.actions.shape[2], spec.action_dim)}
+    wrong = [f"{k} {d} (dataset) vs {e} (environment)" for k, (d, e) in sizes.items() if d != e]
+    if wrong:
+        raise ValueError(f"dataset {data.metadata.get('source', '')} {data.metadata.get('quality', '')} does not match task "
+                         f"'{task.name}': {'; '.join(wrong)}")
+
+
 def _diverged(row: dict[str, Any], bound: float) -> bool:
     values = (row.get("loss", 0.0), row.get("grad_norm", 0.0), row.get("q_tot_abs_max", 0.0))
     return not all(math.isfinite(v) for v in values) or row.get("q_tot_abs_max", 0.0) > bound
@@ -115,7 +127,9 @@ class _Run:
 
     def start_online(self) -> None:
         cfg = self.cfg
-        self.buffer = ReplayBuffer(self.task.spec, cfg.buffer_capacity, self.device)
+        online_updates = cfg.num_updates if cfg.mode == "online" else cfg.online_updates
+        needed = cfg.learning_starts + online_updates * cfg.env_steps_per_update  # no bigger than the run can fill
+        self.buffer = ReplayBuffer(self.task.spec, min(cfg.buffer_capacity, needed), self.device)
         self.collector = Collector(self.task.make_env(), self.agent.actor, self.buffer, cfg.exploration_noise, seed=cfg.seed * 100_003 + 7, device=self.device)
 
     def checkpoint(self, phase: str) -> dict:
@@ -155,6 +169,8 @@ def train(cfg: RunConfig, *, data: OfflineData | None = None, progress: bool = F
     plan = phases(cfg)
     if data is None and plan[0][0] == "offline":
         data = task.dataset(cfg.dataset)
+    if data is not None:
+        check_dataset_matches(data, task)
     run = _Run(cfg, task, data.to(device) if data is not None else None, device)
     ckpt = checkpoint_path(cfg)
     resumed_phase = run.restore(torch.load(ckpt, weights_only=True, map_location=device)) if ckpt and ckpt.exists() else None
@@ -197,6 +213,8 @@ def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> st
         run.step += 1
         window_steps += 1
         step, last = run.step, run.step == end
+        if cfg.policy_dir and cfg.policy_every and step % cfg.policy_every == 0:
+            save_policy(Path(cfg.policy_dir) / f"actor_{step:08d}.pt", agent.actor, run.task.spec, cfg.task, cfg.hidden_dim, cfg.hidden_layers, step)
         if ckpt and cfg.checkpoint_every and step % cfg.checkpoint_every == 0:
             checkpoint_due = True
         log, do_eval = step % cfg.log_every == 0 or last, step % cfg.eval_every == 0 or last
@@ -214,7 +232,8 @@ def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> st
                 run.rows.append(row)
                 return "diverged"
             if do_eval:
-                row.update(evaluate(run.eval_env, agent.actor, cfg.eval_episodes, seed=cfg.seed * 100_003, device=run.device, task=cfg.task))
+                score_key = run.data.metadata.get("reference_key", cfg.task) if run.data is not None else cfg.task
+                row.update(evaluate(run.eval_env, agent.actor, cfg.eval_episodes, seed=cfg.seed * 100_003, device=run.device, task=score_key))
             run.rows.append(row)
             bar.update(window_steps)
             bar.set_postfix({"q": f"{row['q_tot_mean']:.3g}", "td": f"{row['td_loss_raw']:.3g}", **({"ret": f"{row['eval_return_mean']:.4g}"} if do_eval else {})})

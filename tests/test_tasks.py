@@ -52,7 +52,7 @@ def test_normalized_score_uses_the_paper_references():
 
 
 def test_offline_mode_without_a_dataset_is_refused_clearly():
-    with pytest.raises(ValidationError, match="task '2ant' has no offline dataset yet; use mode=online"):
-        RunConfig(task="2ant")
+    with pytest.raises(ValidationError, match="task .mamujoco:Walker2d:2x3. has no offline dataset yet; build one"):
+        RunConfig(task="mamujoco:Walker2d:2x3")
     with pytest.raises(ValidationError, match="unknown task"):
         RunConfig(task="4ant")

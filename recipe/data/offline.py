@@ -20,8 +20,21 @@ from recipe.batch import Batch
 STEP_FIELDS = ("obs", "state", "actions", "legal", "rewards", "terminated", "truncated")
 
 
-def _check_shapes(steps: dict[str, np.ndarray]) -> None:
+def steps_checksum(steps: dict[str, np.ndarray]) -> str:
+    """sha256 over every step field's name, shape, dtype and bytes."""
+    digest = hashlib.sha256()
+    for key in STEP_FIELDS:
+        array = np.ascontiguousarray(steps[key])
+        digest.update(f"{key}{array.shape}{array.dtype.str}".encode())
+        digest.update(array.tobytes())
+    return digest.hexdigest()
+
+
+def check_steps(steps: dict[str, np.ndarray]) -> None:
     """obs [T, N, O], state [T, S], actions and legal [T, N, A], rewards [T, N], flags [T]."""
+    missing = [k for k in STEP_FIELDS if k not in steps]
+    if missing:
+        raise ValueError(f"dataset is missing fields: {', '.join(missing)}")
     shapes = {k: np.shape(steps[k]) for k in STEP_FIELDS}
     ranks = {"obs": 3, "state": 2, "actions": 3, "legal": 3, "rewards": 2, "terminated": 1, "truncated": 1}
     for key, rank in ranks.items():
@@ -52,10 +65,7 @@ class OfflineData:
 
     @classmethod
     def from_steps(cls, steps: dict[str, np.ndarray], metadata: dict | None = None) -> OfflineData:
-        missing = [k for k in STEP_FIELDS if k not in steps]
-        if missing:
-            raise ValueError(f"dataset is missing fields: {', '.join(missing)}")
-        _check_shapes(steps)
+        check_steps(steps)
         terminated = np.asarray(steps["terminated"], dtype=bool)
         truncated = np.asarray(steps["truncated"], dtype=bool)
         t = len(terminated)
@@ -66,11 +76,6 @@ class OfflineData:
         can_sample = ~ends | terminated
         if not can_sample.any():
             raise ValueError("dataset has no transition with a next observation")
-        digest = hashlib.sha256()
-        for key in STEP_FIELDS:
-            array = np.ascontiguousarray(steps[key])
-            digest.update(f"{key}{array.shape}{array.dtype.str}".encode())
-            digest.update(array.tobytes())
         return cls(
             obs=torch.as_tensor(steps["obs"], dtype=torch.float32),
             state=torch.as_tensor(steps["state"], dtype=torch.float32),
@@ -80,7 +85,7 @@ class OfflineData:
             terminated=torch.as_tensor(terminated, dtype=torch.float32),
             next_index=torch.as_tensor(next_index, dtype=torch.long),
             sample_positions=torch.as_tensor(index[can_sample], dtype=torch.long),
-            checksum=digest.hexdigest(),
+            checksum=steps_checksum(steps),
             metadata=dict(metadata or {}),
         )
 

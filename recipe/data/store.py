@@ -1,0 +1,69 @@
+"""Our on-disk dataset format: one folder per dataset, one `.npy` per step field (memory-mapped
+on load, so a multi-GB dataset is paged in as it is sampled) and `meta.json` with the metadata,
+the shapes and the sha256 checksum of the arrays. Written into a temporary folder and renamed,
+so a crash never leaves half a dataset."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from recipe.data.offline import STEP_FIELDS, check_steps, steps_checksum
+
+FORMAT = "marl-recipe-dataset/1"
+
+
+def episode_stats(steps: dict[str, np.ndarray]) -> dict[str, float]:
+    """Team return (mean over agents of their rewards, summed over the episode) per episode."""
+    ends = np.flatnonzero(np.asarray(steps["terminated"], bool) | np.asarray(steps["truncated"], bool))
+    team = np.asarray(steps["rewards"], np.float64).mean(-1)
+    bounds = np.concatenate([[0], ends + 1])
+    returns = np.array([team[a:b].sum() for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
+    lengths = np.diff(bounds)
+    if len(returns) == 0:
+        return {"episodes": 0, "transitions": int(len(team))}
+    return {"episodes": int(len(returns)), "transitions": int(len(team)), "episode_return_mean": float(returns.mean()),
+            "episode_return_std": float(returns.std()), "episode_return_min": float(returns.min()),
+            "episode_return_max": float(returns.max()), "episode_length_mean": float(lengths.mean())}
+
+
+def save_dataset(path: str | Path, steps: dict[str, np.ndarray], metadata: dict) -> dict:
+    path = Path(path)
+    check_steps(steps)
+    meta = {"format": FORMAT, **metadata, **episode_stats(steps), "checksum": steps_checksum(steps),
+            "shapes": {k: list(np.shape(steps[k])) for k in STEP_FIELDS}}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}."))
+    try:
+        for key in STEP_FIELDS:
+            np.save(tmp / f"{key}.npy", np.ascontiguousarray(steps[key]))
+        (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
+        if path.exists():
+            shutil.rmtree(path)
+        os.replace(tmp, path)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return meta
+
+
+def is_dataset(path: str | Path) -> bool:
+    return (Path(path) / "meta.json").is_file()
+
+
+def load_meta(path: str | Path) -> dict:
+    meta_file = Path(path) / "meta.json"
+    if not meta_file.is_file():
+        raise FileNotFoundError(f"{path}: not a marl-recipe dataset (no meta.json)")
+    return json.loads(meta_file.read_text())
+
+
+def load_dataset(path: str | Path, mmap: bool = True) -> tuple[dict[str, np.ndarray], dict]:
+    meta = load_meta(path)
+    steps = {k: np.load(Path(path) / f"{k}.npy", mmap_mode="r" if mmap else None) for k in STEP_FIELDS}
+    return steps, meta

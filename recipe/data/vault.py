@@ -1,0 +1,390 @@
+"""Read OG-MARL datasets stored as flashbax Vaults, without JAX or flashbax.
+
+A Vault quality folder `.../<scenario>.vlt/<quality>/` holds `metadata.json` and one tensorstore
+OCDBT key-value store. Every leaf of the recorded experience is a zarr v2 array in that store,
+named by its dotted path with a trailing dot (`observations.`, `infos.state.`, ...), declared
+(B, 10**13, ...) and valid only on [:, :vault_index], where `vault_index` is an int32 array of
+shape [1] in the same store. See /work/shared/notes/ogmarl-datasets.md.
+
+`read_vault` returns the step dict of recipe.data.offline (`OfflineData.from_steps(steps, meta)`):
+
+- Episodes are concatenated along T. A step ends its episode when *any* agent's terminal (or
+  truncation) flag is set there: OG-MARL's writers set them for all agents at once; `any` also
+  ends an episode where they disagree, and `metadata["mixed_end_steps"]` counts such steps.
+  A step flagged both terminal and truncated counts as terminated (no bootstrap).
+- B > 1 (OMAR's conversions, B = 5): the B rows are laid end to end along T. The last step of
+  every row is made to end an episode: if the Vault left it unfinished it is marked truncated,
+  so nothing bootstraps across rows and the cut episode is not taken for a terminal one.
+- state is `infos.state`; without it, the agents' observations concatenated ([T, N * O]).
+- Discrete actions (int indices) become one-hot over A = the number of `infos.legals` columns;
+  continuous actions are kept as they are, with legal all True. A recorded discrete action that
+  its legal mask forbids is made legal (counted in `metadata["legal_repaired"]`, with a warning).
+- A per-step `infos.mask` (zero-padding of sequences converted from OG-MARL's tfrecords) drops
+  the steps it marks 0.
+
+Episode statistics (return = mean over agents of their summed rewards; length in steps) are over
+the episodes the Vault itself ended; the pieces cut by a row end are counted separately.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+METADATA_FILE = "metadata.json"
+INDEX_ARRAY = "vault_index"
+REQUIRED = ("observations", "actions", "rewards", "terminals")
+OPTIONAL = ("truncations", "infos.state", "infos.legals", "infos.mask")
+
+__all__ = ["read_vault", "list_qualities", "vault_info", "episode_stats"]
+
+
+def _tensorstore():
+    try:
+        import tensorstore
+    except ImportError as error:
+        raise ImportError("reading OG-MARL Vaults needs tensorstore: pip install -e '.[vault]'") from error
+    return tensorstore
+
+
+# --- locating a quality folder ----------------------------------------------------------------
+
+
+def _is_vault_dir(path: Path) -> bool:
+    return path.name.endswith(".vlt")
+
+
+def list_qualities(vault_dir: str | os.PathLike) -> list[str]:
+    """The quality folders of a `<scenario>.vlt` folder, sorted (names are case- and hyphen-sensitive)."""
+    vault_dir = Path(vault_dir).expanduser()
+    if not _is_vault_dir(vault_dir):
+        raise ValueError(f"{vault_dir} is not a Vault folder (its name should end in '.vlt')")
+    if not vault_dir.is_dir():
+        raise FileNotFoundError(f"Vault folder {vault_dir} does not exist")
+    return sorted(p.name for p in vault_dir.iterdir() if p.is_dir() and not p.name.startswith("."))
+
+
+def _quality_dir(path: str | os.PathLike) -> Path:
+    """Check that `path` is `<...>/<scenario>.vlt/<quality>` and that it exists."""
+    path = Path(path).expanduser().absolute()
+    if _is_vault_dir(path):
+        if not path.is_dir():
+            raise FileNotFoundError(f"Vault folder {path} does not exist")
+        qualities = list_qualities(path)
+        raise ValueError(f"{path} is a Vault folder; give one of its qualities, {path}/<quality>, with quality one of: {', '.join(qualities) or '(none found)'}")
+    if not _is_vault_dir(path.parent):
+        if any(_is_vault_dir(p) for p in path.parents):
+            raise ValueError(f"{path} is not a quality folder: expected <scenario>.vlt/<quality>, the quality folder directly inside the '.vlt' folder")
+        hint = ""
+        if path.is_dir():
+            found = sorted(p.name for p in path.iterdir() if p.is_dir() and _is_vault_dir(p))
+            if found:
+                hint = f"; Vaults found in it: {', '.join(found)}"
+        raise ValueError(f"{path} is not inside a Vault folder: expected <scenario>.vlt/<quality>, a folder ending in '.vlt'{hint}")
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"Vault folder {path.parent} does not exist (looking for quality '{path.name}')")
+    if not path.is_dir():
+        qualities = list_qualities(path.parent)
+        close = [q for q in qualities if q.lower().replace("-", "").replace("_", "") == path.name.lower().replace("-", "").replace("_", "")]
+        hint = f" (did you mean '{close[0]}'? names are case- and hyphen-sensitive)" if close else ""
+        raise FileNotFoundError(f"quality '{path.name}' not found in {path.parent}{hint}; qualities there: {', '.join(qualities) or '(none)'}")
+    return path
+
+
+def _leaf_names(structure: dict, prefix: str = "") -> dict[str, str]:
+    """{'infos.state': 'infos.state.', ...}: the dotted path of each leaf and its array name."""
+    names = {}
+    for key, value in structure.items():
+        if isinstance(value, dict):
+            names.update(_leaf_names(value, f"{prefix}{key}."))
+        else:
+            names[f"{prefix}{key}"] = f"{prefix}{key}."
+    return names
+
+
+class _Vault:
+    """An opened quality folder: its metadata, its leaves' stores and the valid length."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = _quality_dir(path)
+        meta_path = self.path / METADATA_FILE
+        if not meta_path.is_file():
+            raise FileNotFoundError(f"quality folder {self.path} has no {METADATA_FILE}; is it a flashbax Vault?")
+        try:
+            self.metadata = json.loads(meta_path.read_text())
+        except json.JSONDecodeError as error:
+            raise ValueError(f"{meta_path} is not valid JSON: {error}") from error
+        version = self.metadata.get("version")
+        if not isinstance(version, (int, float)) or int(version) != 1:
+            raise ValueError(f"{meta_path}: Vault format version {version!r} is not supported (this reader knows 1.x)")
+        self.version = float(version)
+        structure = self.metadata.get("structure_shape")
+        if not isinstance(structure, dict):
+            raise ValueError(f"{meta_path} has no 'structure_shape' describing the Vault's leaves")
+        self.names = _leaf_names(structure)
+        for key in REQUIRED:
+            if key not in self.names:
+                raise ValueError(f"Vault {self.path} has no '{key}.' leaf (its metadata.json lists: {', '.join(sorted(self.names))})")
+        if not (self.path / "manifest.ocdbt").is_file():
+            raise FileNotFoundError(f"quality folder {self.path} has no OCDBT store (manifest.ocdbt missing)")
+        self._ts = _tensorstore()
+        self._context = self._ts.Context()
+        self._stores: dict[str, Any] = {}
+        index = self._open(INDEX_ARRAY, INDEX_ARRAY).read().result()
+        self.length = int(np.asarray(index).reshape(-1)[0])
+        if self.length <= 0:
+            raise ValueError(f"Vault {self.path} is empty (vault_index = {self.length})")
+        first = self.store("observations")
+        self.rows = int(first.shape[0])
+        if first.shape[1] < self.length:
+            raise ValueError(f"Vault {self.path}: vault_index {self.length} exceeds the 'observations.' array's time axis {first.shape[1]}")
+
+    def _spec(self, name: str) -> dict:
+        return {"driver": "zarr", "kvstore": {"driver": "ocdbt", "base": f"file://{self.path}", "path": name}}
+
+    def _open(self, key: str, name: str):
+        try:
+            return self._ts.open(self._spec(name), read=True, context=self._context).result()
+        except ValueError as error:
+            if "NOT_FOUND" in str(error):
+                raise ValueError(f"Vault {self.path} has no '{name}' array in its store (metadata.json lists leaf '{key}')") from error
+            raise ValueError(f"cannot open leaf '{name}' of Vault {self.path}: {error}") from error
+
+    def has(self, key: str) -> bool:
+        return key in self.names
+
+    def store(self, key: str):
+        if key not in self._stores:
+            self._stores[key] = self._open(key, self.names[key])
+        return self._stores[key]
+
+    def shape(self, key: str) -> tuple[int, ...]:
+        """The leaf's shape over the valid steps: (B, vault_index, ...)."""
+        shape = tuple(int(d) for d in self.store(key).shape)
+        return (shape[0], self.length, *shape[2:])
+
+    def dtype(self, key: str) -> np.dtype:
+        return np.dtype(self.store(key).dtype.numpy_dtype)
+
+    def read(self, *keys: str) -> dict[str, np.ndarray]:
+        """Whole leaves [:, :vault_index], read concurrently."""
+        for key in keys:
+            if self.shape(key)[0] != self.rows:
+                raise ValueError(f"Vault {self.path}: leaf '{self.names[key]}' has {self.shape(key)[0]} batch rows, 'observations.' has {self.rows}")
+        futures = {key: self.store(key)[:, : self.length].read() for key in keys}
+        return {key: np.asarray(future.result()) for key, future in futures.items()}
+
+
+# --- episodes ---------------------------------------------------------------------------------
+
+
+def _flags(leaves: dict[str, np.ndarray], rows: int, length: int) -> dict[str, Any]:
+    """terminated/truncated [B*T'] after padding removal, which steps were kept, and counts."""
+
+    def per_agent(key: str) -> np.ndarray:
+        if key not in leaves:
+            return np.zeros((rows, length, 1), bool)
+        return leaves[key].reshape(rows, length, -1) != 0
+
+    term, trunc = per_agent("terminals"), per_agent("truncations")
+    mixed = int(((term.any(-1) != term.all(-1)) | (trunc.any(-1) != trunc.all(-1))).sum())
+    terminated = term.any(-1)
+    truncated = trunc.any(-1) & ~terminated
+    valid = np.ones((rows, length), bool)
+    mask = leaves.get("infos.mask")
+    if mask is not None and mask.size == rows * length:  # one flag per step (not per agent)
+        valid = mask.reshape(rows, length) != 0
+    last = length - 1 - np.argmax(valid[:, ::-1], axis=1)  # last valid step of each row
+    row_end = np.zeros((rows, length), bool)
+    has_steps = valid.any(1)
+    row_end[np.flatnonzero(has_steps), last[has_steps]] = True
+    cut = row_end & ~(terminated | truncated)
+    keep = valid.reshape(-1)
+    return {
+        "terminated": terminated.reshape(-1)[keep],
+        "truncated": (truncated | cut).reshape(-1)[keep],
+        "cut": cut.reshape(-1)[keep],
+        "keep": keep,
+        "mixed_end_steps": mixed,
+        "padding_steps_dropped": int((~keep).sum()),
+    }
+
+
+def episode_stats(rewards: np.ndarray, terminated: np.ndarray, truncated: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per episode of a step dict: team return (mean over agents of summed rewards), length, and
+    whether the episode ended in the data (False for the last one when no flag closes it)."""
+    rewards = np.asarray(rewards, np.float64).reshape(len(terminated), -1)
+    ends = np.asarray(terminated, bool) | np.asarray(truncated, bool)
+    closed = ends[-1]
+    ends = ends.copy()
+    ends[-1] = True
+    end_index = np.flatnonzero(ends)
+    starts = np.concatenate([[0], end_index[:-1] + 1])
+    returns = np.add.reduceat(rewards.mean(-1), starts)
+    lengths = end_index - starts + 1
+    ended = np.ones(len(end_index), bool)
+    ended[-1] = closed
+    return returns, lengths, ended
+
+
+def _summary(rewards: np.ndarray, flags: dict[str, Any]) -> dict[str, Any]:
+    returns, lengths, _ = episode_stats(rewards, flags["terminated"], flags["truncated"])
+    ends = np.flatnonzero(flags["terminated"] | flags["truncated"])
+    finished = ~flags["cut"][ends]
+    chosen = finished if finished.any() else np.ones_like(finished)
+    return {
+        "transitions": int(len(flags["terminated"])),
+        "episodes": int(len(returns)),
+        "unfinished_episodes": int((~finished).sum()),
+        "terminated_episodes": int(flags["terminated"].sum()),
+        "episode_return_mean": float(returns[chosen].mean()),
+        "episode_return_min": float(returns[chosen].min()),
+        "episode_return_max": float(returns[chosen].max()),
+        "episode_length_mean": float(lengths[chosen].mean()),
+        "mixed_end_steps": flags["mixed_end_steps"],
+        "padding_steps_dropped": flags["padding_steps_dropped"],
+    }
+
+
+# --- actions ----------------------------------------------------------------------------------
+
+
+def _is_discrete(vault: _Vault) -> bool:
+    return np.issubdtype(vault.dtype("actions"), np.integer) or vault.has("infos.legals")
+
+
+def _actions(vault: _Vault, raw: np.ndarray, legals: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, int]:
+    """actions [T, N, A] float32, legal [T, N, A] bool, and how many legal entries were repaired."""
+    t, n = raw.shape[:2]
+    if not _is_discrete(vault):
+        actions = raw.astype(np.float32, copy=False)
+        if actions.ndim == 2:
+            actions = actions[..., None]
+        if actions.ndim != 3:
+            raise ValueError(f"Vault {vault.path}: 'actions.' has shape {vault.shape('actions')}, expected (B, T, N, A) or (B, T, N)")
+        return actions, np.ones(actions.shape, bool), 0
+    if legals is not None and raw.ndim == 3 and raw.shape[-1] > 1:  # stored one-hot already
+        legal = legals.reshape(raw.shape) != 0
+        if np.any((raw != 0) & (raw != 1)) or np.any(raw.sum(-1) != 1):
+            raise ValueError(f"Vault {vault.path}: 'actions.' of shape {vault.shape('actions')} with legal masks are neither indices nor one-hot")
+        return raw.astype(np.float32, copy=False), legal, 0
+    index = raw.reshape(t, n)
+    if not np.issubdtype(index.dtype, np.integer):
+        if np.any(index != np.round(index)):
+            raise ValueError(f"Vault {vault.path}: discrete 'actions.' hold non-integer values")
+    index = index.astype(np.int64)
+    if legals is not None:
+        legal = legals.reshape(t, n, -1) != 0
+        size = legal.shape[-1]
+    else:
+        size = int(index.max()) + 1
+        legal = np.ones((t, n, size), bool)
+    bad = (index < 0) | (index >= size)
+    if bad.any():
+        raise ValueError(f"Vault {vault.path}: {int(bad.sum())} discrete actions lie outside [0, {size}) (the number of legal-action columns)")
+    actions = np.zeros((t, n, size), np.float32)
+    np.put_along_axis(actions, index[..., None], 1.0, axis=-1)
+    taken = np.take_along_axis(legal, index[..., None], axis=-1)[..., 0]
+    repaired = int((~taken).sum())
+    if repaired:
+        warnings.warn(f"Vault {vault.path}: {repaired} agent-steps took an action their legal mask forbids; marked legal", stacklevel=3)
+        np.put_along_axis(legal, index[..., None], True, axis=-1)
+    return actions, legal, repaired
+
+
+# --- public API ---------------------------------------------------------------------------------
+
+
+def _describe(vault: _Vault) -> dict[str, Any]:
+    return {
+        "source": str(vault.path),
+        "scenario": vault.path.parent.name[: -len(".vlt")],
+        "quality": vault.path.name,
+        "vault_version": vault.version,
+        "batch_rows": vault.rows,
+    }
+
+
+def read_vault(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The steps of one Vault quality folder (`.../<scenario>.vlt/<quality>`) and its metadata,
+    ready for `OfflineData.from_steps(steps, metadata)`. See the module docstring for the rules."""
+    vault = _Vault(path)
+    keys = [k for k in (*REQUIRED, *OPTIONAL) if vault.has(k)]
+    leaves = vault.read(*keys)
+    rows, length = vault.rows, vault.length
+    flags = _flags(leaves, rows, length)
+    keep = flags["keep"]
+
+    def steps_of(key: str) -> np.ndarray:
+        array = leaves.pop(key)
+        array = array.reshape(rows * length, *array.shape[2:])
+        return array if keep.all() else array[keep]
+
+    obs = steps_of("observations").astype(np.float32, copy=False)
+    if obs.ndim != 3:
+        raise ValueError(f"Vault {vault.path}: 'observations.' has shape {vault.shape('observations')}, expected (B, T, N, O)")
+    t, n = obs.shape[:2]
+    rewards = steps_of("rewards").astype(np.float32, copy=False).reshape(t, -1)
+    if rewards.shape[1] != n:
+        raise ValueError(f"Vault {vault.path}: 'rewards.' has shape {vault.shape('rewards')}, expected (B, T, {n})")
+    if vault.has("infos.state"):
+        state = steps_of("infos.state").astype(np.float32, copy=False).reshape(t, -1)
+        state_source = "infos.state"
+    else:
+        state = obs.reshape(t, -1)
+        state_source = "observations (concatenated over agents)"
+    legals = steps_of("infos.legals") if vault.has("infos.legals") else None
+    actions, legal, repaired = _actions(vault, steps_of("actions"), legals)
+    steps = {
+        "obs": obs,
+        "state": state,
+        "actions": actions,
+        "legal": legal,
+        "rewards": rewards,
+        "terminated": flags["terminated"],
+        "truncated": flags["truncated"],
+    }
+    metadata = {
+        **_describe(vault),
+        **_summary(rewards, flags),
+        "discrete": _is_discrete(vault),
+        "state_source": state_source,
+        "legal_repaired": repaired,
+    }
+    return steps, metadata
+
+
+def vault_info(path: str | os.PathLike) -> dict[str, Any]:
+    """Sizes and episode statistics of a Vault quality folder, reading only its rewards and flags
+    (and its actions when a discrete Vault has no legal masks)."""
+    vault = _Vault(path)
+    keys = [k for k in ("rewards", "terminals", "truncations", "infos.mask") if vault.has(k)]
+    discrete = _is_discrete(vault)
+    if discrete and not vault.has("infos.legals"):
+        keys.append("actions")
+    leaves = vault.read(*keys)
+    flags = _flags(leaves, vault.rows, vault.length)
+    rewards = leaves["rewards"].reshape(vault.rows * vault.length, -1)[flags["keep"]]
+    obs_shape = vault.shape("observations")
+    agents, obs_dim = obs_shape[2], obs_shape[3] if len(obs_shape) > 3 else 1
+    if discrete:
+        action_dim = vault.shape("infos.legals")[-1] if vault.has("infos.legals") else int(leaves["actions"].max()) + 1
+    else:
+        action_shape = vault.shape("actions")
+        action_dim = action_shape[3] if len(action_shape) > 3 else 1
+    state_dim = int(np.prod(vault.shape("infos.state")[2:])) if vault.has("infos.state") else agents * obs_dim
+    return {
+        **_describe(vault),
+        "agents": agents,
+        "obs_dim": obs_dim,
+        "action_dim": action_dim,
+        "state_dim": state_dim,
+        "discrete": discrete,
+        "leaves": sorted(vault.names),
+        **_summary(rewards, flags),
+    }
