@@ -10,6 +10,7 @@ observation and is never sampled.
 from __future__ import annotations
 
 import hashlib
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -76,6 +77,12 @@ class OfflineData:
         can_sample = ~ends | terminated
         if not can_sample.any():
             raise ValueError("dataset has no transition with a next observation")
+        with warnings.catch_warnings():  # memory-mapped arrays are read-only; the trainer never writes them
+            warnings.filterwarnings("ignore", message="The given NumPy array is not writable")
+            return cls._from_checked(steps, metadata, index, next_index, can_sample, terminated)
+
+    @classmethod
+    def _from_checked(cls, steps, metadata, index, next_index, can_sample, terminated) -> OfflineData:
         return cls(
             obs=torch.as_tensor(steps["obs"], dtype=torch.float32),
             state=torch.as_tensor(steps["state"], dtype=torch.float32),

@@ -1,0 +1,71 @@
+"""Datasets the project builds: deterministic rollouts of saved behaviour policies in the real
+environment, our on-disk format, `recipe data info`, and the dataset/environment match check."""
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+import torch
+
+from recipe.config import RunConfig
+from recipe.data import build as build_module
+from recipe.data.store import load_dataset, load_meta
+from recipe.nets import Actor
+from recipe.policy import save_policy
+from recipe.tasks import get_task
+from recipe.train import train
+from tests.test_train import _recipe
+
+
+@pytest.fixture
+def policy_root(tmp_path, monkeypatch):
+    """Two behaviour policies of simple_spread and a tiers.json, in a private policy folder and cache."""
+    root = tmp_path / "policies"
+    monkeypatch.setattr(build_module, "POLICY_ROOT", root)
+    monkeypatch.setenv("RECIPE_DATA_DIR", str(tmp_path / "cache"))
+    spec = get_task("simple_spread").spec
+    for i, name in enumerate(("a.pt", "b.pt")):
+        torch.manual_seed(i)
+        save_policy(root / "simple_spread" / name, Actor(spec.obs_dim, spec.n_agents, spec.action_dim, False, 16, 1), spec, "simple_spread", 16, 1, step=i)
+    tiers = {"tiers": {"expert": {"policies": ["a.pt"], "episodes": 6, "noise": 0.1},
+                       "medium_replay": {"policies": ["a.pt", "b.pt"], "episodes": 4, "noise": 0.3}},
+             "combined": {"medium_expert": ["expert", "medium_replay"]}}
+    (root / "simple_spread" / "tiers.json").write_text(json.dumps(tiers))
+    return root
+
+
+def test_a_built_dataset_is_reproducible_and_described(policy_root):
+    make_env = get_task("simple_spread").make_env
+    path = build_module.build("simple_spread", "expert", make_env)
+    meta = load_meta(path)
+    first = meta["checksum"]
+    assert build_module.build("simple_spread", "expert", make_env, force=True) == path
+    assert load_meta(path)["checksum"] == first  # same command, same checksum
+    steps, meta = load_dataset(path)
+    assert isinstance(steps["obs"], np.memmap)
+    assert steps["obs"].shape == (6 * 25, 3, 18) and meta["episodes"] == 6 and meta["episode_length_mean"] == 25
+    assert steps["truncated"].sum() == 6 and not steps["terminated"].any()  # MPE ends by time limit
+    assert meta["behaviour"]["policies"][0]["file"] == "a.pt" and meta["environment"]["obs_dims"] == [18, 18, 18]
+    team = steps["rewards"].mean(-1).reshape(6, 25).sum(-1)
+    assert meta["episode_return_mean"] == pytest.approx(team.mean(), rel=1e-5)
+    combined = load_meta(build_module.build("simple_spread", "medium_expert", make_env))
+    assert combined["episodes"] == 10
+
+
+def test_data_info_json_for_a_built_dataset(policy_root):
+    path = build_module.build("simple_spread", "expert", get_task("simple_spread").make_env)
+    proc = subprocess.run([*_recipe(), "data", "info", str(path), "--json"], capture_output=True, text=True, timeout=120, check=True)
+    info = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert (info["agents"], info["obs_dim"], info["action_dim"], info["state_dim"], info["discrete"]) == (3, 18, 5, 54, False)
+    assert (info["transitions"], info["episodes"]) == (150, 6)
+    assert info["episode_return_mean"] == pytest.approx(load_meta(path)["episode_return_mean"])
+
+
+def test_training_from_a_dataset_path_and_the_match_check(policy_root):
+    path = str(build_module.build("simple_spread", "expert", get_task("simple_spread").make_env))
+    tiny = dict(hidden_dim=16, hidden_layers=1, batch_sequences=4, sequence_length=4, num_updates=10, log_every=5, eval_every=10, eval_episodes=1, device="cpu")
+    result = train(RunConfig(task="simple_spread", dataset=path, **tiny))
+    assert result.status == "ok" and result.provenance["dataset_checksum"] == load_meta(path)["checksum"]
+    with pytest.raises(ValueError, match=r"does not match task '3hopper': obs_dim 18 \(dataset\) vs 9 \(environment\); state_dim 54"):
+        train(RunConfig(task="3hopper", dataset=path, **tiny))
