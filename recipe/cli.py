@@ -137,6 +137,8 @@ def _dataset_info(target: str) -> dict:
 
 
 def cmd_data(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     try:
         if args.data_command == "list":
             from recipe.data.build import dataset_path, qualities
@@ -163,6 +165,21 @@ def cmd_data(args: argparse.Namespace) -> int:
             from recipe.data.download import download
 
             print(download(args.name, args.cache or cache_dir() / "og-marl"))
+        elif args.data_command == "policies":
+            import numpy as np
+            import pyarrow.parquet as pq
+
+            from recipe.data.build import select_tiers
+            from recipe.evaluate import random_episode_return
+            from recipe.tasks import get_task
+
+            rows = pq.read_table(args.runs).to_pylist()
+            returns = {int(r["step"]): float(r["eval_return_mean"]) for r in rows if r.get("eval_return_mean") is not None}
+            env = get_task(args.task).make_env()
+            random_return = float(np.mean([random_episode_return(env, seed) for seed in range(10)]))
+            spec = select_tiers(args.task, Path(args.snapshots), returns, random_return, env.spec.discrete, args.episodes)
+            env.close()
+            print(json.dumps({k: v["policies"] for k, v in spec["tiers"].items()} | {"random_return": random_return}))
         elif args.data_command == "info":
             info = _dataset_info(args.target)
             print(json.dumps(info) if args.json else "\n".join(f"{k:>20}: {v}" for k, v in info.items()))
@@ -208,6 +225,11 @@ def main(argv: list[str] | None = None) -> int:
     p = data_sub.add_parser("download", help="download a published OG-MARL dataset, e.g. omiga/mamujoco/2ant")
     p.add_argument("name")
     p.add_argument("--cache", help="cache folder (default: $RECIPE_DATA_DIR/og-marl)")
+    p = data_sub.add_parser("policies", help="maintainers: pick tier policies from an online run's snapshots (policy_dir) and rows")
+    p.add_argument("task")
+    p.add_argument("--snapshots", required=True, help="the run's policy_dir")
+    p.add_argument("--runs", required=True, help="the run's --out Parquet (its evaluation rows rank the snapshots)")
+    p.add_argument("--episodes", type=int, required=True, help="episodes per tier")
     p = data_sub.add_parser("info", help="statistics of TASK/QUALITY, a dataset folder or a vault folder .../<scenario>.vlt/<quality>")
     p.add_argument("target", metavar="PATH_OR_NAME")
     p.add_argument("--json", action="store_true")

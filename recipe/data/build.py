@@ -130,3 +130,38 @@ def reference(task_name: str, make_env) -> tuple[float, float] | None:
     if low is None or high is None:
         return None
     return load_meta(build(task_name, low, make_env))["episode_return_min"], load_meta(build(task_name, high, make_env))["episode_return_max"]
+
+
+def select_tiers(task_name: str, snapshots: Path, eval_returns: dict[int, float], random_return: float, discrete: bool, episodes: int) -> dict:
+    """Pick tiers from the snapshots of one online training run (step -> its evaluation return):
+    expert/good = the best snapshot; medium = the one closest to halfway between the random
+    policy and the best, before it; medium_replay/replay = every snapshot up to medium (the
+    training's own replay); poor = the first snapshot. Copies them into the policy folder."""
+    import shutil
+
+    steps = sorted(eval_returns)
+    best = max(steps, key=lambda s: eval_returns[s])
+    target = random_return + 0.5 * (eval_returns[best] - random_return)
+    before = [s for s in steps if s < best] or [best]
+    medium = min(before, key=lambda s: abs(eval_returns[s] - target))
+    name = lambda s: f"actor_{s:08d}.pt"  # noqa: E731
+    replay = [name(s) for s in steps if s <= medium]
+    if discrete:
+        tiers = {"good": {"policies": [name(best)], "episodes": episodes, "noise": 0.05},
+                 "medium": {"policies": [name(medium)], "episodes": episodes, "noise": 0.05},
+                 "poor": {"policies": [name(steps[0])], "episodes": episodes, "noise": 0.3},
+                 "replay": {"policies": [name(s) for s in steps], "episodes": episodes, "noise": 0.2}}
+        combined = {}
+    else:
+        tiers = {"expert": {"policies": [name(best)], "episodes": episodes, "noise": 0.1},
+                 "medium": {"policies": [name(medium)], "episodes": episodes, "noise": 0.1},
+                 "medium_replay": {"policies": replay, "episodes": episodes, "noise": 0.3}}
+        combined = {"medium_expert": ["expert", "medium"]}
+    out = POLICY_ROOT / task_name
+    out.mkdir(parents=True, exist_ok=True)
+    for file in {f for t in tiers.values() for f in t["policies"]}:
+        shutil.copy(snapshots / file, out / file)
+    spec = {"tiers": tiers, "combined": combined,
+            "selection": {"eval_returns": {str(s): eval_returns[s] for s in steps}, "random_return": random_return}}
+    (out / "tiers.json").write_text(json.dumps(spec, indent=1))
+    return spec
