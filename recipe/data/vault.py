@@ -69,30 +69,40 @@ def list_qualities(vault_dir: str | os.PathLike) -> list[str]:
     return sorted(p.name for p in vault_dir.iterdir() if p.is_dir() and not p.name.startswith("."))
 
 
+def _not_in_vault(path: Path) -> ValueError:
+    if any(_is_vault_dir(p) for p in path.parents):
+        return ValueError(f"{path} is not a quality folder: expected <scenario>.vlt/<quality>, directly inside the '.vlt' folder")
+    found = sorted(p.name for p in path.iterdir() if p.is_dir() and _is_vault_dir(p)) if path.is_dir() else []
+    hint = f"; Vaults found in it: {', '.join(found)}" if found else ""
+    return ValueError(f"{path} is not inside a Vault folder: expected <scenario>.vlt/<quality>, a folder ending in '.vlt'{hint}")
+
+
+def _missing_quality(path: Path) -> FileNotFoundError:
+    qualities = list_qualities(path.parent)
+
+    def plain(name: str) -> str:
+        return name.lower().replace("-", "").replace("_", "")
+
+    close = [q for q in qualities if plain(q) == plain(path.name)]
+    hint = f" (did you mean '{close[0]}'? names are case- and hyphen-sensitive)" if close else ""
+    listed = ", ".join(qualities) or "(none)"
+    return FileNotFoundError(f"quality '{path.name}' not found in {path.parent}{hint}; qualities there: {listed}")
+
+
 def _quality_dir(path: str | os.PathLike) -> Path:
     """Check that `path` is `<...>/<scenario>.vlt/<quality>` and that it exists."""
     path = Path(path).expanduser().absolute()
     if _is_vault_dir(path):
         if not path.is_dir():
             raise FileNotFoundError(f"Vault folder {path} does not exist")
-        qualities = list_qualities(path)
-        raise ValueError(f"{path} is a Vault folder; give one of its qualities, {path}/<quality>, with quality one of: {', '.join(qualities) or '(none found)'}")
+        listed = ", ".join(list_qualities(path)) or "(none found)"
+        raise ValueError(f"{path} is a Vault folder; give one of its qualities, {path}/<quality>, with quality one of: {listed}")
     if not _is_vault_dir(path.parent):
-        if any(_is_vault_dir(p) for p in path.parents):
-            raise ValueError(f"{path} is not a quality folder: expected <scenario>.vlt/<quality>, the quality folder directly inside the '.vlt' folder")
-        hint = ""
-        if path.is_dir():
-            found = sorted(p.name for p in path.iterdir() if p.is_dir() and _is_vault_dir(p))
-            if found:
-                hint = f"; Vaults found in it: {', '.join(found)}"
-        raise ValueError(f"{path} is not inside a Vault folder: expected <scenario>.vlt/<quality>, a folder ending in '.vlt'{hint}")
+        raise _not_in_vault(path)
     if not path.parent.is_dir():
         raise FileNotFoundError(f"Vault folder {path.parent} does not exist (looking for quality '{path.name}')")
     if not path.is_dir():
-        qualities = list_qualities(path.parent)
-        close = [q for q in qualities if q.lower().replace("-", "").replace("_", "") == path.name.lower().replace("-", "").replace("_", "")]
-        hint = f" (did you mean '{close[0]}'? names are case- and hyphen-sensitive)" if close else ""
-        raise FileNotFoundError(f"quality '{path.name}' not found in {path.parent}{hint}; qualities there: {', '.join(qualities) or '(none)'}")
+        raise _missing_quality(path)
     return path
 
 
@@ -175,7 +185,8 @@ class _Vault:
         """Whole leaves [:, :vault_index], read concurrently."""
         for key in keys:
             if self.shape(key)[0] != self.rows:
-                raise ValueError(f"Vault {self.path}: leaf '{self.names[key]}' has {self.shape(key)[0]} batch rows, 'observations.' has {self.rows}")
+                rows = self.shape(key)[0]
+                raise ValueError(f"Vault {self.path}: leaf '{self.names[key]}' has {rows} batch rows, 'observations.' has {self.rows}")
         futures = {key: self.store(key)[:, : self.length].read() for key in keys}
         return {key: np.asarray(future.result()) for key, future in futures.items()}
 
@@ -258,6 +269,12 @@ def _is_discrete(vault: _Vault) -> bool:
     return np.issubdtype(vault.dtype("actions"), np.integer) or vault.has("infos.legals")
 
 
+def _indices(vault: _Vault, index: np.ndarray) -> np.ndarray:
+    if not np.issubdtype(index.dtype, np.integer) and np.any(index != np.round(index)):
+        raise ValueError(f"Vault {vault.path}: discrete 'actions.' hold non-integer values")
+    return index.astype(np.int64)
+
+
 def _actions(vault: _Vault, raw: np.ndarray, legals: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, int]:
     """actions [T, N, A] float32, legal [T, N, A] bool, and how many legal entries were repaired."""
     t, n = raw.shape[:2]
@@ -269,15 +286,10 @@ def _actions(vault: _Vault, raw: np.ndarray, legals: np.ndarray | None) -> tuple
             raise ValueError(f"Vault {vault.path}: 'actions.' has shape {vault.shape('actions')}, expected (B, T, N, A) or (B, T, N)")
         return actions, np.ones(actions.shape, bool), 0
     if legals is not None and raw.ndim == 3 and raw.shape[-1] > 1:  # stored one-hot already
-        legal = legals.reshape(raw.shape) != 0
         if np.any((raw != 0) & (raw != 1)) or np.any(raw.sum(-1) != 1):
-            raise ValueError(f"Vault {vault.path}: 'actions.' of shape {vault.shape('actions')} with legal masks are neither indices nor one-hot")
-        return raw.astype(np.float32, copy=False), legal, 0
-    index = raw.reshape(t, n)
-    if not np.issubdtype(index.dtype, np.integer):
-        if np.any(index != np.round(index)):
-            raise ValueError(f"Vault {vault.path}: discrete 'actions.' hold non-integer values")
-    index = index.astype(np.int64)
+            raise ValueError(f"Vault {vault.path}: 'actions.' {vault.shape('actions')} with legal masks are neither indices nor one-hot")
+        return raw.astype(np.float32, copy=False), legals.reshape(raw.shape) != 0, 0
+    index = _indices(vault, raw.reshape(t, n))
     if legals is not None:
         legal = legals.reshape(t, n, -1) != 0
         size = legal.shape[-1]
@@ -286,7 +298,8 @@ def _actions(vault: _Vault, raw: np.ndarray, legals: np.ndarray | None) -> tuple
         legal = np.ones((t, n, size), bool)
     bad = (index < 0) | (index >= size)
     if bad.any():
-        raise ValueError(f"Vault {vault.path}: {int(bad.sum())} discrete actions lie outside [0, {size}) (the number of legal-action columns)")
+        count = int(bad.sum())
+        raise ValueError(f"Vault {vault.path}: {count} discrete actions lie outside [0, {size}) (the number of legal-action columns)")
     actions = np.zeros((t, n, size), np.float32)
     np.put_along_axis(actions, index[..., None], 1.0, axis=-1)
     taken = np.take_along_axis(legal, index[..., None], axis=-1)[..., 0]
