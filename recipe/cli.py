@@ -115,10 +115,10 @@ def _dataset_info(target: str) -> dict:
 
     from recipe.data.store import is_dataset, load_meta
 
-    path = Path(target)
-    if ".vlt" in path.parts[:-1] or target.rstrip("/").endswith(".vlt"):
-        from recipe.data.vault import vault_info
+    from recipe.data.vault import in_vault, vault_info
 
+    path = Path(target)
+    if in_vault(target):
         return vault_info(target)
     if not is_dataset(path):
         from recipe.data.build import build

@@ -14,10 +14,9 @@ import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from pathlib import Path
-
 from recipe.data.offline import OfflineData
 from recipe.data.store import is_dataset, load_dataset
+from recipe.data.vault import in_vault, read_vault
 from recipe.envs.base import EnvSpec, MultiAgentEnv
 
 
@@ -43,7 +42,7 @@ class Task:
 
     def accepts_dataset(self, name: str) -> bool:
         """A quality of this task, `<task>/<quality>`, or a dataset folder (ours or a vault's quality)."""
-        return _quality(self.name, name) in self.datasets or is_dataset(name) or ".vlt" in Path(name).parts[:-1]
+        return _quality(self.name, name) in self.datasets or is_dataset(name) or in_vault(name)
 
     def dataset(self, name: str) -> OfflineData:
         quality = _quality(self.name, name)
@@ -51,9 +50,7 @@ class Task:
             return self.load_dataset(quality)
         if is_dataset(name):
             steps, meta = load_dataset(name)
-        elif ".vlt" in Path(name).parts[:-1] or str(name).rstrip("/").endswith(".vlt"):
-            from recipe.data.vault import read_vault
-
+        elif in_vault(name):
             steps, meta = read_vault(name)
         else:
             raise ValueError(f"dataset: task '{self.name}' has no dataset '{name}'; allowed: {', '.join(self.datasets) or 'none yet'}, or a dataset path")

@@ -383,3 +383,29 @@ def test_missing_tensorstore_says_how_to_install(mamujoco, monkeypatch):
     monkeypatch.setitem(sys.modules, "tensorstore", None)
     with pytest.raises(ImportError, match=r"pip install -e '\.\[vault\]'"):
         read_vault(mamujoco[0])
+
+
+def test_training_and_info_from_a_vault_path(tmp_path):
+    """An OMAR-shaped simple_spread vault (B = 2, no state leaf) through `recipe data info` and the trainer."""
+    import json
+    import subprocess
+
+    from recipe.config import RunConfig
+    from recipe.train import train
+    from tests.test_train import _recipe
+
+    rng = np.random.default_rng(0)
+    b, t, n = 2, 100, 3
+    terminals = np.zeros((b, t, n), np.float32)
+    terminals[:, 24::25] = 1.0  # 25-step episodes (OMAR's conversions end time limits with terminals)
+    leaves = {"observations": rng.standard_normal((b, t, n, 18)).astype(np.float32),
+              "actions": rng.uniform(-1, 1, (b, t, n, 5)).astype(np.float32),
+              "rewards": rng.standard_normal((b, t, n)).astype(np.float32),
+              "terminals": terminals, "truncations": np.zeros((b, t, n), np.float32)}
+    quality = write_vault(tmp_path / "simple_spread.vlt" / "Expert", leaves, length=t)
+    proc = subprocess.run([*_recipe(), "data", "info", str(quality), "--json"], capture_output=True, text=True, timeout=120, check=True)
+    info = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert (info["agents"], info["obs_dim"], info["action_dim"], info["state_dim"], info["episodes"]) == (3, 18, 5, 54, 8)
+    cfg = RunConfig(task="simple_spread", dataset=str(quality), hidden_dim=16, hidden_layers=1, batch_sequences=4, sequence_length=4,
+                    num_updates=10, log_every=5, eval_every=10, eval_episodes=1, device="cpu")
+    assert train(cfg).status == "ok"

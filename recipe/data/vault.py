@@ -55,6 +55,11 @@ def _tensorstore():
 # --- locating a quality folder ----------------------------------------------------------------
 
 
+def in_vault(path: str | os.PathLike) -> bool:
+    """Whether a path names a vault (`<scenario>.vlt`) or something inside one."""
+    return any(part.endswith(".vlt") for part in Path(path).parts)
+
+
 def _is_vault_dir(path: Path) -> bool:
     return path.name.endswith(".vlt")
 
