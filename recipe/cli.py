@@ -177,7 +177,7 @@ def cmd_data(args: argparse.Namespace) -> int:
             returns = {int(r["step"]): float(r["eval_return_mean"]) for r in rows if r.get("eval_return_mean") is not None}
             env = get_task(args.task).make_env()
             random_return = float(np.mean([random_episode_return(env, seed) for seed in range(10)]))
-            spec = select_tiers(args.task, Path(args.snapshots), returns, random_return, env.spec.discrete, args.episodes)
+            spec = select_tiers(args.task, Path(args.snapshots), returns, random_return, type(env).__name__ == "SMAX", args.episodes)
             env.close()
             print(json.dumps({k: v["policies"] for k, v in spec["tiers"].items()} | {"random_return": random_return}))
         elif args.data_command == "info":

@@ -69,3 +69,20 @@ def test_training_from_a_dataset_path_and_the_match_check(policy_root):
     assert result.status == "ok" and result.provenance["dataset_checksum"] == load_meta(path)["checksum"]
     with pytest.raises(ValueError, match=r"does not match task '3hopper': obs_dim 18 \(dataset\) vs 9 \(environment\); state_dim 54"):
         train(RunConfig(task="3hopper", dataset=path, **tiny))
+
+
+def test_tier_selection_from_training_snapshots(tmp_path, monkeypatch):
+    monkeypatch.setattr(build_module, "POLICY_ROOT", tmp_path / "policies")
+    snaps = tmp_path / "snaps"
+    snaps.mkdir()
+    returns = {1000: -50.0, 2000: 10.0, 3000: 40.0, 4000: 100.0, 5000: 60.0}
+    for step in returns:
+        (snaps / f"actor_{step:08d}.pt").write_bytes(b"x")
+    spec = build_module.select_tiers("t", snaps, returns, random_return=-20.0, smac_style=False, episodes=5)
+    tiers = {k: v["policies"] for k, v in spec["tiers"].items()}
+    # expert = best (4000); medium = closest to halfway between random (-20) and best (100) = 40, before the best
+    assert tiers == {"expert": ["actor_00004000.pt"], "medium": ["actor_00003000.pt"],
+                     "medium_replay": ["actor_00001000.pt", "actor_00002000.pt", "actor_00003000.pt"]}
+    assert spec["combined"] == {"medium_expert": ["expert", "medium"]}
+    smac = build_module.select_tiers("u", snaps, returns, random_return=-20.0, smac_style=True, episodes=5)
+    assert set(smac["tiers"]) == {"good", "medium", "poor", "replay"} and smac["tiers"]["poor"]["policies"] == ["actor_00001000.pt"]

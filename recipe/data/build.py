@@ -132,11 +132,12 @@ def reference(task_name: str, make_env) -> tuple[float, float] | None:
     return load_meta(build(task_name, low, make_env))["episode_return_min"], load_meta(build(task_name, high, make_env))["episode_return_max"]
 
 
-def select_tiers(task_name: str, snapshots: Path, eval_returns: dict[int, float], random_return: float, discrete: bool, episodes: int) -> dict:
+def select_tiers(task_name: str, snapshots: Path, eval_returns: dict[int, float], random_return: float, smac_style: bool, episodes: int) -> dict:
     """Pick tiers from the snapshots of one online training run (step -> its evaluation return):
     expert/good = the best snapshot; medium = the one closest to halfway between the random
     policy and the best, before it; medium_replay/replay = every snapshot up to medium (the
-    training's own replay); poor = the first snapshot. Copies them into the policy folder."""
+    training's own replay); poor = the first snapshot. SMAC-style maps get OG-MARL's SMAC names
+    (good, medium, poor, replay), the others the MA-MuJoCo ones. Copies them into the policy folder."""
     import shutil
 
     steps = sorted(eval_returns)
@@ -146,7 +147,7 @@ def select_tiers(task_name: str, snapshots: Path, eval_returns: dict[int, float]
     medium = min(before, key=lambda s: abs(eval_returns[s] - target))
     name = lambda s: f"actor_{s:08d}.pt"  # noqa: E731
     replay = [name(s) for s in steps if s <= medium]
-    if discrete:
+    if smac_style:
         tiers = {"good": {"policies": [name(best)], "episodes": episodes, "noise": 0.05},
                  "medium": {"policies": [name(medium)], "episodes": episodes, "noise": 0.05},
                  "poor": {"policies": [name(steps[0])], "episodes": episodes, "noise": 0.3},
