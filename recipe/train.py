@@ -192,8 +192,8 @@ def train(cfg: RunConfig, *, data: OfflineData | None = None, progress: bool = F
     finally:
         bar.close()
         run.close()
-    if status == "ok" and ckpt and ckpt.exists():
-        ckpt.unlink()  # finished: the result lives in the rows
+    if status in ("ok", "diverged") and ckpt and ckpt.exists():
+        ckpt.unlink()  # finished (divergence is a result too): the rows hold it
     return RunResult(config=cfg, status=status, rows=run.rows, provenance=provenance(data.checksum if data is not None else "online"), error=error, agent=run.agent)
 
 
