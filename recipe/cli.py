@@ -162,9 +162,13 @@ def cmd_data(args: argparse.Namespace) -> int:
             print(json.dumps(_dataset_info(str(path))))
         elif args.data_command == "download":
             from recipe.data.build import cache_dir
-            from recipe.data.download import download
+            from recipe.data.download import DownloadError, download
 
-            print(download(args.name, args.cache or cache_dir() / "og-marl"))
+            try:
+                print(download(args.name, args.cache or cache_dir() / "og-marl"))
+            except DownloadError as exc:  # checksum, unsafe archive, offline: say it, keep what was fetched
+                print(f"recipe data download: {exc}", file=sys.stderr)
+                return 2
         elif args.data_command == "policies":
             import numpy as np
             import pyarrow.parquet as pq

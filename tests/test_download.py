@@ -344,3 +344,21 @@ def test_the_command_line_lists_the_datasets(capsys):
     assert dl.main([]) == 0
     out = capsys.readouterr().out
     assert "omar/mpe/simple_spread" in out and "4.98 GB" in out and "Medium-Replay" in out
+
+
+def test_recipe_data_download_command_on_loopback(server, tmp_path):
+    """The user's command, `recipe data download omiga/mamujoco/2ant`, end to end against loopback."""
+    import os
+    import subprocess
+
+    from tests.test_train import _recipe
+
+    server.files[URL_PATH] = vault_zip()
+    env = {**os.environ, "RECIPE_OGMARL_BASE_URL": server.base, "RECIPE_DATA_DIR": str(tmp_path / "data")}
+    proc = subprocess.run([*_recipe(), "data", "download", NAME], capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr
+    path = Path(proc.stdout.strip().splitlines()[-1])
+    assert path == tmp_path / "data" / "og-marl" / "omiga" / "mamujoco" / "2ant.vlt" and (path / "Expert" / "metadata.json").is_file()
+    server.stop()
+    offline = subprocess.run([*_recipe(), "data", "download", "omiga/mamujoco/3hopper"], capture_output=True, text=True, timeout=120, env=env)
+    assert offline.returncode == 2 and "offline" in offline.stderr
