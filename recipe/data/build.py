@@ -4,7 +4,9 @@ environment, deterministically (seeded resets and noise, one CPU thread), into t
 Each task with behaviour policies has `recipe/data/policies/<task>/tiers.json`:
     {"tiers": {"<quality>": {"policies": ["actor_....pt", ...], "episodes": N, "noise": sigma}, ...},
      "combined": {"medium_expert": ["expert", "medium"]}}
-Episodes of a tier cycle over its policies (a replay-like tier lists many training snapshots).
+Episodes of a tier cycle over its policies (a replay-like tier lists many training snapshots) and,
+if `noise` is a list, over its noise levels. The policy "scripted" is the environment's own
+controller (SMAX's heuristic).
 Continuous actions get Gaussian noise of std `noise` (clipped to [-1, 1]); discrete ones a random
 legal action with probability `noise`. The same command gives the same checksum.
 """
@@ -53,23 +55,28 @@ def _versions() -> dict[str, str]:
 
 
 @torch.no_grad()
-def rollout(env: MultiAgentEnv, actors: list, episodes: int, noise: float, seed: int) -> dict[str, np.ndarray]:
-    """`episodes` episodes cycling over `actors`; steps in the layout of recipe.data.offline."""
+def rollout(env: MultiAgentEnv, actors: list, episodes: int, noise: float | list[float], seed: int) -> dict[str, np.ndarray]:
+    """`episodes` episodes cycling over `actors` (and noise levels); steps in the layout of
+    recipe.data.offline. An actor "scripted" is the environment's own controller."""
     spec, rng = env.spec, np.random.default_rng(seed)
+    noises = noise if isinstance(noise, list) else [noise]
     out: dict[str, list] = {k: [] for k in ("obs", "state", "actions", "legal", "rewards", "terminated", "truncated")}
     for episode in range(episodes):
-        actor = actors[episode % len(actors)]
+        actor, eps = actors[episode % len(actors)], noises[episode % len(noises)]
         ts = env.reset(seed=seed + episode)
         for t in range(spec.episode_limit):
-            obs, legal = torch.as_tensor(ts.obs).unsqueeze(0), torch.as_tensor(ts.legal).unsqueeze(0)
-            greedy = actor.mode(obs, legal)[0].numpy()
+            if actor == "scripted":
+                greedy = np.eye(spec.action_dim, dtype=np.float32)[env.scripted_actions()]
+            else:
+                obs, legal = torch.as_tensor(ts.obs).unsqueeze(0), torch.as_tensor(ts.legal).unsqueeze(0)
+                greedy = actor.mode(obs, legal)[0].numpy()
             if spec.discrete:
                 action = greedy.argmax(-1)
-                explore = rng.random(spec.n_agents) < noise
+                explore = rng.random(spec.n_agents) < eps
                 action = np.where(explore, random_legal_actions(ts.legal, True, rng), action)
                 stored = np.eye(spec.action_dim, dtype=np.float32)[action]
             else:
-                action = stored = np.clip(greedy + rng.normal(0.0, noise, greedy.shape), -1.0, 1.0).astype(np.float32)
+                action = stored = np.clip(greedy + rng.normal(0.0, eps, greedy.shape), -1.0, 1.0).astype(np.float32)
             nxt = env.step(action)
             truncated = nxt.truncated or (t == spec.episode_limit - 1 and not nxt.terminated)
             for key, value in (("obs", ts.obs), ("state", ts.state), ("actions", stored), ("legal", ts.legal),
@@ -97,7 +104,7 @@ def build(task_name: str, quality: str, make_env, force: bool = False) -> Path:
         source = {"combined": spec["combined"][quality]}
     elif quality in spec["tiers"]:
         tier = spec["tiers"][quality]
-        loaded = [load_policy(POLICY_ROOT / task_name / f) for f in tier["policies"]]
+        loaded = [("scripted", {"sha256": "", "step": 0}) if f == "scripted" else load_policy(POLICY_ROOT / task_name / f) for f in tier["policies"]]
         env = make_env()
         threads = torch.get_num_threads()
         torch.set_num_threads(1)  # bitwise the same actions, so the same checksum, on any machine's thread count

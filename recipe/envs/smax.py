@@ -109,6 +109,7 @@ class SMAX(MultiAgentEnv):
             import jax.numpy as jnp
             from jaxmarl import make
             from jaxmarl.environments.smax import map_name_to_scenario
+            from jaxmarl.environments.smax.heuristic_enemy import create_heuristic_policy, get_heuristic_policy_initial_state
         except ImportError as e:
             raise ImportError(f"{_INSTALL_HINT} ({e})") from e
 
@@ -151,16 +152,29 @@ class SMAX(MultiAgentEnv):
         def reset_fn(key):
             key, sub = jax.random.split(key)
             obs, state = env.reset(sub)
-            return key, state, pack(obs, state, jnp.zeros(n))
+            return key, state, pack(obs, state, jnp.zeros(n)), jnp.stack([obs[a] for a in self.agents])
 
         def step_fn(key, state, actions):
             key, sub = jax.random.split(key)
             obs, state, rewards, _, _ = env.step_env(sub, state, {a: actions[i] for i, a in enumerate(self.agents)})
-            return key, state, pack(obs, state, jnp.stack([rewards[a] for a in self.agents]))
+            return key, state, pack(obs, state, jnp.stack([rewards[a] for a in self.agents])), jnp.stack([obs[a] for a in self.agents])
+
+        # SMAX's own scripted controller (the one that drives the enemy), here for our team: a
+        # behaviour policy for the datasets of these maps ("where an environment ships one").
+        heuristic = create_heuristic_policy(env._env, 0, shoot=True, attack_mode="closest")
+        self._heuristic_initial = jax.tree.map(lambda *xs: jnp.stack(xs), *([get_heuristic_policy_initial_state()] * n))
+
+        def scripted_fn(key, policy_state, obs):
+            key, sub = jax.random.split(key)
+            actions, policy_state = jax.vmap(heuristic)(jax.random.split(sub, n), policy_state, obs)
+            return key, policy_state, actions
 
         self._jax = jax
         self._reset = jax.jit(reset_fn)
         self._step = jax.jit(step_fn)
+        self._scripted = jax.jit(scripted_fn)
+        self._obs = None  # the allies' raw observations, kept on the JAX side for the heuristic
+        self._heuristic_state = None
         self._key = None
         self._state = None
         self._legal: np.ndarray | None = None
@@ -193,7 +207,8 @@ class SMAX(MultiAgentEnv):
         the adapter was never seeded)."""
         if seed is not None or self._key is None:
             self._key = self._jax.numpy.asarray(_key_from_seed(seed))
-        self._key, self._state, packed = self._reset(self._key)
+        self._key, self._state, packed, self._obs = self._reset(self._key)
+        self._heuristic_state = self._heuristic_initial
         self._t = 0
         return self._timestep(packed)
 
@@ -217,9 +232,20 @@ class SMAX(MultiAgentEnv):
                 f"illegal action {int(u)} ({self.action_name(int(u))}) for agent {i} ({self.agents[i]}); "
                 f"legal actions: {np.flatnonzero(self._legal[i]).tolist()}"
             )
-        self._key, self._state, packed = self._step(self._key, self._state, a.astype(np.int32))
+        self._key, self._state, packed, self._obs = self._step(self._key, self._state, a.astype(np.int32))
         self._t += 1
         return self._timestep(packed)
+
+    def scripted_actions(self) -> np.ndarray:
+        """SMAX's heuristic for our team (attack the closest enemy in range, else advance), [N]
+        ints; an action the mask forbids (a dead unit's) becomes the first legal one."""
+        if self._state is None or self._done:
+            raise RuntimeError("the episode has ended (or never started): call reset() first")
+        self._key, self._heuristic_state, actions = self._scripted(self._key, self._heuristic_state, self._obs)
+        a = np.asarray(actions).astype(np.int64)
+        bad = ~self._legal[np.arange(len(a)), a]
+        a[bad] = self._legal[bad].argmax(-1)
+        return a
 
     def action_name(self, u: int) -> str:
         m = self.n_movement_actions
