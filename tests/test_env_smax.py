@@ -155,3 +155,27 @@ def test_online_training_on_smax_acts_only_legally():
     result = train(cfg)
     assert result.status == "ok", result.error
     assert result.summary()["eval_return_mean"] is not None
+
+
+def test_scripted_controller_is_legal_and_beats_random_play():
+    import numpy as np
+
+    from recipe.envs.smax import SMAX
+    from recipe.evaluate import random_legal_actions
+
+    env = SMAX("3m")
+    rng = np.random.default_rng(0)
+
+    def mean_return(scripted: bool) -> float:
+        returns = []
+        for episode in range(6):
+            ts, total = env.reset(seed=episode), 0.0
+            while not ts.last:
+                actions = env.scripted_actions() if scripted else random_legal_actions(ts.legal, True, rng)
+                assert ts.legal[np.arange(3), actions].all()
+                ts = env.step(actions)
+                total += float(ts.rewards.mean())
+            returns.append(total)
+        return float(np.mean(returns))
+
+    assert mean_return(True) > mean_return(False) + 0.3
