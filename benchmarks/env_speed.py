@@ -44,8 +44,17 @@ def main() -> None:
         actor = Actor(spec.obs_dim, spec.n_agents, spec.action_dim, spec.discrete, 512, 4)
         start = time.perf_counter()
         stats = evaluate(env, actor, episodes=10, seed=0, device=torch.device("cpu"), task=name)
-        print(json.dumps({"task": name, "random_steps_per_s": round(rates[1]), "eval_10_episodes_s": round(time.perf_counter() - start, 3),
-                          "eval_return_mean": stats["eval_return_mean"], "threads": torch.get_num_threads()}))
+        print(
+            json.dumps(
+                {
+                    "task": name,
+                    "random_steps_per_s": round(rates[1]),
+                    "eval_10_episodes_s": round(time.perf_counter() - start, 3),
+                    "eval_return_mean": stats["eval_return_mean"],
+                    "threads": torch.get_num_threads(),
+                }
+            )
+        )
         env.close()
 
 

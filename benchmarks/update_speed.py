@@ -27,15 +27,17 @@ def random_data(spec: EnvSpec, steps: int, seed: int = 0) -> OfflineData:
     n, o, a = spec.n_agents, spec.obs_dim, spec.action_dim
     terminated = np.zeros(steps, bool)
     terminated[999::1000] = True
-    return OfflineData.from_steps({
-        "obs": rng.standard_normal((steps, n, o), dtype=np.float32),
-        "state": rng.standard_normal((steps, spec.state_dim), dtype=np.float32),
-        "actions": rng.uniform(-1, 1, (steps, n, a)).astype(np.float32),
-        "legal": np.ones((steps, n, a), bool),
-        "rewards": rng.standard_normal((steps, n), dtype=np.float32),
-        "terminated": terminated,
-        "truncated": np.zeros(steps, bool),
-    })
+    return OfflineData.from_steps(
+        {
+            "obs": rng.standard_normal((steps, n, o), dtype=np.float32),
+            "state": rng.standard_normal((steps, spec.state_dim), dtype=np.float32),
+            "actions": rng.uniform(-1, 1, (steps, n, a)).astype(np.float32),
+            "legal": np.ones((steps, n, a), bool),
+            "rewards": rng.standard_normal((steps, n), dtype=np.float32),
+            "terminated": terminated,
+            "truncated": np.zeros(steps, bool),
+        }
+    )
 
 
 def measure(updates: int, warmup: int, **overrides) -> dict:
@@ -54,7 +56,24 @@ def measure(updates: int, warmup: int, **overrides) -> dict:
         metrics = agent.update(data.sample(cfg.batch_sequences, cfg.sequence_length, gen))
     metrics["loss"].item()  # wait for the device
     seconds = time.perf_counter() - start
-    return {"updates_per_s": updates / seconds, "device": str(device), "threads": torch.get_num_threads(), **{k: getattr(cfg, k) for k in ("decomposition", "value_learning", "extraction", "normalization", "hidden_dim", "hidden_layers", "batch_sequences", "sequence_length")}}
+    return {
+        "updates_per_s": updates / seconds,
+        "device": str(device),
+        "threads": torch.get_num_threads(),
+        **{
+            k: getattr(cfg, k)
+            for k in (
+                "decomposition",
+                "value_learning",
+                "extraction",
+                "normalization",
+                "hidden_dim",
+                "hidden_layers",
+                "batch_sequences",
+                "sequence_length",
+            )
+        },
+    }
 
 
 def main() -> None:
@@ -67,7 +86,11 @@ def main() -> None:
     args = parser.parse_args()
     shape = dict(hidden_dim=args.hidden_dim, hidden_layers=args.hidden_layers, batch_sequences=32, sequence_length=20, device=args.device)
     for value_learning, extraction in (("td", "brac"), ("iql", "awr")):
-        print(json.dumps(measure(args.updates, args.warmup, decomposition="mix", value_learning=value_learning, extraction=extraction, **shape)))
+        print(
+            json.dumps(
+                measure(args.updates, args.warmup, decomposition="mix", value_learning=value_learning, extraction=extraction, **shape)
+            )
+        )
 
 
 if __name__ == "__main__":

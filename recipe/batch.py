@@ -1,12 +1,12 @@
 """The one Batch type. Shapes are written down here once and used by name everywhere else.
 
-    B  transitions in the batch (batch_sequences * sequence_length, flattened)
-    N  agents
-    O  observation size, padded to the largest agent's (agents may differ; the rest is zeros)
-    S  global state size
-    A  action size: continuous dimensions, or the number of discrete actions (actions one-hot)
-    H  critic ensemble heads
-    K  value groups: 1 for a joint value (cen, mix, vdn), N for decentralized critics (dec)
+B  transitions in the batch (batch_sequences * sequence_length, flattened)
+N  agents
+O  observation size, padded to the largest agent's (agents may differ; the rest is zeros)
+S  global state size
+A  action size: continuous dimensions, or the number of discrete actions (actions one-hot)
+H  critic ensemble heads
+K  value groups: 1 for a joint value (cen, mix, vdn), N for decentralized critics (dec)
 """
 
 from __future__ import annotations

@@ -53,8 +53,10 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({k: _jsonable(v) for k, v in summary.items()}))
     else:
-        print(f"run {summary['run_id']}: {summary['status']} after {summary['steps']} updates, "
-              f"{summary['updates_per_second']:.1f} updates/s, final eval return {summary['eval_return_mean']}")
+        print(
+            f"run {summary['run_id']}: {summary['status']} after {summary['steps']} updates, "
+            f"{summary['updates_per_second']:.1f} updates/s, final eval return {summary['eval_return_mean']}"
+        )
         if result.error:
             print(result.error, file=sys.stderr)
     return 0 if result.status in ("ok", "diverged") else 1
@@ -95,10 +97,17 @@ def cmd_env_info(args: argparse.Namespace) -> int:
     random_return = random_episode_return(env, seed=args.seed)
     env.close()
     info = {
-        "task": task.name, "agents": spec.n_agents, "obs_dims": list(spec.obs_dims), "obs_dim": spec.obs_dim,
-        "state_dim": spec.state_dim, "action_dim": spec.action_dim, "discrete": spec.discrete,
-        "episode_limit": spec.episode_limit, "random_return": random_return,
-        "random_episode_seconds": time.perf_counter() - start, "datasets": list(task.datasets),
+        "task": task.name,
+        "agents": spec.n_agents,
+        "obs_dims": list(spec.obs_dims),
+        "obs_dim": spec.obs_dim,
+        "state_dim": spec.state_dim,
+        "action_dim": spec.action_dim,
+        "discrete": spec.discrete,
+        "episode_limit": spec.episode_limit,
+        "random_return": random_return,
+        "random_episode_seconds": time.perf_counter() - start,
+        "datasets": list(task.datasets),
         "reference": REFERENCES[task.name].__dict__ if task.name in REFERENCES else None,
     }
     if args.json:
@@ -114,7 +123,6 @@ def _dataset_info(target: str) -> dict:
     from pathlib import Path
 
     from recipe.data.store import is_dataset, load_meta
-
     from recipe.data.vault import in_vault, vault_info
 
     path = Path(target)
@@ -130,10 +138,30 @@ def _dataset_info(target: str) -> dict:
         path = build(task_name, quality, get_task(task_name).make_env)
     meta = load_meta(path)
     shapes = meta["shapes"]
-    return {"path": str(path), "agents": shapes["obs"][1], "obs_dim": shapes["obs"][2], "action_dim": shapes["actions"][2],
-            "state_dim": shapes["state"][1], "discrete": meta.get("environment", {}).get("discrete"),
-            **{k: meta[k] for k in ("transitions", "episodes", "episode_return_mean", "episode_return_min", "episode_return_max",
-                                    "episode_length_mean", "checksum", "task", "quality", "source") if k in meta}}
+    return {
+        "path": str(path),
+        "agents": shapes["obs"][1],
+        "obs_dim": shapes["obs"][2],
+        "action_dim": shapes["actions"][2],
+        "state_dim": shapes["state"][1],
+        "discrete": meta.get("environment", {}).get("discrete"),
+        **{
+            k: meta[k]
+            for k in (
+                "transitions",
+                "episodes",
+                "episode_return_mean",
+                "episode_return_min",
+                "episode_return_max",
+                "episode_length_mean",
+                "checksum",
+                "task",
+                "quality",
+                "source",
+            )
+            if k in meta
+        },
+    }
 
 
 def cmd_data(args: argparse.Namespace) -> int:
@@ -197,7 +225,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="recipe", description="Offline multi-agent RL: the paper's design space as one trainer.")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("train", help="one run from key=value settings", epilog=_config_help(), formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "train", help="one run from key=value settings", epilog=_config_help(), formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("overrides", nargs="*", metavar="key=value")
     p.add_argument("--json", action="store_true", help="last line of stdout: the run's summary as JSON")
     p.add_argument("--out", metavar="FILE.parquet", help="write the run's metric rows to Parquet")

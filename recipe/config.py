@@ -143,13 +143,15 @@ class RunConfig(BaseModel):
             merged["dataset"] = task.default_dataset
         needs_data = merged.get("mode", "offline") != "online"
         if needs_data and not task.datasets and not merged["dataset"]:
-            raise ValueError(f"dataset: task '{task.name}' has no offline dataset yet; build one (`recipe data build`), give a dataset path, or use mode=online")
+            raise ValueError(
+                f"dataset: task '{task.name}' has no offline dataset yet; "
+                "build one (`recipe data build`), give a dataset path, or use mode=online"
+            )
         if needs_data and not task.accepts_dataset(str(merged["dataset"])):
             close = difflib.get_close_matches(str(merged["dataset"]), task.datasets, n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
             raise ValueError(
-                f"dataset: '{merged['dataset']}' is not a dataset of task '{task.name}'{hint}; "
-                f"allowed: {', '.join(task.datasets)}"
+                f"dataset: '{merged['dataset']}' is not a dataset of task '{task.name}'{hint}; allowed: {', '.join(task.datasets)}"
             )
         decomposition = merged.get("decomposition", cls.model_fields["decomposition"].default)
         if "normalization" not in merged and decomposition in DEFAULT_NORMALIZATION:

@@ -28,7 +28,12 @@ def evaluate(env: MultiAgentEnv, actor: Actor, episodes: int, seed: int, device:
                 break
         returns.append(total)
     r = np.asarray(returns)
-    out = {"eval_return_mean": float(r.mean()), "eval_return_std": float(r.std()), "eval_return_min": float(r.min()), "eval_return_max": float(r.max())}
+    out = {
+        "eval_return_mean": float(r.mean()),
+        "eval_return_std": float(r.std()),
+        "eval_return_min": float(r.min()),
+        "eval_return_max": float(r.max()),
+    }
     score = normalized_score(task, out["eval_return_mean"])
     if score is not None:
         out["eval_normalized_mean"] = score

@@ -22,7 +22,11 @@ def write_run_parquet(result: RunResult, path: str | Path) -> Path:
     # Every column any row has (evaluation columns appear only on evaluation rows); from_pylist
     # alone would take the columns of the first row.
     columns = list(dict.fromkeys(key for row in rows for key in row))
-    table = pa.Table.from_pylist([{k: row.get(k) for k in columns} for row in rows]) if rows else pa.table({"run_id": pa.array([], pa.string())})
+    table = (
+        pa.Table.from_pylist([{k: row.get(k) for k in columns} for row in rows])
+        if rows
+        else pa.table({"run_id": pa.array([], pa.string())})
+    )
     meta = {
         b"recipe.config": json.dumps(result.config.model_dump()).encode(),
         b"recipe.provenance": json.dumps(result.provenance).encode(),

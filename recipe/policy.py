@@ -17,8 +17,14 @@ def save_policy(path: str | Path, actor: Actor, spec: EnvSpec, task: str, hidden
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu() for k, v in actor.state_dict().items()}
-    payload = {"actor": state, "spec": {**dataclasses.asdict(spec), "obs_dims": list(spec.obs_dims)}, "task": task,
-               "hidden_dim": hidden_dim, "hidden_layers": hidden_layers, "step": step}
+    payload = {
+        "actor": state,
+        "spec": {**dataclasses.asdict(spec), "obs_dims": list(spec.obs_dims)},
+        "task": task,
+        "hidden_dim": hidden_dim,
+        "hidden_layers": hidden_layers,
+        "step": step,
+    }
     tmp = path.with_suffix(".tmp")
     torch.save(payload, tmp)
     tmp.replace(path)

@@ -53,13 +53,15 @@ class Task:
         elif in_vault(name):
             steps, meta = read_vault(name)
         else:
-            raise ValueError(f"dataset: task '{self.name}' has no dataset '{name}'; allowed: {', '.join(self.datasets) or 'none yet'}, or a dataset path")
+            raise ValueError(
+                f"dataset: task '{self.name}' has no dataset '{name}'; allowed: {', '.join(self.datasets) or 'none yet'}, or a dataset path"
+            )
         return OfflineData.from_steps(steps, meta)
 
 
 def _quality(task: str, name: str) -> str:
     prefix = f"{task}/"
-    return name[len(prefix):] if name.startswith(prefix) else name
+    return name[len(prefix) :] if name.startswith(prefix) else name
 
 
 def _built(name: str, make_env: Callable[[], MultiAgentEnv]) -> Callable[[str], OfflineData]:
@@ -100,9 +102,20 @@ def _two_step_game(name: str) -> Task:
         # One run takes about five seconds on 2 CPU cores. The whole dataset is 32 transitions, so a
         # batch of 64 covers it; the paper's 32 x 20 would only repeat it.
         defaults=dict(
-            hidden_dim=64, hidden_layers=2, num_updates=1000, lr=1e-3, alpha=0.1, polyak=0.01,
-            batch_sequences=8, sequence_length=8, log_every=100, eval_every=500, eval_episodes=1,
-            online_updates=1000, learning_starts=64, exploration_noise=0.2,
+            hidden_dim=64,
+            hidden_layers=2,
+            num_updates=1000,
+            lr=1e-3,
+            alpha=0.1,
+            polyak=0.01,
+            batch_sequences=8,
+            sequence_length=8,
+            log_every=100,
+            eval_every=500,
+            eval_episodes=1,
+            online_updates=1000,
+            learning_starts=64,
+            exploration_noise=0.2,
         ),
     )
 

@@ -81,12 +81,18 @@ def phases(cfg: RunConfig) -> list[tuple[str, int]]:
 def check_dataset_matches(data: OfflineData, task: Task) -> None:
     """A dataset from another environment configuration would train and evaluate nonsense."""
     spec = task.spec
-    sizes = {"agents": (data.obs.shape[1], spec.n_agents), "obs_dim": (data.obs.shape[2], spec.obs_dim),
-             "state_dim": (data.state.shape[1], spec.state_dim), "action_dim": (data.actions.shape[2], spec.action_dim)}
+    sizes = {
+        "agents": (data.obs.shape[1], spec.n_agents),
+        "obs_dim": (data.obs.shape[2], spec.obs_dim),
+        "state_dim": (data.state.shape[1], spec.state_dim),
+        "action_dim": (data.actions.shape[2], spec.action_dim),
+    }
     wrong = [f"{k} {d} (dataset) vs {e} (environment)" for k, (d, e) in sizes.items() if d != e]
     if wrong:
-        raise ValueError(f"dataset {data.metadata.get('source', '')} {data.metadata.get('quality', '')} does not match task "
-                         f"'{task.name}': {'; '.join(wrong)}")
+        raise ValueError(
+            f"dataset {data.metadata.get('source', '')} {data.metadata.get('quality', '')} does not match task "
+            f"'{task.name}': {'; '.join(wrong)}"
+        )
 
 
 def _diverged(row: dict[str, Any], bound: float) -> bool:
@@ -130,12 +136,18 @@ class _Run:
         online_updates = cfg.num_updates if cfg.mode == "online" else cfg.online_updates
         needed = cfg.learning_starts + online_updates * cfg.env_steps_per_update  # no bigger than the run can fill
         self.buffer = ReplayBuffer(self.task.spec, min(cfg.buffer_capacity, needed), self.device)
-        self.collector = Collector(self.task.make_env(), self.agent.actor, self.buffer, cfg.exploration_noise, seed=cfg.seed * 100_003 + 7, device=self.device)
+        self.collector = Collector(
+            self.task.make_env(), self.agent.actor, self.buffer, cfg.exploration_noise, seed=cfg.seed * 100_003 + 7, device=self.device
+        )
 
     def checkpoint(self, phase: str) -> dict:
         payload = {
-            "run_id": self.cfg.run_id(), "step": self.step, "phase": phase, "rows": self.rows,
-            "agent": self.agent.state_dict(), "optimizer": self.agent.optimizer.state_dict(),
+            "run_id": self.cfg.run_id(),
+            "step": self.step,
+            "phase": phase,
+            "rows": self.rows,
+            "agent": self.agent.state_dict(),
+            "optimizer": self.agent.optimizer.state_dict(),
             "generator": self.generator.get_state(),
         }
         if phase == "online":
@@ -175,8 +187,14 @@ def train(cfg: RunConfig, *, data: OfflineData | None = None, progress: bool = F
     ckpt = checkpoint_path(cfg)
     resumed_phase = run.restore(torch.load(ckpt, weights_only=True, map_location=device)) if ckpt and ckpt.exists() else None
     status, error = "ok", ""
-    bar = tqdm(total=plan[-1][1], initial=run.step, disable=not progress, leave=False, unit="upd",
-               desc=f"{cfg.task} {cfg.decomposition}/{cfg.value_learning}/{cfg.extraction} s{cfg.seed}")
+    bar = tqdm(
+        total=plan[-1][1],
+        initial=run.step,
+        disable=not progress,
+        leave=False,
+        unit="upd",
+        desc=f"{cfg.task} {cfg.decomposition}/{cfg.value_learning}/{cfg.extraction} s{cfg.seed}",
+    )
     try:
         for phase, end in plan:
             if run.step >= end:
@@ -194,7 +212,14 @@ def train(cfg: RunConfig, *, data: OfflineData | None = None, progress: bool = F
         run.close()
     if status in ("ok", "diverged") and ckpt and ckpt.exists():
         ckpt.unlink()  # finished (divergence is a result too): the rows hold it
-    return RunResult(config=cfg, status=status, rows=run.rows, provenance=provenance(data.checksum if data is not None else "online"), error=error, agent=run.agent)
+    return RunResult(
+        config=cfg,
+        status=status,
+        rows=run.rows,
+        provenance=provenance(data.checksum if data is not None else "online"),
+        error=error,
+        agent=run.agent,
+    )
 
 
 def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> str:
@@ -214,15 +239,21 @@ def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> st
         window_steps += 1
         step, last = run.step, run.step == end
         if cfg.policy_dir and cfg.policy_every and step % cfg.policy_every == 0:
-            save_policy(Path(cfg.policy_dir) / f"actor_{step:08d}.pt", agent.actor, run.task.spec, cfg.task, cfg.hidden_dim, cfg.hidden_layers, step)
+            save_policy(
+                Path(cfg.policy_dir) / f"actor_{step:08d}.pt", agent.actor, run.task.spec, cfg.task, cfg.hidden_dim, cfg.hidden_layers, step
+            )
         if ckpt and cfg.checkpoint_every and step % cfg.checkpoint_every == 0:
             checkpoint_due = True
         log, do_eval = step % cfg.log_every == 0 or last, step % cfg.eval_every == 0 or last
         if log or do_eval:
             names = list(metrics)
             values = torch.stack([metrics[k].float() for k in names]).tolist()  # one host sync
-            row: dict[str, Any] = {"step": step, "phase": phase, **dict(zip(names, values, strict=True)),
-                                   "updates_per_second": window_steps / (time.perf_counter() - window_start)}
+            row: dict[str, Any] = {
+                "step": step,
+                "phase": phase,
+                **dict(zip(names, values, strict=True)),
+                "updates_per_second": window_steps / (time.perf_counter() - window_start),
+            }
             if online:
                 finished, run.collector.finished = run.collector.finished, []
                 row["env_steps"] = run.collector.env_steps
@@ -233,10 +264,18 @@ def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> st
                 return "diverged"
             if do_eval:
                 score_key = run.data.metadata.get("reference_key", cfg.task) if run.data is not None else cfg.task
-                row.update(evaluate(run.eval_env, agent.actor, cfg.eval_episodes, seed=cfg.seed * 100_003, device=run.device, task=score_key))
+                row.update(
+                    evaluate(run.eval_env, agent.actor, cfg.eval_episodes, seed=cfg.seed * 100_003, device=run.device, task=score_key)
+                )
             run.rows.append(row)
             bar.update(window_steps)
-            bar.set_postfix({"q": f"{row['q_tot_mean']:.3g}", "td": f"{row['td_loss_raw']:.3g}", **({"ret": f"{row['eval_return_mean']:.4g}"} if do_eval else {})})
+            bar.set_postfix(
+                {
+                    "q": f"{row['q_tot_mean']:.3g}",
+                    "td": f"{row['td_loss_raw']:.3g}",
+                    **({"ret": f"{row['eval_return_mean']:.4g}"} if do_eval else {}),
+                }
+            )
             window_start, window_steps = time.perf_counter(), 0
         # Online state is reproducible only between episodes (the environment cannot be saved).
         if checkpoint_due and not last and (not online or run.collector.at_episode_start):

@@ -7,7 +7,7 @@ import pytest
 
 from recipe.config import RunConfig
 from recipe.data.offline import OfflineData
-from recipe.envs.base import EnvSpec
+from recipe.envs.base import EnvSpec, MultiAgentEnv, TimeStep
 
 # Three agents whose observations differ in size, continuous and discrete.
 CONTINUOUS = EnvSpec(n_agents=3, obs_dims=(4, 5, 3), state_dim=6, action_dim=2, discrete=False, episode_limit=10)
@@ -30,19 +30,46 @@ def random_data(spec: EnvSpec, steps: int = 200, seed: int = 0) -> OfflineData:
         actions = rng.uniform(-1, 1, (steps, n, a)).astype(np.float32)
     terminated = np.zeros(steps, bool)
     terminated[9::10] = True
-    return OfflineData.from_steps({
-        "obs": obs, "state": rng.standard_normal((steps, spec.state_dim)).astype(np.float32), "actions": actions,
-        "legal": legal, "rewards": rng.standard_normal((steps, n)).astype(np.float32),
-        "terminated": terminated, "truncated": np.zeros(steps, bool),
-    })
+    return OfflineData.from_steps(
+        {
+            "obs": obs,
+            "state": rng.standard_normal((steps, spec.state_dim)).astype(np.float32),
+            "actions": actions,
+            "legal": legal,
+            "rewards": rng.standard_normal((steps, n)).astype(np.float32),
+            "terminated": terminated,
+            "truncated": np.zeros(steps, bool),
+        }
+    )
 
 
 def tiny_config(**overrides) -> RunConfig:
-    base = dict(task="two_step_game", hidden_dim=16, hidden_layers=2, mixer_embed_dim=8, hypernet_hidden_dim=16,
-                batch_sequences=4, sequence_length=5, device="cpu")
+    base = dict(
+        task="two_step_game",
+        hidden_dim=16,
+        hidden_layers=2,
+        mixer_embed_dim=8,
+        hypernet_hidden_dim=16,
+        batch_sequences=4,
+        sequence_length=5,
+        device="cpu",
+    )
     return RunConfig(**{**base, **overrides})
 
 
 @pytest.fixture(params=[CONTINUOUS, DISCRETE], ids=["continuous", "discrete"])
 def spec(request) -> EnvSpec:
     return request.param
+
+
+def check_timestep(ts: TimeStep, env: MultiAgentEnv) -> None:
+    """A continuous-control TimeStep exactly as the env's spec declares it."""
+    spec = env.spec
+    assert ts.obs.shape == (spec.n_agents, spec.obs_dim) and ts.obs.dtype == np.float32
+    assert ts.state.shape == (spec.state_dim,) and ts.state.dtype == np.float32
+    assert ts.legal.shape == (spec.n_agents, spec.action_dim) and ts.legal.dtype == np.bool_ and ts.legal.all()
+    assert ts.rewards.shape == (spec.n_agents,) and ts.rewards.dtype == np.float32
+    assert np.isfinite(ts.obs).all() and np.isfinite(ts.state).all() and np.isfinite(ts.rewards).all()
+    assert isinstance(ts.terminated, bool) and isinstance(ts.truncated, bool)
+    for i, d in enumerate(spec.obs_dims):
+        assert (ts.obs[i, d:] == 0).all(), f"agent {i}: padding beyond its {d} observations is not zero"

@@ -27,10 +27,22 @@ def policy_root(tmp_path, monkeypatch):
     spec = get_task("simple_spread").spec
     for i, name in enumerate(("a.pt", "b.pt")):
         torch.manual_seed(i)
-        save_policy(root / "simple_spread" / name, Actor(spec.obs_dim, spec.n_agents, spec.action_dim, False, 16, 1), spec, "simple_spread", 16, 1, step=i)
-    tiers = {"tiers": {"expert": {"policies": ["a.pt"], "episodes": 6, "noise": 0.1},
-                       "medium_replay": {"policies": ["a.pt", "b.pt"], "episodes": 4, "noise": 0.3}},
-             "combined": {"medium_expert": ["expert", "medium_replay"]}}
+        save_policy(
+            root / "simple_spread" / name,
+            Actor(spec.obs_dim, spec.n_agents, spec.action_dim, False, 16, 1),
+            spec,
+            "simple_spread",
+            16,
+            1,
+            step=i,
+        )
+    tiers = {
+        "tiers": {
+            "expert": {"policies": ["a.pt"], "episodes": 6, "noise": 0.1},
+            "medium_replay": {"policies": ["a.pt", "b.pt"], "episodes": 4, "noise": 0.3},
+        },
+        "combined": {"medium_expert": ["expert", "medium_replay"]},
+    }
     (root / "simple_spread" / "tiers.json").write_text(json.dumps(tiers))
     return root
 
@@ -64,7 +76,17 @@ def test_data_info_json_for_a_built_dataset(policy_root):
 
 def test_training_from_a_dataset_path_and_the_match_check(policy_root):
     path = str(build_module.build("simple_spread", "expert", get_task("simple_spread").make_env))
-    tiny = dict(hidden_dim=16, hidden_layers=1, batch_sequences=4, sequence_length=4, num_updates=10, log_every=5, eval_every=10, eval_episodes=1, device="cpu")
+    tiny = dict(
+        hidden_dim=16,
+        hidden_layers=1,
+        batch_sequences=4,
+        sequence_length=4,
+        num_updates=10,
+        log_every=5,
+        eval_every=10,
+        eval_episodes=1,
+        device="cpu",
+    )
     result = train(RunConfig(task="simple_spread", dataset=path, **tiny))
     assert result.status == "ok" and result.provenance["dataset_checksum"] == load_meta(path)["checksum"]
     with pytest.raises(ValueError, match=r"does not match task '3hopper': obs_dim 18 \(dataset\) vs 9 \(environment\); state_dim 54"):
@@ -81,8 +103,11 @@ def test_tier_selection_from_training_snapshots(tmp_path, monkeypatch):
     spec = build_module.select_tiers("t", snaps, returns, random_return=-20.0, smac_style=False, episodes=5)
     tiers = {k: v["policies"] for k, v in spec["tiers"].items()}
     # expert = best (4000); medium = closest to halfway between random (-20) and best (100) = 40, before the best
-    assert tiers == {"expert": ["actor_00004000.pt"], "medium": ["actor_00003000.pt"],
-                     "medium_replay": ["actor_00001000.pt", "actor_00002000.pt", "actor_00003000.pt"]}
+    assert tiers == {
+        "expert": ["actor_00004000.pt"],
+        "medium": ["actor_00003000.pt"],
+        "medium_replay": ["actor_00001000.pt", "actor_00002000.pt", "actor_00003000.pt"],
+    }
     assert spec["combined"] == {"medium_expert": ["expert", "medium"]}
     smac = build_module.select_tiers("u", snaps, returns, random_return=-20.0, smac_style=True, episodes=5)
     assert set(smac["tiers"]) == {"good", "medium", "poor", "replay"} and smac["tiers"]["poor"]["policies"] == ["actor_00001000.pt"]

@@ -360,5 +360,7 @@ def test_recipe_data_download_command_on_loopback(server, tmp_path):
     path = Path(proc.stdout.strip().splitlines()[-1])
     assert path == tmp_path / "data" / "og-marl" / "omiga" / "mamujoco" / "2ant.vlt" and (path / "Expert" / "metadata.json").is_file()
     server.stop()
-    offline = subprocess.run([*_recipe(), "data", "download", "omiga/mamujoco/3hopper"], capture_output=True, text=True, timeout=120, env=env)
+    offline = subprocess.run(
+        [*_recipe(), "data", "download", "omiga/mamujoco/3hopper"], capture_output=True, text=True, timeout=120, env=env
+    )
     assert offline.returncode == 2 and "offline" in offline.stderr

@@ -3,13 +3,12 @@ terminated vs truncated, seeding, action rescaling and refused names."""
 
 from __future__ import annotations
 
+import gymnasium_robotics  # noqa: E402,F401  (a core dependency: a missing install must fail, not skip)
 import numpy as np
 import pytest
 
-import gymnasium_robotics  # noqa: E402,F401  (a core dependency: a missing install must fail, not skip)
-
-from recipe.envs.base import TimeStep  # noqa: E402
 from recipe.envs.mamujoco import PAPER_TASKS, MaMuJoCo  # noqa: E402
+from tests.conftest import check_timestep  # noqa: E402
 
 # name -> (scenario, agent_conf, n_agents, obs_dims, state_dim, action_dim)
 EXPECTED = {
@@ -36,24 +35,18 @@ def record_steps(env: MaMuJoCo, monkeypatch) -> list:
 
     def step(actions):
         out = original(actions)
-        calls.append({"actions": {k: np.array(v) for k, v in actions.items()}, "out": out,
-                      "agents_after": list(env.env.agents), "state": np.array(env.env.state())})
+        calls.append(
+            {
+                "actions": {k: np.array(v) for k, v in actions.items()},
+                "out": out,
+                "agents_after": list(env.env.agents),
+                "state": np.array(env.env.state()),
+            }
+        )
         return out
 
     monkeypatch.setattr(env.env, "step", step)
     return calls
-
-
-def check_timestep(ts: TimeStep, env: MaMuJoCo) -> None:
-    spec = env.spec
-    assert ts.obs.shape == (spec.n_agents, spec.obs_dim) and ts.obs.dtype == np.float32
-    assert ts.state.shape == (spec.state_dim,) and ts.state.dtype == np.float32
-    assert ts.legal.shape == (spec.n_agents, spec.action_dim) and ts.legal.dtype == np.bool_ and ts.legal.all()
-    assert ts.rewards.shape == (spec.n_agents,) and ts.rewards.dtype == np.float32
-    assert np.isfinite(ts.obs).all() and np.isfinite(ts.state).all() and np.isfinite(ts.rewards).all()
-    assert isinstance(ts.terminated, bool) and isinstance(ts.truncated, bool)
-    for i, d in enumerate(spec.obs_dims):
-        assert (ts.obs[i, d:] == 0).all(), f"agent {i}: padding beyond its {d} observations is not zero"
 
 
 @pytest.mark.parametrize("name", list(EXPECTED))
@@ -63,7 +56,13 @@ def test_spec(name):
     try:
         s = env.spec
         assert (s.n_agents, s.obs_dims, s.state_dim, s.action_dim, s.discrete, s.episode_limit) == (
-            n, obs_dims, state_dim, action_dim, False, 1000)
+            n,
+            obs_dims,
+            state_dim,
+            action_dim,
+            False,
+            1000,
+        )
         assert env.agents == list(env.env.possible_agents) == [f"agent_{i}" for i in range(n)]
     finally:
         env.close()
@@ -145,7 +144,7 @@ def test_actions_map_to_box_bounds(scenario, agent_conf, monkeypatch):
     for value, bound in ((-1.0, "low"), (1.0, "high")):
         env.step(np.full((n, dim), value, np.float32))
         sent = calls[-1]["actions"]
-        for i, a in enumerate(env.agents):
+        for a in env.agents:
             space = env.env.action_space(a)
             assert sent[a].shape == space.shape and sent[a].dtype == space.dtype
             np.testing.assert_allclose(sent[a], getattr(space, bound), rtol=0, atol=1e-7)
@@ -176,13 +175,16 @@ def test_halfcheetah_construction_writes_no_log(tmp_path):
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
 
 
-@pytest.mark.parametrize("scenario,agent_conf,bad", [
-    ("Antt", "2x4", "'Antt'"),
-    ("Ant", "3x7", "'3x7'"),
-    ("Hopper", "2x4", "'2x4'"),
-    ("Ant", "", "''"),
-    ("", "2x4", "''"),
-])
+@pytest.mark.parametrize(
+    "scenario,agent_conf,bad",
+    [
+        ("Antt", "2x4", "'Antt'"),
+        ("Ant", "3x7", "'3x7'"),
+        ("Hopper", "2x4", "'2x4'"),
+        ("Ant", "", "''"),
+        ("", "2x4", "''"),
+    ],
+)
 def test_bad_names_are_refused(scenario, agent_conf, bad):
     with pytest.raises(ValueError, match=bad):
         MaMuJoCo(scenario, agent_conf)

@@ -3,13 +3,12 @@ truncation at 25, never a termination), seeding, the [-1, 1] -> Box(0, 1) map, r
 
 from __future__ import annotations
 
+import mpe2  # noqa: E402,F401  (a core dependency: a missing install must fail, not skip)
 import numpy as np
 import pytest
 
-import mpe2  # noqa: E402,F401  (a core dependency: a missing install must fail, not skip)
-
-from recipe.envs.base import TimeStep  # noqa: E402
 from recipe.envs.mpe import SimpleSpread  # noqa: E402
+from tests.conftest import check_timestep  # noqa: E402
 
 
 @pytest.fixture(autouse=True)
@@ -39,24 +38,11 @@ def random_actions(env: SimpleSpread, rng: np.random.Generator, legal: np.ndarra
     return rng.uniform(-1, 1, (n, a)).astype(np.float32)
 
 
-def check_timestep(ts: TimeStep, env: SimpleSpread) -> None:
-    spec = env.spec
-    assert ts.obs.shape == (spec.n_agents, spec.obs_dim) and ts.obs.dtype == np.float32
-    assert ts.state.shape == (spec.state_dim,) and ts.state.dtype == np.float32
-    assert ts.legal.shape == (spec.n_agents, spec.action_dim) and ts.legal.dtype == np.bool_ and ts.legal.all()
-    assert ts.rewards.shape == (spec.n_agents,) and ts.rewards.dtype == np.float32
-    assert np.isfinite(ts.obs).all() and np.isfinite(ts.state).all() and np.isfinite(ts.rewards).all()
-    assert isinstance(ts.terminated, bool) and isinstance(ts.truncated, bool)
-    for i, d in enumerate(spec.obs_dims):
-        assert (ts.obs[i, d:] == 0).all()
-
-
 @pytest.mark.parametrize("continuous", [True, False], ids=["continuous", "discrete"])
 def test_spec(continuous):
     env = SimpleSpread(continuous=continuous)
     s = env.spec
-    assert (s.n_agents, s.obs_dims, s.state_dim, s.action_dim, s.discrete, s.episode_limit) == (
-        3, (18, 18, 18), 54, 5, not continuous, 25)
+    assert (s.n_agents, s.obs_dims, s.state_dim, s.action_dim, s.discrete, s.episode_limit) == (3, (18, 18, 18), 54, 5, not continuous, 25)
     assert env.agents == list(env.env.possible_agents) == ["agent_0", "agent_1", "agent_2"]
     space = env.env.action_space("agent_0")
     if continuous:
@@ -154,12 +140,15 @@ def test_discrete_actions_pass_through(monkeypatch):
     env.close()
 
 
-@pytest.mark.parametrize("kwargs,bad", [
-    ({"n_agents": 0}, "n_agents"),
-    ({"max_cycles": 0}, "max_cycles"),
-    ({"n_agents": 2.5}, "n_agents"),
-    ({"local_ratio": 1.5}, "local_ratio"),
-])
+@pytest.mark.parametrize(
+    "kwargs,bad",
+    [
+        ({"n_agents": 0}, "n_agents"),
+        ({"max_cycles": 0}, "max_cycles"),
+        ({"n_agents": 2.5}, "n_agents"),
+        ({"local_ratio": 1.5}, "local_ratio"),
+    ],
+)
 def test_bad_arguments_are_refused(kwargs, bad):
     with pytest.raises(ValueError, match=bad):
         SimpleSpread(**kwargs)

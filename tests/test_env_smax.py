@@ -80,7 +80,7 @@ def test_episode_end(env, episode):
 def test_unit_types(env, episode):
     # the map's unit types (world state ends with the raw type id of every unit); enemies mirror allies
     n, allowed = env.spec.n_agents, EXPECTED[env.map_name][4]
-    types = episode[0].state[-2 * n:].astype(int)
+    types = episode[0].state[-2 * n :].astype(int)
     assert set(types[:n]) <= allowed and np.array_equal(types[:n], types[n:])
 
 
@@ -149,9 +149,22 @@ def test_online_training_on_smax_acts_only_legally():
     from recipe.config import RunConfig
     from recipe.train import train
 
-    cfg = RunConfig(task="3m", mode="online", decomposition="mix", hidden_dim=16, hidden_layers=1, batch_sequences=4,
-                    sequence_length=4, num_updates=40, learning_starts=40, log_every=20, eval_every=40, eval_episodes=2,
-                    exploration_noise=0.5, device="cpu")
+    cfg = RunConfig(
+        task="3m",
+        mode="online",
+        decomposition="mix",
+        hidden_dim=16,
+        hidden_layers=1,
+        batch_sequences=4,
+        sequence_length=4,
+        num_updates=40,
+        learning_starts=40,
+        log_every=20,
+        eval_every=40,
+        eval_episodes=2,
+        exploration_noise=0.5,
+        device="cpu",
+    )
     result = train(cfg)
     assert result.status == "ok", result.error
     assert result.summary()["eval_return_mean"] is not None

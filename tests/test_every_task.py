@@ -11,14 +11,30 @@ from tests.test_train import _recipe
 CONTROL = ["two_step_game", "2ant", "3hopper", "6halfcheetah", "simple_spread", "simple_spread_discrete"]
 SMAX_MAPS = ["3m", "2s3z", "terran_5_vs_5", "zerg_5_vs_5"]
 MODES = ["offline", "online", "offline_to_online"]
-TINY = ["hidden_dim=16", "hidden_layers=1", "batch_sequences=4", "sequence_length=4", "num_updates=20", "online_updates=20",
-        "learning_starts=30", "log_every=10", "eval_every=20", "eval_episodes=1", "device=cpu"]
+TINY = [
+    "hidden_dim=16",
+    "hidden_layers=1",
+    "batch_sequences=4",
+    "sequence_length=4",
+    "num_updates=20",
+    "online_updates=20",
+    "learning_starts=30",
+    "log_every=10",
+    "eval_every=20",
+    "eval_episodes=1",
+    "device=cpu",
+]
 
 
 def _train(task: str, mode: str, tmp_path) -> dict:
     dataset = {"two_step_game": "uniform"}.get(task, "good" if task in SMAX_MAPS else "expert")
-    proc = subprocess.run([*_recipe(), "train", f"task={task}", f"mode={mode}", f"dataset={dataset}", *TINY, "--json", "--no-progress"],
-                          capture_output=True, text=True, timeout=900, cwd=tmp_path)
+    proc = subprocess.run(
+        [*_recipe(), "train", f"task={task}", f"mode={mode}", f"dataset={dataset}", *TINY, "--json", "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     return json.loads(proc.stdout.strip().splitlines()[-1])
 

@@ -116,7 +116,9 @@ def test_awr_remedy_standardises_the_advantage_so_weights_ignore_the_value_scale
     weights = {}
     for normalization, scale in itertools.product(("actor", "none"), (1.0, 1000.0)):
         torch.manual_seed(0)
-        agent = Agent(tiny_config(decomposition="vdn", extraction="awr", normalization=normalization, alpha=1.0, awr_max_weight=1e9), CONTINUOUS)
+        agent = Agent(
+            tiny_config(decomposition="vdn", extraction="awr", normalization=normalization, alpha=1.0, awr_max_weight=1e9), CONTINUOUS
+        )
         with torch.no_grad():  # scale every value: the last layer of the per-agent critic
             agent.target_critic.utilities.net.weights[-1].mul_(scale)
             agent.target_critic.utilities.net.biases[-1].mul_(scale)

@@ -18,8 +18,17 @@ def _strip(rows):
 
 @pytest.mark.parametrize("mode", ["offline", "online", "offline_to_online"])
 def test_an_interrupted_and_resumed_run_ends_as_one_left_alone(tmp_path, mode):
-    cfg = RunConfig(task="two_step_game", mode=mode, num_updates=200, online_updates=200, device="cpu",
-                    checkpoint_every=50, checkpoint_dir=str(tmp_path), log_every=20, eval_every=100)
+    cfg = RunConfig(
+        task="two_step_game",
+        mode=mode,
+        num_updates=200,
+        online_updates=200,
+        device="cpu",
+        checkpoint_every=50,
+        checkpoint_dir=str(tmp_path),
+        log_every=20,
+        eval_every=100,
+    )
     alone = train(RunConfig(**{**cfg.model_dump(), "checkpoint_dir": ""}))
     first = train(cfg, stop_at=120)
     assert first.status == "interrupted" and checkpoint_path(cfg).exists()
@@ -55,7 +64,11 @@ def test_online_training_beats_the_random_policy():
 
 
 def test_offline_to_online_switches_phase_at_num_updates():
-    result = train(RunConfig(task="two_step_game", mode="offline_to_online", num_updates=100, online_updates=100, log_every=50, eval_every=50, device="cpu"))
+    result = train(
+        RunConfig(
+            task="two_step_game", mode="offline_to_online", num_updates=100, online_updates=100, log_every=50, eval_every=50, device="cpu"
+        )
+    )
     assert [(r["step"], r["phase"]) for r in result.rows] == [(50, "offline"), (100, "offline"), (150, "online"), (200, "online")]
 
 
@@ -63,7 +76,9 @@ def test_replay_buffer_links_next_actions_and_bootstraps_truncation():
     spec = EnvSpec(n_agents=1, obs_dims=(1,), state_dim=1, action_dim=2, discrete=True, episode_limit=3)
 
     def ts(x, terminated=False, truncated=False):
-        return TimeStep(np.array([[x]], np.float32), np.array([x], np.float32), np.ones((1, 2), bool), np.array([x], np.float32), terminated, truncated)
+        return TimeStep(
+            np.array([[x]], np.float32), np.array([x], np.float32), np.ones((1, 2), bool), np.array([x], np.float32), terminated, truncated
+        )
 
     a0, a1 = np.array([[1.0, 0.0]], np.float32), np.array([[0.0, 1.0]], np.float32)
     buf = ReplayBuffer(spec, capacity=8, device=torch.device("cpu"))

@@ -26,8 +26,18 @@ def test_env_info_refuses_an_unknown_task():
     assert proc.returncode == 2 and "did you mean '2ant'" in proc.stderr
 
 
-TINY = dict(hidden_dim=16, hidden_layers=1, batch_sequences=4, sequence_length=4, num_updates=30, learning_starts=40,
-            log_every=15, eval_every=30, eval_episodes=2, device="cpu")
+TINY = dict(
+    hidden_dim=16,
+    hidden_layers=1,
+    batch_sequences=4,
+    sequence_length=4,
+    num_updates=30,
+    learning_starts=40,
+    log_every=15,
+    eval_every=30,
+    eval_episodes=2,
+    device="cpu",
+)
 
 
 @pytest.mark.parametrize("task", ["3hopper", "simple_spread", "simple_spread_discrete", "mamujoco:Walker2d:2x3"])

@@ -31,8 +31,19 @@ def test_rows_have_the_diagnostics_and_evaluations():
     result = train(_quick(decomposition="mix", extraction="awr", value_learning="iql"))
     assert result.status == "ok"
     assert [r["step"] for r in result.rows] == [20, 30, 40, 60]
-    for key in ("td_loss_raw", "td_loss_norm", "q_tot_mean", "q_tot_abs_max", "actor_loss", "grad_norm", "svn_scale",
-                "awr_weight_mean", "awr_weight_max", "v_loss", "updates_per_second"):
+    for key in (
+        "td_loss_raw",
+        "td_loss_norm",
+        "q_tot_mean",
+        "q_tot_abs_max",
+        "actor_loss",
+        "grad_norm",
+        "svn_scale",
+        "awr_weight_mean",
+        "awr_weight_max",
+        "v_loss",
+        "updates_per_second",
+    ):
         assert all(key in r for r in result.rows), key
     assert [r["step"] for r in result.rows if "eval_return_mean" in r] == [30, 60]
     assert result.provenance["dataset_checksum"] and result.provenance["version_torch"]
@@ -48,12 +59,17 @@ def test_divergence_ends_the_run_as_a_result_and_keeps_its_rows():
 def test_sampler_follows_episode_boundaries():
     # Two episodes: 3 steps ending in termination, then 2 steps ending in truncation.
     steps = 5
-    data = OfflineData.from_steps({
-        "obs": np.arange(steps, dtype=np.float32).reshape(steps, 1, 1), "state": np.zeros((steps, 1), np.float32),
-        "actions": np.arange(steps, dtype=np.float32).reshape(steps, 1, 1), "legal": np.ones((steps, 1, 1), bool),
-        "rewards": np.zeros((steps, 1), np.float32), "terminated": np.array([0, 0, 1, 0, 0], bool),
-        "truncated": np.array([0, 0, 0, 0, 1], bool),
-    })
+    data = OfflineData.from_steps(
+        {
+            "obs": np.arange(steps, dtype=np.float32).reshape(steps, 1, 1),
+            "state": np.zeros((steps, 1), np.float32),
+            "actions": np.arange(steps, dtype=np.float32).reshape(steps, 1, 1),
+            "legal": np.ones((steps, 1, 1), bool),
+            "rewards": np.zeros((steps, 1), np.float32),
+            "terminated": np.array([0, 0, 1, 0, 0], bool),
+            "truncated": np.array([0, 0, 0, 0, 1], bool),
+        }
+    )
     assert data.sample_positions.tolist() == [0, 1, 2, 3]  # the truncated last step has no next obs
     batch = data.sample(50, 3, torch.Generator().manual_seed(0))
     o, nxt, done = batch.obs.flatten(), batch.next_obs.flatten(), batch.done
@@ -71,7 +87,10 @@ def test_command_line_train_json_and_parquet(tmp_path):
     out = tmp_path / "run.parquet"
     proc = subprocess.run(
         [*_recipe(), "train", "task=two_step_game", "decomposition=mix", "seed=0", "num_updates=100", "--json", "--out", str(out)],
-        capture_output=True, text=True, timeout=300, check=True,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
     )
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     for key in ("run_id", "status", "steps", "updates_per_second", "eval_return_mean", "td_loss_raw", "q_tot_mean", "grad_norm"):

@@ -12,9 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
-
 import tensorstore as ts  # noqa: E402  (in the test extra: a missing install must fail, not skip)
+import torch
 
 from recipe.data.offline import OfflineData  # noqa: E402
 from recipe.data.vault import episode_stats, list_qualities, read_vault, vault_info  # noqa: E402
@@ -23,8 +22,15 @@ CAPACITY = 10**13  # flashbax's declared time axis
 EXTRA = 3  # steps written past vault_index
 
 
-def write_vault(quality: Path, leaves: dict[str, np.ndarray], length: int, version: float = 1.2, chunk_t: int | None = None,
-                skip_store: tuple[str, ...] = (), buffer_t: int = 1000) -> Path:
+def write_vault(
+    quality: Path,
+    leaves: dict[str, np.ndarray],
+    length: int,
+    version: float = 1.2,
+    chunk_t: int | None = None,
+    skip_store: tuple[str, ...] = (),
+    buffer_t: int = 1000,
+) -> Path:
     """A Vault quality folder holding `leaves` ({'infos.state': (B, T, ...)}), valid on [:, :length]."""
     quality.mkdir(parents=True)
     shapes: dict = {}
@@ -43,15 +49,23 @@ def write_vault(quality: Path, leaves: dict[str, np.ndarray], length: int, versi
     for key, array in leaves.items():
         if key in skip_store:
             continue
-        spec = {"driver": "zarr", "kvstore": {"driver": "ocdbt", "base": base, "path": f"{key}."},
-                "metadata": {"compressor": {"id": "gzip", "level": 5}}}
+        spec = {
+            "driver": "zarr",
+            "kvstore": {"driver": "ocdbt", "base": base, "path": f"{key}."},
+            "metadata": {"compressor": {"id": "gzip", "level": 5}},
+        }
         if chunk_t:
             spec["metadata"]["chunks"] = [array.shape[0], chunk_t, *array.shape[2:]]
         shape = (array.shape[0], CAPACITY, *array.shape[2:])
         store = ts.open(spec, create=True, shape=shape, dtype=array.dtype.name, context=context).result()
         store[:, : array.shape[1]].write(array).result()  # one large write, as the notes advise
-    index = ts.open({"driver": "zarr", "kvstore": {"driver": "ocdbt", "base": base, "path": "vault_index"}, "metadata": {}},
-                    create=True, shape=(1,), dtype="int32", context=context).result()
+    index = ts.open(
+        {"driver": "zarr", "kvstore": {"driver": "ocdbt", "base": base, "path": "vault_index"}, "metadata": {}},
+        create=True,
+        shape=(1,),
+        dtype="int32",
+        context=context,
+    ).result()
     index.write(np.array([length], np.int32)).result()
     return quality
 
@@ -82,8 +96,15 @@ class Recorder:
             elif end == "truncation":
                 truncations[-1] = 1
             parts.append({"observations": obs, "rewards": rewards, "terminals": terminals, "truncations": truncations})
-            self.episodes.append({"id": self.next_id, "return": float(rewards.astype(np.float64).sum(0).mean()), "length": length,
-                                  "ended": end is not None, "end": end})
+            self.episodes.append(
+                {
+                    "id": self.next_id,
+                    "return": float(rewards.astype(np.float64).sum(0).mean()),
+                    "length": length,
+                    "ended": end is not None,
+                    "end": end,
+                }
+            )
             self.next_id += 1
         garbage = {  # past vault_index: nonzero, with flags, never to be read
             "observations": np.full((extra, n, self.obs_dim), 99, np.float32),
@@ -162,7 +183,7 @@ def check_episodes(steps: dict, meta: dict, rec: Recorder) -> None:
     np.testing.assert_array_equal(lengths, [e["length"] for e in rec.episodes])
     assert ended.all()  # every row's last step ends an episode
     ends = np.flatnonzero(steps["terminated"] | steps["truncated"])
-    for e, end in zip(rec.episodes, ends):
+    for e, end in zip(rec.episodes, ends, strict=True):
         assert steps["obs"][end, 0, 0] == e["id"]
         if e["end"] in ("terminal", "terminal_one"):
             assert steps["terminated"][end] and not steps["truncated"][end]
@@ -398,14 +419,28 @@ def test_training_and_info_from_a_vault_path(tmp_path):
     b, t, n = 2, 100, 3
     terminals = np.zeros((b, t, n), np.float32)
     terminals[:, 24::25] = 1.0  # 25-step episodes (OMAR's conversions end time limits with terminals)
-    leaves = {"observations": rng.standard_normal((b, t, n, 18)).astype(np.float32),
-              "actions": rng.uniform(-1, 1, (b, t, n, 5)).astype(np.float32),
-              "rewards": rng.standard_normal((b, t, n)).astype(np.float32),
-              "terminals": terminals, "truncations": np.zeros((b, t, n), np.float32)}
+    leaves = {
+        "observations": rng.standard_normal((b, t, n, 18)).astype(np.float32),
+        "actions": rng.uniform(-1, 1, (b, t, n, 5)).astype(np.float32),
+        "rewards": rng.standard_normal((b, t, n)).astype(np.float32),
+        "terminals": terminals,
+        "truncations": np.zeros((b, t, n), np.float32),
+    }
     quality = write_vault(tmp_path / "simple_spread.vlt" / "Expert", leaves, length=t)
     proc = subprocess.run([*_recipe(), "data", "info", str(quality), "--json"], capture_output=True, text=True, timeout=120, check=True)
     info = json.loads(proc.stdout.strip().splitlines()[-1])
     assert (info["agents"], info["obs_dim"], info["action_dim"], info["state_dim"], info["episodes"]) == (3, 18, 5, 54, 8)
-    cfg = RunConfig(task="simple_spread", dataset=str(quality), hidden_dim=16, hidden_layers=1, batch_sequences=4, sequence_length=4,
-                    num_updates=10, log_every=5, eval_every=10, eval_episodes=1, device="cpu")
+    cfg = RunConfig(
+        task="simple_spread",
+        dataset=str(quality),
+        hidden_dim=16,
+        hidden_layers=1,
+        batch_sequences=4,
+        sequence_length=4,
+        num_updates=10,
+        log_every=5,
+        eval_every=10,
+        eval_episodes=1,
+        device="cpu",
+    )
     assert train(cfg).status == "ok"

@@ -79,8 +79,15 @@ def rollout(env: MultiAgentEnv, actors: list, episodes: int, noise: float | list
                 action = stored = np.clip(greedy + rng.normal(0.0, eps, greedy.shape), -1.0, 1.0).astype(np.float32)
             nxt = env.step(action)
             truncated = nxt.truncated or (t == spec.episode_limit - 1 and not nxt.terminated)
-            for key, value in (("obs", ts.obs), ("state", ts.state), ("actions", stored), ("legal", ts.legal),
-                               ("rewards", nxt.rewards), ("terminated", nxt.terminated), ("truncated", truncated)):
+            for key, value in (
+                ("obs", ts.obs),
+                ("state", ts.state),
+                ("actions", stored),
+                ("legal", ts.legal),
+                ("rewards", nxt.rewards),
+                ("terminated", nxt.terminated),
+                ("truncated", truncated),
+            ):
                 out[key].append(value)
             if nxt.terminated or truncated:
                 break
@@ -104,7 +111,10 @@ def build(task_name: str, quality: str, make_env, force: bool = False) -> Path:
         source = {"combined": spec["combined"][quality]}
     elif quality in spec["tiers"]:
         tier = spec["tiers"][quality]
-        loaded = [("scripted", {"sha256": "", "step": 0}) if f == "scripted" else load_policy(POLICY_ROOT / task_name / f) for f in tier["policies"]]
+        loaded = [
+            ("scripted", {"sha256": "", "step": 0}) if f == "scripted" else load_policy(POLICY_ROOT / task_name / f)
+            for f in tier["policies"]
+        ]
         env = make_env()
         threads = torch.get_num_threads()
         torch.set_num_threads(1)  # bitwise the same actions, so the same checksum, on any machine's thread count
@@ -113,16 +123,40 @@ def build(task_name: str, quality: str, make_env, force: bool = False) -> Path:
         finally:
             torch.set_num_threads(threads)
             env.close()
-        source = {"policies": [{"file": f, "sha256": m["sha256"], "trained_updates": m["step"]} for f, (_, m) in zip(tier["policies"], loaded, strict=True)],
-                  "episodes": tier["episodes"], "noise": tier["noise"]}
+        source = {
+            "policies": [
+                {"file": f, "sha256": m["sha256"], "trained_updates": m["step"]} for f, (_, m) in zip(tier["policies"], loaded, strict=True)
+            ],
+            "episodes": tier["episodes"],
+            "noise": tier["noise"],
+        }
     else:
-        raise ValueError(f"dataset: task '{task_name}' has no built quality '{quality}'; allowed: {', '.join(qualities(task_name)) or 'none'}")
+        raise ValueError(
+            f"dataset: task '{task_name}' has no built quality '{quality}'; allowed: {', '.join(qualities(task_name)) or 'none'}"
+        )
     env = make_env()
-    env_meta = {"family": type(env).__name__, "repr": repr(env), "obs_dims": list(env.spec.obs_dims), "state_dim": env.spec.state_dim,
-                "action_dim": env.spec.action_dim, "discrete": env.spec.discrete, "episode_limit": env.spec.episode_limit}
+    env_meta = {
+        "family": type(env).__name__,
+        "repr": repr(env),
+        "obs_dims": list(env.spec.obs_dims),
+        "state_dim": env.spec.state_dim,
+        "action_dim": env.spec.action_dim,
+        "discrete": env.spec.discrete,
+        "episode_limit": env.spec.episode_limit,
+    }
     env.close()
-    save_dataset(path, steps, {"source": "marl-recipe build", "task": task_name, "quality": quality, "behaviour": source,
-                               "environment": env_meta, "versions": _versions()})
+    save_dataset(
+        path,
+        steps,
+        {
+            "source": "marl-recipe build",
+            "task": task_name,
+            "quality": quality,
+            "behaviour": source,
+            "environment": env_meta,
+            "versions": _versions(),
+        },
+    )
     return path
 
 
@@ -136,10 +170,14 @@ def reference(task_name: str, make_env) -> tuple[float, float] | None:
     high = next((q for q in ("expert", "good") if q in names), None)
     if low is None or high is None:
         return None
-    return load_meta(build(task_name, low, make_env))["episode_return_min"], load_meta(build(task_name, high, make_env))["episode_return_max"]
+    return load_meta(build(task_name, low, make_env))["episode_return_min"], load_meta(build(task_name, high, make_env))[
+        "episode_return_max"
+    ]
 
 
-def select_tiers(task_name: str, snapshots: Path, eval_returns: dict[int, float], random_return: float, smac_style: bool, episodes: int) -> dict:
+def select_tiers(
+    task_name: str, snapshots: Path, eval_returns: dict[int, float], random_return: float, smac_style: bool, episodes: int
+) -> dict:
     """Pick tiers from the snapshots of one online training run (step -> its evaluation return):
     expert/good = the best snapshot; medium = the one closest to halfway between the random
     policy and the best, before it; medium_replay/replay = every snapshot up to medium (the
@@ -155,21 +193,28 @@ def select_tiers(task_name: str, snapshots: Path, eval_returns: dict[int, float]
     name = lambda s: f"actor_{s:08d}.pt"  # noqa: E731
     replay = [name(s) for s in steps if s <= medium]
     if smac_style:
-        tiers = {"good": {"policies": [name(best)], "episodes": episodes, "noise": 0.05},
-                 "medium": {"policies": [name(medium)], "episodes": episodes, "noise": 0.05},
-                 "poor": {"policies": [name(steps[0])], "episodes": episodes, "noise": 0.3},
-                 "replay": {"policies": [name(s) for s in steps], "episodes": episodes, "noise": 0.2}}
+        tiers = {
+            "good": {"policies": [name(best)], "episodes": episodes, "noise": 0.05},
+            "medium": {"policies": [name(medium)], "episodes": episodes, "noise": 0.05},
+            "poor": {"policies": [name(steps[0])], "episodes": episodes, "noise": 0.3},
+            "replay": {"policies": [name(s) for s in steps], "episodes": episodes, "noise": 0.2},
+        }
         combined = {}
     else:
-        tiers = {"expert": {"policies": [name(best)], "episodes": episodes, "noise": 0.1},
-                 "medium": {"policies": [name(medium)], "episodes": episodes, "noise": 0.1},
-                 "medium_replay": {"policies": replay, "episodes": episodes, "noise": 0.3}}
+        tiers = {
+            "expert": {"policies": [name(best)], "episodes": episodes, "noise": 0.1},
+            "medium": {"policies": [name(medium)], "episodes": episodes, "noise": 0.1},
+            "medium_replay": {"policies": replay, "episodes": episodes, "noise": 0.3},
+        }
         combined = {"medium_expert": ["expert", "medium"]}
     out = POLICY_ROOT / task_name
     out.mkdir(parents=True, exist_ok=True)
     for file in {f for t in tiers.values() for f in t["policies"]}:
         shutil.copy(snapshots / file, out / file)
-    spec = {"tiers": tiers, "combined": combined,
-            "selection": {"eval_returns": {str(s): eval_returns[s] for s in steps}, "random_return": random_return}}
+    spec = {
+        "tiers": tiers,
+        "combined": combined,
+        "selection": {"eval_returns": {str(s): eval_returns[s] for s in steps}, "random_return": random_return},
+    }
     (out / "tiers.json").write_text(json.dumps(spec, indent=1))
     return spec

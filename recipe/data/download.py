@@ -55,8 +55,19 @@ CHUNK_BYTES = 1 << 20
 USER_AGENT = "marl-recipe (urllib)"
 
 __all__ = [
-    "BASE_URL_ENV", "DATASETS", "DEFAULT_BASE_URL", "ChecksumError", "Dataset", "DownloadError", "OfflineError",
-    "UnsafeArchiveError", "dataset_url", "download", "lookup", "vault_path", "vault_qualities",
+    "BASE_URL_ENV",
+    "DATASETS",
+    "DEFAULT_BASE_URL",
+    "ChecksumError",
+    "Dataset",
+    "DownloadError",
+    "OfflineError",
+    "UnsafeArchiveError",
+    "dataset_url",
+    "download",
+    "lookup",
+    "vault_path",
+    "vault_qualities",
 ]
 
 
@@ -109,15 +120,23 @@ _TABLE: list[tuple[str, str, tuple[str, ...], dict[str, float | None]]] = [
     ("og_marl", "smac_v1", _GOOD_MEDIUM_POOR, {"3m": 1.39, "8m": 2.53, "5m_vs_6m": None, "2s3z": None, "3s5z_vs_3s6z": None}),
     ("og_marl", "smac_v2", _REPLAY, {"terran_5_vs_5": None, "zerg_5_vs_5": None, "terran_10_vs_10": None}),
     ("og_marl", "mamujoco", _GOOD_MEDIUM_POOR, {"2halfcheetah": None, "2ant": None}),
-    ("og_marl", "gymnasium_mamujoco", _REPLAY,
-     {"2ant": None, "2halfcheetah": None, "2walker": None, "3hopper": None, "4ant": None, "6halfcheetah": None}),
+    (
+        "og_marl",
+        "gymnasium_mamujoco",
+        _REPLAY,
+        {"2ant": None, "2halfcheetah": None, "2walker": None, "3hopper": None, "4ant": None, "6halfcheetah": None},
+    ),
     ("omiga", "mamujoco", _OMIGA_MAMUJOCO, {"2ant": 1.31, "3hopper": 0.60, "6halfcheetah": 0.88}),
     ("omiga", "smac_v1", _GOOD_MEDIUM_POOR, {"2c_vs_64zg": None, "5m_vs_6m": None, "6h_vs_8z": None, "corridor": None}),
     ("omar", "mpe", _OMAR, {"simple_spread": 4.98, "simple_tag": None, "simple_world": None}),
     ("omar", "mamujoco", _OMAR, {"2halfcheetah": None}),
     ("cfcql", "smac_v1", _CFCQL, {"2s3z": None, "3s_vs_5z": None, "5m_vs_6m": None, "6h_vs_8z": None}),
-    ("alberdice", "rware", ("Expert",),
-     {"small-2ag": None, "small-4ag": None, "small-6ag": None, "tiny-2ag": None, "tiny-4ag": None, "tiny-6ag": None}),
+    (
+        "alberdice",
+        "rware",
+        ("Expert",),
+        {"small-2ag": None, "small-4ag": None, "small-6ag": None, "tiny-2ag": None, "tiny-4ag": None, "tiny-6ag": None},
+    ),
 ]
 
 DATASETS: dict[str, Dataset] = {
@@ -161,8 +180,16 @@ def vault_qualities(vlt: str | os.PathLike) -> list[str]:
     return sorted(p.name for p in vlt.iterdir() if p.is_dir() and (p / "metadata.json").is_file())
 
 
-def download(name: str, cache_dir: str | os.PathLike, *, base_url: str | None = None, sha256: str | None = None,
-             progress: bool = True, timeout: float = 60, keep_zip: bool = False) -> Path:
+def download(
+    name: str,
+    cache_dir: str | os.PathLike,
+    *,
+    base_url: str | None = None,
+    sha256: str | None = None,
+    progress: bool = True,
+    timeout: float = 60,
+    keep_zip: bool = False,
+) -> Path:
     """Download and unpack dataset `name` into `cache_dir`; return its `<scenario>.vlt` folder.
 
     A complete Vault already there is returned without network access. `sha256` (hex) is checked when given.
@@ -184,8 +211,13 @@ def download(name: str, cache_dir: str | os.PathLike, *, base_url: str | None = 
             digest = _check_existing_zip(zip_path, sha256)
         else:
             digest = _fetch(url, zip_path, sha256=sha256, timeout=timeout, progress=progress, desc=ds.name)
-        record = {"name": ds.name, "url": url, "sha256": digest, "bytes": zip_path.stat().st_size,
-                  "downloaded": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        record = {
+            "name": ds.name,
+            "url": url,
+            "sha256": digest,
+            "bytes": zip_path.stat().st_size,
+            "downloaded": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        }
         _extract(zip_path, vlt, ds, record, progress)
         if not keep_zip:
             zip_path.unlink()
@@ -261,7 +293,8 @@ def _offline_error(url: str, exc: BaseException, part: Path, zip_path: Path) -> 
         f"(DNS failure, connection refused or timed out).{resume}\n"
         f"To install the dataset by hand, download {url} on a machine with network access and place the zip at "
         f"{zip_path}; download() then unpacks and checks it without network access. "
-        f"A reachable mirror can be given as base_url or ${BASE_URL_ENV}.")
+        f"A reachable mirror can be given as base_url or ${BASE_URL_ENV}."
+    )
 
 
 def _content_range(value: str | None) -> tuple[int | None, int | None]:
@@ -316,10 +349,13 @@ def _open(url: str, part: Path, zip_path: Path, timeout: float, progress: bool, 
             return _open(url, part, zip_path, timeout, progress, resume=False)
         exc.close()
         if exc.code == 404:
-            raise DownloadError(f"{url} answered 404 Not Found: there is no such dataset file at that address "
-                                f"(check the name, and base_url / ${BASE_URL_ENV} if set)") from None
-        raise DownloadError(f"{url} answered HTTP {exc.code} {exc.reason}; run again later"
-                            + (f" (the partial download {part} is kept)" if offset else "")) from None
+            raise DownloadError(
+                f"{url} answered 404 Not Found: there is no such dataset file at that address "
+                f"(check the name, and base_url / ${BASE_URL_ENV} if set)"
+            ) from None
+        raise DownloadError(
+            f"{url} answered HTTP {exc.code} {exc.reason}; run again later" + (f" (the partial download {part} is kept)" if offset else "")
+        ) from None
     except (urllib.error.URLError, OSError, http.client.HTTPException) as exc:
         raise _offline_error(url, exc, part, zip_path) from exc
     headers = resp.headers
@@ -350,8 +386,10 @@ def _fetch(url: str, zip_path: Path, *, sha256: str | None, timeout: float, prog
     size = part.stat().st_size
     if total is not None and size != total:
         if size < total:
-            raise DownloadError(f"the download of {url} stopped at {size} of {total} bytes (Content-Length): the connection "
-                                f"closed early. The partial file {part} is kept: run again to resume.")
+            raise DownloadError(
+                f"the download of {url} stopped at {size} of {total} bytes (Content-Length): the connection "
+                f"closed early. The partial file {part} is kept: run again to resume."
+            )
         _restart(part)
         raise ChecksumError(f"the download of {url} has {size} bytes but the server announced {total}: deleted, run again")
     _say(f"{desc}: checking the sha256 of {size} bytes", progress and size > 256 * CHUNK_BYTES)
@@ -378,8 +416,10 @@ def _stream(resp, part: Path, offset: int, total: int | None, url: str, progress
                 bar.update(len(chunk))
         except (OSError, http.client.HTTPException) as exc:
             fh.flush()
-            raise DownloadError(f"the connection to {url} was lost after {fh.tell()} bytes ({type(exc).__name__}: {exc}). "
-                                f"The partial file {part} is kept: run again to resume.") from exc
+            raise DownloadError(
+                f"the connection to {url} was lost after {fh.tell()} bytes ({type(exc).__name__}: {exc}). "
+                f"The partial file {part} is kept: run again to resume."
+            ) from exc
 
 
 # --- the archive ----------------------------------------------------------------------------------------------
@@ -407,16 +447,19 @@ def _find_vault(root: Path, scenario: str) -> Path:
     if found:
         return found[0]
     top = sorted(p.name + ("/" if p.is_dir() else "") for p in root.iterdir())
-    raise DownloadError(f"the archive holds no '{target}/' folder (its top level: {', '.join(top) or 'nothing'}); "
-                        f"expected {target}/<quality>/metadata.json")
+    raise DownloadError(
+        f"the archive holds no '{target}/' folder (its top level: {', '.join(top) or 'nothing'}); expected {target}/<quality>/metadata.json"
+    )
 
 
 def _report_qualities(vault: Path, ds: Dataset, progress: bool) -> list[str]:
     arrived = vault_qualities(vault)
     not_vaults = sorted(p.name for p in vault.iterdir() if p.is_dir() and p.name not in arrived)
     if not arrived:
-        raise DownloadError(f"the archive's {vault.name}/ holds no <quality>/metadata.json folders"
-                            + (f" (folders without metadata.json: {', '.join(not_vaults)})" if not_vaults else ""))
+        raise DownloadError(
+            f"the archive's {vault.name}/ holds no <quality>/metadata.json folders"
+            + (f" (folders without metadata.json: {', '.join(not_vaults)})" if not_vaults else "")
+        )
     message = f"{ds.name}: qualities {', '.join(arrived)} arrived"
     missing = [q for q in ds.qualities if q not in arrived]
     if missing:
@@ -448,8 +491,10 @@ def _extract(zip_path: Path, vlt: Path, ds: Dataset, record: dict, progress: boo
             try:
                 zf.extractall(tmp)
             except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError) as exc:
-                raise DownloadError(f"unpacking {zip_path} failed ({type(exc).__name__}: {exc}): "
-                                    f"nothing was installed (if the zip is damaged, delete it and run again)") from exc
+                raise DownloadError(
+                    f"unpacking {zip_path} failed ({type(exc).__name__}: {exc}): "
+                    f"nothing was installed (if the zip is damaged, delete it and run again)"
+                ) from exc
             vault = _find_vault(tmp, ds.scenario)
             record["qualities"] = _report_qualities(vault, ds, progress)
             aside = Path(tempfile.mkdtemp(dir=tmp))  # a name no archive entry can have taken

@@ -45,7 +45,9 @@ def check_steps(steps: dict[str, np.ndarray]) -> None:
     expected = {"state": (t,), "actions": (t, n), "legal": shapes["actions"], "rewards": (t, n), "terminated": (t,), "truncated": (t,)}
     for key, prefix in expected.items():
         if shapes[key][: len(prefix)] != prefix:
-            raise ValueError(f"dataset field '{key}' has shape {shapes[key]}, expected it to start with {prefix} (T={t} steps, N={n} agents)")
+            raise ValueError(
+                f"dataset field '{key}' has shape {shapes[key]}, expected it to start with {prefix} (T={t} steps, N={n} agents)"
+            )
     illegal = ~np.asarray(steps["legal"], bool) & (np.asarray(steps["actions"]) != 0)  # one-hot on an illegal action
     if illegal.any():
         raise ValueError(f"dataset has {int(illegal.any(-1).sum())} agent-steps whose action is not legal")
@@ -100,7 +102,10 @@ class OfflineData:
         return len(self.sample_positions)
 
     def to(self, device: torch.device) -> OfflineData:
-        tensors = {k: getattr(self, k).to(device) for k in ("obs", "state", "actions", "legal", "rewards", "terminated", "next_index", "sample_positions")}
+        tensors = {
+            k: getattr(self, k).to(device)
+            for k in ("obs", "state", "actions", "legal", "rewards", "terminated", "next_index", "sample_positions")
+        }
         return OfflineData(**tensors, checksum=self.checksum, metadata=self.metadata)
 
     def sample(self, sequences: int, length: int, generator: torch.Generator) -> Batch:

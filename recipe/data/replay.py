@@ -16,17 +16,39 @@ FIELDS = ("obs", "state", "actions", "legal", "rewards", "done", "next_obs", "ne
 class ReplayBuffer:
     def __init__(self, spec: EnvSpec, capacity: int, device: torch.device):
         n, o, a, s = spec.n_agents, spec.obs_dim, spec.action_dim, spec.state_dim
-        shapes = {"obs": (n, o), "state": (s,), "actions": (n, a), "legal": (n, a), "rewards": (n,), "done": (),
-                  "next_obs": (n, o), "next_state": (s,), "next_actions": (n, a), "next_legal": (n, a)}
-        self.data = {k: torch.zeros((capacity, *shape), dtype=torch.bool if "legal" in k else torch.float32, device=device) for k, shape in shapes.items()}
+        shapes = {
+            "obs": (n, o),
+            "state": (s,),
+            "actions": (n, a),
+            "legal": (n, a),
+            "rewards": (n,),
+            "done": (),
+            "next_obs": (n, o),
+            "next_state": (s,),
+            "next_actions": (n, a),
+            "next_legal": (n, a),
+        }
+        self.data = {
+            k: torch.zeros((capacity, *shape), dtype=torch.bool if "legal" in k else torch.float32, device=device)
+            for k, shape in shapes.items()
+        }
         self.capacity, self.size, self.cursor = capacity, 0, 0
         self._pending: int | None = None  # row whose next_actions arrive with the next action
 
     def add(self, ts: TimeStep, actions: np.ndarray, nxt: TimeStep) -> None:
         """One transition; `actions` [N, A] (one-hot when discrete)."""
         i = self.cursor
-        row = {"obs": ts.obs, "state": ts.state, "actions": actions, "legal": ts.legal, "rewards": nxt.rewards,
-               "done": float(nxt.terminated), "next_obs": nxt.obs, "next_state": nxt.state, "next_legal": nxt.legal}
+        row = {
+            "obs": ts.obs,
+            "state": ts.state,
+            "actions": actions,
+            "legal": ts.legal,
+            "rewards": nxt.rewards,
+            "done": float(nxt.terminated),
+            "next_obs": nxt.obs,
+            "next_state": nxt.state,
+            "next_legal": nxt.legal,
+        }
         for key, value in row.items():
             self.data[key][i] = torch.as_tensor(value)
         if self._pending is not None:
@@ -50,8 +72,12 @@ class ReplayBuffer:
         return Batch(**{k: self.data[k][idx] for k in FIELDS})
 
     def state_dict(self) -> dict:
-        return {"data": {k: v[: self.size].cpu() for k, v in self.data.items()}, "size": self.size, "cursor": self.cursor,
-                "pending": -1 if self._pending is None else self._pending}
+        return {
+            "data": {k: v[: self.size].cpu() for k, v in self.data.items()},
+            "size": self.size,
+            "cursor": self.cursor,
+            "pending": -1 if self._pending is None else self._pending,
+        }
 
     def load_state_dict(self, state: dict) -> None:
         self.size, self.cursor = int(state["size"]), int(state["cursor"])

@@ -27,16 +27,27 @@ def episode_stats(steps: dict[str, np.ndarray]) -> dict[str, float]:
     lengths = np.diff(bounds)
     if len(returns) == 0:
         return {"episodes": 0, "transitions": int(len(team))}
-    return {"episodes": int(len(returns)), "transitions": int(len(team)), "episode_return_mean": float(returns.mean()),
-            "episode_return_std": float(returns.std()), "episode_return_min": float(returns.min()),
-            "episode_return_max": float(returns.max()), "episode_length_mean": float(lengths.mean())}
+    return {
+        "episodes": int(len(returns)),
+        "transitions": int(len(team)),
+        "episode_return_mean": float(returns.mean()),
+        "episode_return_std": float(returns.std()),
+        "episode_return_min": float(returns.min()),
+        "episode_return_max": float(returns.max()),
+        "episode_length_mean": float(lengths.mean()),
+    }
 
 
 def save_dataset(path: str | Path, steps: dict[str, np.ndarray], metadata: dict) -> dict:
     path = Path(path)
     check_steps(steps)
-    meta = {"format": FORMAT, **metadata, **episode_stats(steps), "checksum": steps_checksum(steps),
-            "shapes": {k: list(np.shape(steps[k])) for k in STEP_FIELDS}}
+    meta = {
+        "format": FORMAT,
+        **metadata,
+        **episode_stats(steps),
+        "checksum": steps_checksum(steps),
+        "shapes": {k: list(np.shape(steps[k])) for k in STEP_FIELDS},
+    }
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}."))
     try:

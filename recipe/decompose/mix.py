@@ -19,7 +19,9 @@ class MonotonicMixer(nn.Module):
     def __init__(self, n_agents: int, state_dim: int, embed_dim: int, hypernet_hidden_dim: int):
         super().__init__()
         self.n_agents, self.embed_dim = n_agents, embed_dim
-        self.hyper_w1 = nn.Sequential(nn.Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), nn.Linear(hypernet_hidden_dim, n_agents * embed_dim))
+        self.hyper_w1 = nn.Sequential(
+            nn.Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), nn.Linear(hypernet_hidden_dim, n_agents * embed_dim)
+        )
         self.hyper_b1 = nn.Linear(state_dim, embed_dim)
         self.hyper_w2 = nn.Sequential(nn.Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), nn.Linear(hypernet_hidden_dim, embed_dim))
         self.hyper_b2 = nn.Sequential(nn.Linear(state_dim, embed_dim), nn.ReLU(), nn.Linear(embed_dim, 1))
@@ -36,7 +38,9 @@ class MonotonicMixer(nn.Module):
 
 
 class Mix(Decomposition):
-    def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool, embed_dim: int, hypernet_hidden_dim: int):
+    def __init__(
+        self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool, embed_dim: int, hypernet_hidden_dim: int
+    ):
         super().__init__(spec, heads)
         self.utilities = AgentUtilities(spec, hidden_dim, hidden_layers, heads, layernorm)
         self.mixer = MonotonicMixer(spec.n_agents, spec.state_dim, embed_dim, hypernet_hidden_dim)

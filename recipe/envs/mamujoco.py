@@ -30,8 +30,20 @@ PAPER_TASKS: dict[str, tuple[str, str]] = {
 
 # Scenarios gymnasium-robotics 1.4 documents (a hint for error messages, not a gate).
 KNOWN_SCENARIOS = (
-    "Ant", "HalfCheetah", "Hopper", "Humanoid", "HumanoidStandup", "Reacher", "Swimmer", "Pusher", "Walker2d",
-    "InvertedPendulum", "InvertedDoublePendulum", "ManySegmentSwimmer", "ManySegmentAnt", "CoupledHalfCheetah",
+    "Ant",
+    "HalfCheetah",
+    "Hopper",
+    "Humanoid",
+    "HumanoidStandup",
+    "Reacher",
+    "Swimmer",
+    "Pusher",
+    "Walker2d",
+    "InvertedPendulum",
+    "InvertedDoublePendulum",
+    "ManySegmentSwimmer",
+    "ManySegmentAnt",
+    "CoupledHalfCheetah",
 )
 DEFAULT_EPISODE_LIMIT = 1000
 logger = logging.getLogger(__name__)
@@ -118,7 +130,10 @@ class MaMuJoCo(ParallelEnvAdapter):
             raise ValueError(f"{self!r}: actions must have shape {(n, dim)}, got {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError(f"{self!r}: actions must be finite, got {a}")
-        return {agent: to_box(a[i, : self.action_dims[i]], self._low[i], self._high[i]).astype(np.float32) for i, agent in enumerate(self.agents)}
+        return {
+            agent: to_box(a[i, : self.action_dims[i]], self._low[i], self._high[i]).astype(np.float32)
+            for i, agent in enumerate(self.agents)
+        }
 
     def _timestep(self, obs: dict, rewards: dict | None = None, terminated: bool = False, truncated: bool = False) -> TimeStep:
         n = self.spec.n_agents

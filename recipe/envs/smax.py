@@ -117,8 +117,14 @@ class SMAX(MultiAgentEnv):
         self.map_name = map_name
         self.scenario_name = scenario_name
         limit = {} if episode_limit is None else {"max_steps": int(episode_limit)}
-        env = make("HeuristicEnemySMAX", scenario=map_name_to_scenario(scenario_name),
-                   use_self_play_reward=False, walls_cause_death=True, see_enemy_actions=False, **limit)
+        env = make(
+            "HeuristicEnemySMAX",
+            scenario=map_name_to_scenario(scenario_name),
+            use_self_play_reward=False,
+            walls_cause_death=True,
+            see_enemy_actions=False,
+            **limit,
+        )
         if unit_types is not None:
             inner = env._env  # the SMAX instance whose reset() draws the unit types
             ids = [inner.unit_type_names.index(t) for t in unit_types]
@@ -127,8 +133,14 @@ class SMAX(MultiAgentEnv):
         self.agents: list[str] = list(env.agents)
         n, n_allies = len(self.agents), env.num_allies
         n_actions = int(env.action_spaces[self.agents[0]].n)
-        self.spec = EnvSpec(n_agents=n, obs_dims=(int(env.obs_size),) * n, state_dim=int(env.state_size),
-                            action_dim=n_actions, discrete=True, episode_limit=int(env.max_steps))
+        self.spec = EnvSpec(
+            n_agents=n,
+            obs_dims=(int(env.obs_size),) * n,
+            state_dim=int(env.state_size),
+            action_dim=n_actions,
+            discrete=True,
+            episode_limit=int(env.max_steps),
+        )
         self.n_movement_actions = int(env.num_movement_actions)
 
         # Everything the host needs after a reset/step, as one float32 vector (one transfer):

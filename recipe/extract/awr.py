@@ -19,7 +19,9 @@ def awr_weights(advantage: torch.Tensor, alpha: torch.Tensor, max_weight: float)
     return torch.exp(alpha * advantage).clamp(max=max_weight)
 
 
-def awr_loss(batch: Batch, actor: Actor, target_critic: Decomposition, value: ValueLearning, alpha: torch.Tensor, normalize: bool, max_weight: float) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+def awr_loss(
+    batch: Batch, actor: Actor, target_critic: Decomposition, value: ValueLearning, alpha: torch.Tensor, normalize: bool, max_weight: float
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     with torch.no_grad():
         q = target_critic(batch.obs, batch.state, batch.actions).min(0).values  # [B, K]
         advantage = q - value.baseline(batch, target_critic, actor)  # [B, K]

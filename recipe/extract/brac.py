@@ -11,7 +11,9 @@ from recipe.nets import Actor
 from recipe.normalize import normalized_actor_q
 
 
-def brac_loss(batch: Batch, actor: Actor, critic: Decomposition, alpha: torch.Tensor, normalize: bool) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+def brac_loss(
+    batch: Batch, actor: Actor, critic: Decomposition, alpha: torch.Tensor, normalize: bool
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """The critic must be frozen by the caller, so this loss trains only the actor."""
     actions = actor.relaxed(batch.obs, batch.legal)  # [B, N, A]
     q = critic(batch.obs, batch.state, actions).min(0).values  # [B, K]
