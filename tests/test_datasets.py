@@ -111,3 +111,13 @@ def test_tier_selection_from_training_snapshots(tmp_path, monkeypatch):
     assert spec["combined"] == {"medium_expert": ["expert", "medium"]}
     smac = build_module.select_tiers("u", snaps, returns, random_return=-20.0, smac_style=True, episodes=5)
     assert set(smac["tiers"]) == {"good", "medium", "poor", "replay"} and smac["tiers"]["poor"]["policies"] == ["actor_00001000.pt"]
+
+
+def test_data_list_shows_built_tiers_and_published_datasets():
+    proc = subprocess.run([*_recipe(), "data", "list"], capture_output=True, text=True, timeout=120, check=True)
+    lines = proc.stdout.splitlines()
+    ant = next(line for line in lines if line.split() and line.split()[0] == "2ant")
+    assert {"expert", "medium", "medium_replay", "medium_expert"} <= {q.rstrip("*") for q in ant.split()[1:]}
+    smax = next(line for line in lines if line.split() and line.split()[0] == "3m")
+    assert {"good", "medium", "poor", "replay"} <= {q.rstrip("*") for q in smax.split()[1:]}
+    assert any(line.strip() == "omiga/mamujoco/2ant" for line in lines)
