@@ -13,6 +13,7 @@ import difflib
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from recipe.data.offline import OfflineData
 from recipe.data.store import is_dataset, load_dataset
@@ -41,22 +42,40 @@ class Task:
             env.close()
 
     def accepts_dataset(self, name: str) -> bool:
-        """A quality of this task, `<task>/<quality>`, or a dataset folder (ours or a vault's quality)."""
-        return _quality(self.name, name) in self.datasets or is_dataset(name) or in_vault(name)
+        """A quality of this task, `<task>/<quality>`, a published OG-MARL name
+        (`omiga/mamujoco/2ant/Expert`, resolved in the cache: plans need no data present), or a
+        dataset folder (ours or a vault's quality)."""
+        return _quality(self.name, name) in self.datasets or _published(name) is not None or is_dataset(name) or in_vault(name)
 
     def dataset(self, name: str) -> OfflineData:
         quality = _quality(self.name, name)
         if quality in self.datasets and self.load_dataset is not None:
             return self.load_dataset(quality)
+        published = _published(name)
+        if published is not None:
+            download_name, folder = published
+            if not folder.is_dir():
+                raise FileNotFoundError(f"dataset: {folder} is not in the cache; run `recipe data download {download_name}`")
+            name = str(folder)
         if is_dataset(name):
             steps, meta = load_dataset(name)
         elif in_vault(name):
             steps, meta = read_vault(name)
         else:
-            raise ValueError(
-                f"dataset: task '{self.name}' has no dataset '{name}'; allowed: {', '.join(self.datasets) or 'none yet'}, or a dataset path"
-            )
+            allowed = ", ".join(self.datasets) or "none yet"
+            raise ValueError(f"dataset: task '{self.name}' has no dataset '{name}'; allowed: {allowed}, a published name or a dataset path")
         return OfflineData.from_steps(steps, meta)
+
+
+def _published(name: str) -> tuple[str, Path] | None:
+    """`<source>/<env>/<scenario>/<Quality>` of OG-MARL's table -> (download name, its vault quality folder in the cache)."""
+    from recipe.data.build import cache_dir
+    from recipe.data.download import DATASETS, vault_path
+
+    key, _, quality = str(name).rpartition("/")
+    if key not in DATASETS or quality not in DATASETS[key].qualities:
+        return None
+    return key, vault_path(key, cache_dir() / "og-marl") / quality
 
 
 def _quality(task: str, name: str) -> str:

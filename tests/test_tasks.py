@@ -66,3 +66,13 @@ def test_offline_mode_without_a_dataset_is_refused_clearly():
         RunConfig(task="mamujoco:Walker2d:2x3")
     with pytest.raises(ValidationError, match="unknown task"):
         RunConfig(task="4ant")
+
+
+def test_published_og_marl_names_plan_without_data_and_say_how_to_get_it(tmp_path, monkeypatch):
+    monkeypatch.setenv("RECIPE_DATA_DIR", str(tmp_path))
+    cfg = RunConfig(task="2ant", dataset="omiga/mamujoco/2ant/Medium-Replay")  # valid with nothing downloaded
+    assert cfg.dataset == "omiga/mamujoco/2ant/Medium-Replay"
+    with pytest.raises(FileNotFoundError, match="run `recipe data download omiga/mamujoco/2ant`"):
+        train(cfg)
+    with pytest.raises(ValidationError, match="dataset"):
+        RunConfig(task="2ant", dataset="omiga/mamujoco/2ant/medium-replay")  # quality names are case-sensitive
