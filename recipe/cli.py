@@ -221,6 +221,34 @@ def cmd_data(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep_plan(args: argparse.Namespace) -> int:
+    """The study's runs and how they split per axis (the results store's states come with the
+    sweep runner)."""
+    import collections
+    import time
+
+    from sweeps.spec import SpecError, expand, load_spec
+
+    start = time.perf_counter()
+    try:
+        spec = load_spec(args.spec)
+        runs = expand(spec)
+    except SpecError as exc:
+        print(f"recipe sweep plan: {exc}", file=sys.stderr)
+        return 2
+    counts = {}
+    for key in spec.axes + ["seed"]:  # an option that does not apply to a run counts as "-"
+        counts[key] = dict(collections.Counter(str(r.active().get(key, "-")) for r in runs))
+    summary = {"name": spec.name, "total": len(runs), "counts": counts, "plan_seconds": time.perf_counter() - start}
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{spec.name}: {len(runs)} runs")
+        for key, values in summary["counts"].items():
+            print(f"  {key:<16} " + "  ".join(f"{v}: {n}" for v, n in values.items()))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="recipe", description="Offline multi-agent RL: the paper's design space as one trainer.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -269,6 +297,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true")
     for p in data_sub.choices.values():
         p.set_defaults(func=cmd_data)
+
+    p = sub.add_parser("sweep", help="studies from a YAML spec")
+    sweep_sub = p.add_subparsers(dest="sweep_command", required=True)
+    p = sweep_sub.add_parser("plan", help="the runs of a spec and their counts per axis; runs nothing")
+    p.add_argument("spec")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_sweep_plan)
 
     args = parser.parse_args(argv)
     return args.func(args)

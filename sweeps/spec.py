@@ -1,0 +1,201 @@
+"""The study spec: one YAML file, validated by a pydantic model, expanded into RunConfigs.
+
+    name: figure_main
+    fixed: {num_updates: 500000, eval_every: 50000}   # every run
+    grid: {decomposition: [cen, mix, vdn, dec], alpha: [0.1, 1.0]}   # cartesian product
+    conditional:                                     # axes that apply only where `when` holds
+      - when: {value_learning: iql}
+        grid: {expectile: [0.7, 0.9]}
+    zip:                                             # groups of values that vary together
+      - [{task: 2ant, dataset: expert}, {task: 3hopper, dataset: expert}]
+    exclude: [{decomposition: dec, extraction: awr}]  # a run matching every key is dropped
+    seeds: 8                                         # 0..7, or a list
+    resources: {cpus: 1, gpus: 0}
+
+A value in `when` or `exclude` may be a list: it matches any of its values. Every key is a
+RunConfig field and every value is checked against that field's type before anything runs; an
+error names the file, the key path and the allowed values.
+"""
+
+from __future__ import annotations
+
+import difflib
+import itertools
+from pathlib import Path
+from typing import Annotated, Any
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator
+
+from recipe.config import RunConfig
+
+FIELDS = RunConfig.model_fields
+
+
+class SpecError(ValueError):
+    """A malformed spec: the message names the file and the key path."""
+
+
+def _check_key(key: str, where: str) -> None:
+    if key == "seed":
+        raise ValueError(f"{where}: give seeds with the top-level `seeds:`, not as a config key")
+    if key not in FIELDS:
+        close = difflib.get_close_matches(key, list(FIELDS), n=1)
+        raise ValueError(f"{where}: unknown config key '{key}'" + (f" (did you mean '{close[0]}'?)" if close else ""))
+
+
+def _check_value(key: str, value: Any, where: str) -> None:
+    field = FIELDS[key]
+    try:
+        tp = Annotated[(field.annotation, *field.metadata)] if field.metadata else field.annotation
+        TypeAdapter(tp).validate_python(value)
+    except ValidationError as exc:
+        raise ValueError(f"{where}: {exc.errors()[0]['msg']} (got {value!r})") from None
+
+
+class Conditional(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    when: dict[str, Any]
+    grid: dict[str, list[Any]]
+
+
+class Resources(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    cpus: float = Field(1.0, gt=0)
+    gpus: float = Field(0.0, ge=0)
+
+
+class SweepSpec(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    fixed: dict[str, Any] = {}
+    grid: dict[str, list[Any]] = {}
+    conditional: list[Conditional] = []
+    zip: list[list[dict[str, Any]]] = []
+    exclude: list[dict[str, Any]] = []
+    seeds: int | list[int] = 1
+    resources: Resources = Resources()
+
+    @field_validator("fixed")
+    @classmethod
+    def _fixed(cls, v: dict[str, Any]) -> dict[str, Any]:
+        for key, value in v.items():
+            _check_key(key, f"fixed.{key}")
+            _check_value(key, value, f"fixed.{key}")
+        return v
+
+    @field_validator("grid")
+    @classmethod
+    def _grid(cls, v: dict[str, list[Any]]) -> dict[str, list[Any]]:
+        return _check_grid(v, "grid")
+
+    @field_validator("conditional")
+    @classmethod
+    def _conditional(cls, v: list[Conditional]) -> list[Conditional]:
+        for i, cond in enumerate(v):
+            for key in cond.when:
+                _check_key(key, f"conditional[{i}].when.{key}")
+            _check_grid(cond.grid, f"conditional[{i}].grid")
+        return v
+
+    @field_validator("zip")
+    @classmethod
+    def _zip(cls, v: list[list[dict[str, Any]]]) -> list[list[dict[str, Any]]]:
+        for i, group in enumerate(v):
+            if not group:
+                raise ValueError(f"zip[{i}]: an empty group leaves no runs")
+            for j, values in enumerate(group):
+                for key, value in values.items():
+                    _check_key(key, f"zip[{i}][{j}].{key}")
+                    _check_value(key, value, f"zip[{i}][{j}].{key}")
+        return v
+
+    @field_validator("exclude")
+    @classmethod
+    def _exclude(cls, v: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        for i, rule in enumerate(v):
+            for key in rule:
+                _check_key(key, f"exclude[{i}].{key}")
+        return v
+
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, v: int | list[int]) -> int | list[int]:
+        if (isinstance(v, int) and v < 1) or (isinstance(v, list) and (not v or min(v) < 0)):
+            raise ValueError("seeds: give a count >= 1 or a non-empty list of seeds >= 0")
+        return v
+
+    @property
+    def axes(self) -> list[str]:
+        """The config keys this spec varies, in order of appearance."""
+        keys = list(self.grid) + [k for c in self.conditional for k in c.grid] + [k for g in self.zip for d in g for k in d]
+        return list(dict.fromkeys(keys))
+
+    @property
+    def seed_list(self) -> list[int]:
+        return list(range(self.seeds)) if isinstance(self.seeds, int) else list(self.seeds)
+
+
+def _check_grid(grid: dict[str, list[Any]], where: str) -> dict[str, list[Any]]:
+    for key, values in grid.items():
+        _check_key(key, f"{where}.{key}")
+        if not values:
+            raise ValueError(f"{where}.{key}: an empty axis leaves no runs")
+        for i, value in enumerate(values):
+            _check_value(key, value, f"{where}.{key}[{i}]")
+    return grid
+
+
+def load_spec(path: str | Path) -> SweepSpec:
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise SpecError(f"{path}: no such spec file") from None
+    except yaml.YAMLError as exc:
+        raise SpecError(f"{path}: not valid YAML: {exc}") from None
+    if not isinstance(raw, dict):
+        raise SpecError(f"{path}: a spec is a mapping with at least `name`")
+    unknown = [k for k in raw if k not in SweepSpec.model_fields]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], list(SweepSpec.model_fields), n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        raise SpecError(f"{path}: unknown key '{unknown[0]}'{hint}; allowed: {', '.join(SweepSpec.model_fields)}")
+    try:
+        return SweepSpec(**raw)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        loc = ".".join(str(p) for p in first["loc"])
+        msg = first["msg"].removeprefix("Value error, ")
+        raise SpecError(f"{path}: {loc + ': ' if loc and not msg.startswith(loc.split('.')[0]) else ''}{msg}") from None
+
+
+def _matches(combo: dict[str, Any], rule: dict[str, Any]) -> bool:
+    return all(combo.get(k) in (v if isinstance(v, list) else [v]) for k, v in rule.items())
+
+
+def _product(grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
+    keys = list(grid)
+    return [dict(zip(keys, values, strict=True)) for values in itertools.product(*(grid[k] for k in keys))]
+
+
+def expand(spec: SweepSpec) -> list[RunConfig]:
+    """Every run of the study, in a stable order, each once (by run_id)."""
+    combos = _product(spec.grid)
+    for cond in spec.conditional:
+        combos = [{**c, **extra} for c in combos for extra in (_product(cond.grid) if _matches(c, cond.when) else [{}])]
+    for group in spec.zip:
+        combos = [{**c, **values} for c in combos for values in group]
+    runs: dict[str, RunConfig] = {}
+    for combo in combos:
+        if any(_matches(combo, rule) for rule in spec.exclude):
+            continue
+        for seed in spec.seed_list:
+            try:
+                cfg = RunConfig(**{**spec.fixed, **combo, "seed": seed})
+            except ValidationError as exc:
+                raise SpecError(f"spec '{spec.name}': the run {combo} is invalid: {exc.errors()[0]['msg']}") from None
+            runs.setdefault(cfg.run_id(), cfg)
+    if not runs:
+        raise SpecError(f"spec '{spec.name}': the grid is empty (every run excluded?)")
+    return list(runs.values())

@@ -1,0 +1,87 @@
+"""Study specs: the paper's study expands to exactly 16,384 runs, conditional axes do not
+multiply the runs they do not apply to, and malformed specs are refused naming the key."""
+
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from sweeps.spec import SpecError, expand, load_spec
+from tests.test_train import _recipe
+
+SWEEPS = Path(__file__).parent.parent / "sweeps"
+
+
+def test_figure_main_is_the_papers_16384_runs_without_any_data():
+    runs = expand(load_spec(SWEEPS / "figure_main.yaml"))
+    assert len(runs) == 16_384 == len({r.run_id() for r in runs})
+    by_vl = {vl: sum(r.value_learning == vl for r in runs) for vl in ("td", "sarsa", "iql")}
+    assert by_vl == {"td": 4096, "sarsa": 4096, "iql": 8192}
+    assert {r.expectile for r in runs if r.value_learning == "iql"} == {0.7, 0.9}
+    assert {(r.task, r.dataset.rsplit("/", 1)[-1]) for r in runs if r.task == "simple_spread"} == {
+        ("simple_spread", q) for q in ("Expert", "Medium", "Medium-Replay", "Random")
+    }
+    assert all(r.num_updates == 500_000 and r.eval_every == 50_000 and r.eval_episodes == 10 for r in runs)
+
+
+@pytest.mark.parametrize("name", ["didactic", "svn_ablation", "quick"])
+def test_the_other_specs_expand(name):
+    runs = expand(load_spec(SWEEPS / f"{name}.yaml"))
+    assert runs and len(runs) == len({r.run_id() for r in runs})
+
+
+def _write(tmp_path, text: str) -> Path:
+    path = tmp_path / "spec.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_conditional_zip_exclude_and_seeds(tmp_path):
+    spec = load_spec(
+        _write(
+            tmp_path,
+            """
+name: t
+grid: {value_learning: [td, iql], extraction: [brac, awr]}
+conditional: [{when: {value_learning: iql}, grid: {expectile: [0.6, 0.8, 0.9]}}]
+exclude: [{value_learning: td, extraction: awr}]
+seeds: [3, 5]
+""",
+        )
+    )
+    runs = expand(spec)
+    # td: brac only (awr excluded) = 1; iql: 2 extractions x 3 expectiles = 6; x 2 seeds
+    assert len(runs) == (1 + 6) * 2 and {r.seed for r in runs} == {3, 5}
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("name: t\ngird: {alpha: [1]}\n", "unknown key 'gird' (did you mean 'grid'?)"),
+        ("name: t\ngrid: {decompostion: [mix]}\n", "grid.decompostion: unknown config key 'decompostion' (did you mean 'decomposition'?)"),
+        ("name: t\ngrid: {decomposition: [mix, qmix]}\n", "grid.decomposition[1]: Input should be 'cen', 'mix', 'vdn' or 'dec'"),
+        ("name: t\ngrid: {alpha: [fast]}\n", "grid.alpha[0]: Input should be a valid number"),
+        ("name: t\nfixed: {num_updates: many}\n", "fixed.num_updates: Input should be a valid integer"),
+        ("name: t\ngrid: {alpha: []}\n", "grid.alpha: an empty axis leaves no runs"),
+        ("name: t\ngrid: {alpha: [1]}\nexclude: [{alpha: 1}]\n", "the grid is empty"),
+    ],
+)
+def test_a_malformed_spec_names_the_key(tmp_path, text, message):
+    path = _write(tmp_path, text)
+    with pytest.raises(SpecError) as info:
+        expand(load_spec(path))
+    assert str(path) in str(info.value) or "spec 't'" in str(info.value)
+    assert message in str(info.value)
+
+
+def test_sweep_plan_command_json_and_exit_status(tmp_path):
+    proc = subprocess.run(
+        [*_recipe(), "sweep", "plan", str(SWEEPS / "didactic.yaml"), "--json"], capture_output=True, text=True, timeout=120, check=True
+    )
+    plan = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert plan["total"] == 20 and plan["counts"]["decomposition"] == {"vdn": 10, "mix": 10}
+    bad = subprocess.run(
+        [*_recipe(), "sweep", "plan", str(_write(tmp_path, "name: t\ngrid: {alpah: [1]}\n"))], capture_output=True, text=True, timeout=120
+    )
+    assert bad.returncode == 2 and "grid.alpah" in bad.stderr and "did you mean 'alpha'" in bad.stderr
