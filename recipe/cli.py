@@ -221,29 +221,73 @@ def cmd_data(args: argparse.Namespace) -> int:
     return 0
 
 
+def _load_study(args: argparse.Namespace):
+    from jobs.store import ResultsStore
+    from sweeps.spec import expand, load_spec
+
+    spec = load_spec(args.spec)
+    runs = expand(spec)
+    return spec, runs, ResultsStore(args.results or f"results/{spec.name}")
+
+
+def _states(runs, store) -> tuple[dict[str, str], dict[str, int]]:
+    """run_id -> done | failed | diverged | stale (done by other code) | missing, and their counts."""
+    from recipe.provenance import code_version
+
+    stored, current = store.statuses(), code_version()
+    states = {}
+    for r in runs:
+        entry = stored.get(r.run_id())
+        if entry is None:
+            states[r.run_id()] = "missing"
+        elif entry["status"] == "ok":
+            states[r.run_id()] = "done" if entry["code_version"] == current else "stale"
+        else:
+            states[r.run_id()] = entry["status"]
+    totals = {k: sum(v == k for v in states.values()) for k in ("done", "failed", "diverged", "missing", "stale")}
+    return states, totals
+
+
+def cmd_sweep_run(args: argparse.Namespace) -> int:
+    from jobs.serial import run_serial
+    from sweeps.spec import SpecError
+
+    try:
+        spec, runs, store = _load_study(args)
+    except SpecError as exc:
+        print(f"recipe sweep run: {exc}", file=sys.stderr)
+        return 2
+    states, before = _states(runs, store)
+    todo = [r for r in runs if states[r.run_id()] == "missing"]
+    print(f"{spec.name}: {len(runs)} runs, {before['done']} done, {len(todo)} to run -> {store.root}", file=sys.stderr)
+    counts = run_serial(todo, store, progress=not args.no_progress)
+    _, after = _states(runs, store)
+    print(json.dumps({"name": spec.name, "ran": len(todo), **counts, **after}))
+    return 0
+
+
 def cmd_sweep_plan(args: argparse.Namespace) -> int:
-    """The study's runs and how they split per axis (the results store's states come with the
-    sweep runner)."""
+    """The study's runs, their state against the results store, and how they split per axis."""
     import collections
     import time
 
-    from sweeps.spec import SpecError, expand, load_spec
+    from sweeps.spec import SpecError
 
     start = time.perf_counter()
     try:
-        spec = load_spec(args.spec)
-        runs = expand(spec)
+        spec, runs, store = _load_study(args)
     except SpecError as exc:
         print(f"recipe sweep plan: {exc}", file=sys.stderr)
         return 2
+    _, totals = _states(runs, store)
     counts = {}
     for key in spec.axes + ["seed"]:  # an option that does not apply to a run counts as "-"
         counts[key] = dict(collections.Counter(str(r.active().get(key, "-")) for r in runs))
-    summary = {"name": spec.name, "total": len(runs), "counts": counts, "plan_seconds": time.perf_counter() - start}
+    summary = {"name": spec.name, "total": len(runs), **totals, "counts": counts, "plan_seconds": time.perf_counter() - start}
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"{spec.name}: {len(runs)} runs")
+        print(f"{spec.name}: {len(runs)} runs ({', '.join(f'{k} {v}' for k, v in totals.items())}) in {store.root}")
         for key, values in summary["counts"].items():
             print(f"  {key:<16} " + "  ".join(f"{v}: {n}" for v, n in values.items()))
     return 0
@@ -300,10 +344,16 @@ def main(argv: list[str] | None = None) -> int:
 
     p = sub.add_parser("sweep", help="studies from a YAML spec")
     sweep_sub = p.add_subparsers(dest="sweep_command", required=True)
-    p = sweep_sub.add_parser("plan", help="the runs of a spec and their counts per axis; runs nothing")
+    p = sweep_sub.add_parser("plan", help="the runs of a spec, their state in the results store and counts per axis; runs nothing")
     p.add_argument("spec")
+    p.add_argument("--results", help="results folder (default results/<spec name>)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sweep_plan)
+    p = sweep_sub.add_parser("run", help="run what is missing (serially, in this process; Ray comes with the sweep issue)")
+    p.add_argument("spec")
+    p.add_argument("--results", help="results folder (default results/<spec name>)")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_sweep_run)
 
     args = parser.parse_args(argv)
     return args.func(args)

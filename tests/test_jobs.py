@@ -1,0 +1,71 @@
+"""The serial executor and the Parquet results store: every run committed once, a second run of a
+finished spec runs nothing, an extended spec runs only its new cells, failures keep their
+traceback. (Ray execution and the kill -9 tests come with the rest of the sweep issue.)"""
+
+import json
+import os
+import subprocess
+
+import pyarrow.dataset as ds
+
+from tests.test_train import _recipe
+
+SPEC = """
+name: tiny
+fixed: {task: two_step_game, num_updates: 40, log_every: 20, eval_every: 40}
+grid: {decomposition: [mix, vdn]}
+seeds: {seeds}
+"""
+
+
+def _sweep(tmp_path, command: str, seeds: str) -> dict:
+    spec = tmp_path / "tiny.yaml"
+    spec.write_text(SPEC.replace("{seeds}", seeds))
+    proc = subprocess.run(
+        [
+            *_recipe(),
+            "sweep",
+            command,
+            str(spec),
+            "--results",
+            str(tmp_path / "store"),
+            *(["--json"] if command == "plan" else ["--no-progress"]),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=True,
+    )
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_run_resume_and_extend(tmp_path):
+    assert _sweep(tmp_path, "plan", "1")["missing"] == 2
+    first = _sweep(tmp_path, "run", "1")
+    assert (first["ran"], first["ok"], first["done"]) == (2, 2, 2)
+    assert _sweep(tmp_path, "run", "1")["ran"] == 0  # a finished spec runs nothing
+    extended = _sweep(tmp_path, "run", "2")  # a new seed: only its cells run
+    assert (extended["ran"], extended["done"]) == (2, 4)
+    runs = ds.dataset(tmp_path / "store" / "runs", format="parquet").to_table().to_pylist()
+    assert len(runs) == 4 == len({r["run_id"] for r in runs})
+    assert {(r["decomposition"], r["seed"]) for r in runs} == {("mix", 0), ("vdn", 0), ("mix", 1), ("vdn", 1)}
+    assert all(r["status"] == "ok" and r["code_version"] and r["dataset_checksum"] and r["best_eval_return_mean"] >= 0 for r in runs)
+    curves = ds.dataset(tmp_path / "store" / "curves", format="parquet").to_table()
+    assert curves.num_rows == 4 * 2  # two logged steps per run
+
+
+def test_a_failed_run_is_stored_with_its_traceback(tmp_path, monkeypatch):
+    spec = tmp_path / "bad.yaml"
+    spec.write_text("name: bad\nfixed: {task: 2ant, dataset: omiga/mamujoco/2ant/Expert, num_updates: 5}\n")
+    env = {"RECIPE_DATA_DIR": str(tmp_path / "empty-cache")}
+    proc = subprocess.run(
+        [*_recipe(), "sweep", "run", str(spec), "--results", str(tmp_path / "store"), "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, **env},
+        check=True,
+    )
+    assert json.loads(proc.stdout.strip().splitlines()[-1])["failed"] == 1
+    (row,) = ds.dataset(tmp_path / "store" / "runs", format="parquet").to_table().to_pylist()
+    assert row["status"] == "failed" and "FileNotFoundError" in row["error"] and "recipe data download" in row["error"]
