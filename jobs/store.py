@@ -67,6 +67,7 @@ class ResultsStore:
     def __init__(self, root: str | Path):
         self.root = Path(root)
         self.runs_dir, self.curves_dir = self.root / "runs", self.root / "curves"
+        self.running_dir = self.root / ".running"  # hidden: readers of the store never see it
 
     def write(self, result: RunResult, seconds: float, error: str = "") -> None:
         rows = [{"run_id": result.run_id, **r} for r in result.rows]

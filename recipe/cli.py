@@ -249,7 +249,6 @@ def _states(runs, store) -> tuple[dict[str, str], dict[str, int]]:
 
 
 def cmd_sweep_run(args: argparse.Namespace) -> int:
-    from jobs.serial import run_serial
     from sweeps.spec import SpecError
 
     try:
@@ -260,7 +259,26 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     states, before = _states(runs, store)
     todo = [r for r in runs if states[r.run_id()] == "missing"]
     print(f"{spec.name}: {len(runs)} runs, {before['done']} done, {len(todo)} to run -> {store.root}", file=sys.stderr)
-    counts = run_serial(todo, store, progress=not args.no_progress)
+    if args.executor == "serial":
+        from jobs.serial import run_serial
+
+        counts = run_serial(todo, store, progress=not args.no_progress)
+    else:
+        from jobs.ray_executor import run_ray
+
+        counts = (
+            run_ray(
+                todo,
+                store,
+                address=args.address,
+                cpus=spec.resources.cpus,
+                gpus=spec.resources.gpus,
+                max_concurrent=args.max_concurrent,
+                progress=not args.no_progress,
+            )
+            if todo
+            else {}
+        )
     _, after = _states(runs, store)
     print(json.dumps({"name": spec.name, "ran": len(todo), **counts, **after}))
     return 0
@@ -349,9 +367,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--results", help="results folder (default results/<spec name>)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sweep_plan)
-    p = sweep_sub.add_parser("run", help="run what is missing (serially, in this process; Ray comes with the sweep issue)")
+    p = sweep_sub.add_parser("run", help="run what is missing: on Ray (embedded, or --address / RAY_ADDRESS), or serially")
     p.add_argument("spec")
     p.add_argument("--results", help="results folder (default results/<spec name>)")
+    p.add_argument("--executor", choices=["ray", "serial"], default="ray")
+    p.add_argument("--address", help="an existing Ray cluster (default: RAY_ADDRESS, else an embedded local Ray)")
+    p.add_argument("--max-concurrent", type=int, help="runs in flight at once (default: as many as the CPUs allow)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_sweep_run)
 

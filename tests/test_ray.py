@@ -1,0 +1,76 @@
+"""Real Ray, real processes: a driver killed with SIGKILL mid-study and started again ends with every
+run in the store exactly once; a worker killed mid-run is retried."""
+
+import json
+import os
+import signal
+import subprocess
+import time
+
+import pyarrow.dataset as ds
+import pytest
+
+from tests.test_train import _recipe
+
+pytestmark = pytest.mark.slow
+SPEC = """
+name: kill
+fixed: {task: two_step_game, num_updates: %d, log_every: 100, eval_every: 1000}
+grid: {decomposition: [mix, vdn]}
+seeds: %d
+resources: {cpus: 1}
+"""
+
+
+def _spec(tmp_path, updates: int, seeds: int):
+    path = tmp_path / "kill.yaml"
+    path.write_text(SPEC % (updates, seeds))
+    return path
+
+
+def _committed(store) -> list[str]:
+    runs = store / "runs"
+    return [p.stem for p in runs.glob("*.parquet")] if runs.is_dir() else []
+
+
+def _start(spec, store) -> subprocess.Popen:
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [*_recipe(), "sweep", "run", str(spec), "--results", str(store), "--no-progress"]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env, start_new_session=True)
+
+
+def _wait(predicate, timeout: float) -> None:
+    end = time.time() + timeout
+    while not predicate():
+        assert time.time() < end, "timed out"
+        time.sleep(0.2)
+
+
+def test_driver_killed_with_sigkill_then_rerun_ends_with_every_run_once(tmp_path):
+    spec, store = _spec(tmp_path, updates=300, seeds=4), tmp_path / "store"  # 8 runs, ~2 s each
+    driver = _start(spec, store)
+    _wait(lambda: len(_committed(store)) >= 2, timeout=240)
+    os.killpg(driver.pid, signal.SIGKILL)  # the driver and everything in its session
+    driver.wait()
+    assert 2 <= len(_committed(store)) < 8
+    again = _start(spec, store)
+    out, _ = again.communicate(timeout=600)
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert summary["done"] == 8 and summary["missing"] == 0
+    rows = ds.dataset(store / "runs", format="parquet").to_table(columns=["run_id", "status"]).to_pylist()
+    assert len(rows) == 8 == len({r["run_id"] for r in rows}) and all(r["status"] == "ok" for r in rows)
+    assert not [p for p in (store / "runs").iterdir() if p.name.startswith(".")]  # no half-written files left visible
+
+
+def test_a_worker_killed_mid_run_is_retried(tmp_path):
+    spec, store = _spec(tmp_path, updates=1500, seeds=1), tmp_path / "store"  # 2 runs, ~8 s each
+    driver = _start(spec, store)
+    running = store / ".running"
+    _wait(lambda: running.is_dir() and any(running.iterdir()), timeout=240)
+    victim = next(running.iterdir())
+    time.sleep(1.0)
+    os.kill(int(victim.read_text()), signal.SIGKILL)
+    out, _ = driver.communicate(timeout=600)
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert summary["done"] == 2 and summary["ok"] == 2 and summary.get("lost", 0) == 0
+    assert victim.name in _committed(store)
