@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from recipe import tasks as tasks_module
 from recipe.config import RunConfig
 from recipe.data import build as build_module
 from recipe.data.store import load_dataset, load_meta
@@ -23,6 +24,7 @@ def policy_root(tmp_path, monkeypatch):
     """Two behaviour policies of simple_spread and a tiers.json, in a private policy folder and cache."""
     root = tmp_path / "policies"
     monkeypatch.setattr(build_module, "POLICY_ROOT", root)
+    monkeypatch.setattr(tasks_module, "_CACHE", {})  # tasks read their tiers when first made: none may leak out
     monkeypatch.setenv("RECIPE_DATA_DIR", str(tmp_path / "cache"))
     spec = get_task("simple_spread").spec
     for i, name in enumerate(("a.pt", "b.pt")):
@@ -95,6 +97,7 @@ def test_training_from_a_dataset_path_and_the_match_check(policy_root):
 
 def test_tier_selection_from_training_snapshots(tmp_path, monkeypatch):
     monkeypatch.setattr(build_module, "POLICY_ROOT", tmp_path / "policies")
+    monkeypatch.setattr(tasks_module, "_CACHE", {})
     snaps = tmp_path / "snaps"
     snaps.mkdir()
     returns = {1000: -50.0, 2000: 10.0, 3000: 40.0, 4000: 100.0, 5000: 60.0}
