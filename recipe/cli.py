@@ -231,20 +231,16 @@ def _load_study(args: argparse.Namespace):
 
 
 def _states(runs, store) -> tuple[dict[str, str], dict[str, int]]:
-    """run_id -> done | failed | diverged | stale (done by other code) | missing, and their counts."""
-    from recipe.provenance import code_version
-
-    stored, current = store.statuses(), code_version()
+    """run_id -> done | failed | diverged | missing, and the counts, with `stale` = runs in the
+    store that the spec no longer has (a removed alpha, say). A run's code version is in its
+    provenance; a new commit does not make finished runs count as undone."""
+    stored = store.statuses()
     states = {}
     for r in runs:
         entry = stored.get(r.run_id())
-        if entry is None:
-            states[r.run_id()] = "missing"
-        elif entry["status"] == "ok":
-            states[r.run_id()] = "done" if entry["code_version"] == current else "stale"
-        else:
-            states[r.run_id()] = entry["status"]
-    totals = {k: sum(v == k for v in states.values()) for k in ("done", "failed", "diverged", "missing", "stale")}
+        states[r.run_id()] = "missing" if entry is None else ("done" if entry["status"] == "ok" else entry["status"])
+    totals = {k: sum(v == k for v in states.values()) for k in ("done", "failed", "diverged", "missing")}
+    totals["stale"] = len(set(stored) - set(states))
     return states, totals
 
 
@@ -281,6 +277,32 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
         )
     _, after = _states(runs, store)
     print(json.dumps({"name": spec.name, "ran": len(todo), **counts, **after}))
+    return 0
+
+
+def cmd_sweep_status(args: argparse.Namespace) -> int:
+    """Completion per factor: for every value of every axis, how many of its runs are done."""
+    from sweeps.spec import SpecError
+
+    try:
+        spec, runs, store = _load_study(args)
+    except SpecError as exc:
+        print(f"recipe sweep status: {exc}", file=sys.stderr)
+        return 2
+    states, totals = _states(runs, store)
+    matrix: dict[str, dict[str, dict[str, int]]] = {}
+    for key in spec.axes + ["seed"]:
+        for r in runs:
+            cell = matrix.setdefault(key, {}).setdefault(str(r.active().get(key, "-")), {"done": 0, "total": 0})
+            cell["total"] += 1
+            cell["done"] += states[r.run_id()] == "done"
+    if args.json:
+        print(json.dumps({"name": spec.name, "total": len(runs), **totals, "matrix": matrix}))
+        return 0
+    others = ", ".join(f"{k} {v}" for k, v in totals.items() if k != "done")
+    print(f"{spec.name}: {totals['done']}/{len(runs)} done ({others}) in {store.root}")
+    for key, cells in matrix.items():
+        print(f"  {key:<16} " + "  ".join(f"{v} {c['done']}/{c['total']}" for v, c in cells.items()))
     return 0
 
 
@@ -367,6 +389,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--results", help="results folder (default results/<spec name>)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sweep_plan)
+    p = sweep_sub.add_parser("status", help="completion matrix per factor")
+    p.add_argument("spec")
+    p.add_argument("--results", help="results folder (default results/<spec name>)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_sweep_status)
     p = sweep_sub.add_parser("run", help="run what is missing: on Ray (embedded, or --address / RAY_ADDRESS), or serially")
     p.add_argument("spec")
     p.add_argument("--results", help="results folder (default results/<spec name>)")

@@ -29,7 +29,7 @@ def _sweep(tmp_path, command: str, seeds: str) -> dict:
             str(spec),
             "--results",
             str(tmp_path / "store"),
-            *(["--json"] if command == "plan" else ["--no-progress"]),
+            *(["--json"] if command in ("plan", "status") else ["--no-progress", "--executor", "serial"]),
         ],
         capture_output=True,
         text=True,
@@ -52,6 +52,10 @@ def test_run_resume_and_extend(tmp_path):
     assert all(r["status"] == "ok" and r["code_version"] and r["dataset_checksum"] and r["best_eval_return_mean"] >= 0 for r in runs)
     curves = ds.dataset(tmp_path / "store" / "curves", format="parquet").to_table()
     assert curves.num_rows == 4 * 2  # two logged steps per run
+    status = _sweep(tmp_path, "status", "3")  # a third seed planned, not run
+    assert status["matrix"]["seed"] == {"0": {"done": 2, "total": 2}, "1": {"done": 2, "total": 2}, "2": {"done": 0, "total": 2}}
+    assert status["matrix"]["decomposition"]["mix"] == {"done": 2, "total": 3}
+    assert _sweep(tmp_path, "plan", "1")["stale"] == 2  # the second seed's runs are no longer in the spec
 
 
 def test_a_failed_run_is_stored_with_its_traceback(tmp_path, monkeypatch):
