@@ -9,29 +9,15 @@ and a run counts as done only once its runs row exists. Appending never rewrites
 from __future__ import annotations
 
 import json
-import os
 import socket
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
 import pyarrow.dataset as ds
-import pyarrow.parquet as pq
 
+from recipe.io import rows_table, write_parquet_atomic
 from recipe.train import RunResult
-
-
-def _write_atomic(table: pa.Table, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        pq.write_table(table, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _best(rows: list[dict[str, Any]], key: str) -> float:
@@ -72,13 +58,10 @@ class ResultsStore:
     def write(self, result: RunResult, seconds: float, error: str = "") -> None:
         rows = [{"run_id": result.run_id, **r} for r in result.rows]
         if rows:
-            columns = list(dict.fromkeys(k for r in rows for k in r))
-            _write_atomic(
-                pa.Table.from_pylist([{k: r.get(k) for k in columns} for r in rows]), self.curves_dir / f"{result.run_id}.parquet"
-            )
+            write_parquet_atomic(rows_table(rows), self.curves_dir / f"{result.run_id}.parquet")
         row = run_row(result, seconds, error)
         table = pa.Table.from_pylist([row]).replace_schema_metadata({b"recipe.config": json.dumps(result.config.model_dump()).encode()})
-        _write_atomic(table, self.runs_dir / f"{result.run_id}.parquet")  # the commit: the run is done from here
+        write_parquet_atomic(table, self.runs_dir / f"{result.run_id}.parquet")  # the commit: the run is done from here
 
     def statuses(self) -> dict[str, dict[str, str]]:
         """run_id -> {status, code_version} of every committed run."""

@@ -1,4 +1,4 @@
-"""Writing a run's rows to Parquet, atomically (a reader never sees a half-written file)."""
+"""Writing rows to Parquet, atomically (a reader never sees a half-written file)."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import json
 import os
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -13,26 +14,17 @@ import pyarrow.parquet as pq
 from recipe.train import RunResult
 
 
-def write_run_parquet(result: RunResult, path: str | Path) -> Path:
-    """One row per logged step, with run_id and status columns; the config and provenance are
-    in the file's metadata."""
+def rows_table(rows: list[dict[str, Any]]) -> pa.Table:
+    """Every column any row has (evaluation columns appear only on evaluation rows); from_pylist
+    alone would take the columns of the first row."""
+    columns = list(dict.fromkeys(key for row in rows for key in row))
+    return pa.Table.from_pylist([{k: row.get(k) for k in columns} for row in rows])
+
+
+def write_parquet_atomic(table: pa.Table, path: str | Path) -> Path:
+    """Write under a hidden temporary name in the same folder, then rename over `path`."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    rows = [{"run_id": result.run_id, "status": result.status, **row} for row in result.rows]
-    # Every column any row has (evaluation columns appear only on evaluation rows); from_pylist
-    # alone would take the columns of the first row.
-    columns = list(dict.fromkeys(key for row in rows for key in row))
-    table = (
-        pa.Table.from_pylist([{k: row.get(k) for k in columns} for row in rows])
-        if rows
-        else pa.table({"run_id": pa.array([], pa.string())})
-    )
-    meta = {
-        b"recipe.config": json.dumps(result.config.model_dump()).encode(),
-        b"recipe.provenance": json.dumps(result.provenance).encode(),
-        b"recipe.status": result.status.encode(),
-    }
-    table = table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
@@ -42,3 +34,16 @@ def write_run_parquet(result: RunResult, path: str | Path) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def write_run_parquet(result: RunResult, path: str | Path) -> Path:
+    """One row per logged step, with run_id and status columns; the config and provenance are
+    in the file's metadata."""
+    rows = [{"run_id": result.run_id, "status": result.status, **row} for row in result.rows]
+    table = rows_table(rows) if rows else pa.table({"run_id": pa.array([], pa.string())})
+    meta = {
+        b"recipe.config": json.dumps(result.config.model_dump()).encode(),
+        b"recipe.provenance": json.dumps(result.provenance).encode(),
+        b"recipe.status": result.status.encode(),
+    }
+    return write_parquet_atomic(table.replace_schema_metadata({**(table.schema.metadata or {}), **meta}), path)
