@@ -244,14 +244,14 @@ def _states(runs, store) -> tuple[dict[str, str], dict[str, int]]:
     return states, totals
 
 
-def cmd_sweep_run(args: argparse.Namespace) -> int:
-    from sweeps.spec import SpecError
+def _axis_values(spec, runs) -> dict[str, list[str]]:
+    """For every axis of the spec (and the seed), each run's value; "-" where it does not apply."""
+    active = [r.active() for r in runs]
+    return {key: [str(a.get(key, "-")) for a in active] for key in spec.axes + ["seed"]}
 
-    try:
-        spec, runs, store = _load_study(args)
-    except SpecError as exc:
-        print(f"recipe sweep run: {exc}", file=sys.stderr)
-        return 2
+
+def cmd_sweep_run(args: argparse.Namespace) -> int:
+    spec, runs, store = _load_study(args)
     states, before = _states(runs, store)
     todo = [r for r in runs if states[r.run_id()] == "missing"]
     print(f"{spec.name}: {len(runs)} runs, {before['done']} done, {len(todo)} to run -> {store.root}", file=sys.stderr)
@@ -282,18 +282,12 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
 
 def cmd_sweep_status(args: argparse.Namespace) -> int:
     """Completion per factor: for every value of every axis, how many of its runs are done."""
-    from sweeps.spec import SpecError
-
-    try:
-        spec, runs, store = _load_study(args)
-    except SpecError as exc:
-        print(f"recipe sweep status: {exc}", file=sys.stderr)
-        return 2
+    spec, runs, store = _load_study(args)
     states, totals = _states(runs, store)
     matrix: dict[str, dict[str, dict[str, int]]] = {}
-    for key in spec.axes + ["seed"]:
-        for r in runs:
-            cell = matrix.setdefault(key, {}).setdefault(str(r.active().get(key, "-")), {"done": 0, "total": 0})
+    for key, values in _axis_values(spec, runs).items():
+        for r, value in zip(runs, values, strict=True):
+            cell = matrix.setdefault(key, {}).setdefault(value, {"done": 0, "total": 0})
             cell["total"] += 1
             cell["done"] += states[r.run_id()] == "done"
     if args.json:
@@ -311,18 +305,10 @@ def cmd_sweep_plan(args: argparse.Namespace) -> int:
     import collections
     import time
 
-    from sweeps.spec import SpecError
-
     start = time.perf_counter()
-    try:
-        spec, runs, store = _load_study(args)
-    except SpecError as exc:
-        print(f"recipe sweep plan: {exc}", file=sys.stderr)
-        return 2
+    spec, runs, store = _load_study(args)
     _, totals = _states(runs, store)
-    counts = {}
-    for key in spec.axes + ["seed"]:  # an option that does not apply to a run counts as "-"
-        counts[key] = dict(collections.Counter(str(r.active().get(key, "-")) for r in runs))
+    counts = {key: dict(collections.Counter(values)) for key, values in _axis_values(spec, runs).items()}
     summary = {"name": spec.name, "total": len(runs), **totals, "counts": counts, "plan_seconds": time.perf_counter() - start}
     if args.json:
         print(json.dumps(summary))
@@ -404,7 +390,15 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(func=cmd_sweep_run)
 
     args = parser.parse_args(argv)
-    return args.func(args)
+    if args.command != "sweep":
+        return args.func(args)
+    from sweeps.spec import SpecError  # only the sweep commands read specs: `recipe train` stays light
+
+    try:
+        return args.func(args)
+    except SpecError as exc:  # a malformed study spec: the message names the file and the key
+        print(f"recipe sweep {args.sweep_command}: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
