@@ -1,1 +1,7 @@
-"""Analysis: load results with pandas, normalize, aggregate, the paper's figures and the report (the analysis issue fills this)."""
+"""Analysis of a results store: `load(path)` gives `.runs` and `.curves` DataFrames; `scores`
+selects hyperparameters and aggregates (with IQM and bootstrap CIs), `figures` draws the
+paper's figures, `report` renders them into one HTML page (`recipe report`)."""
+
+from analysis.results import Results, load
+
+__all__ = ["Results", "load"]

@@ -13,10 +13,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pyarrow as pa
+import pyarrow.parquet as pq
 
 from recipe.config import RunConfig
-from recipe.io import rows_table, write_parquet_atomic
 from recipe.provenance import provenance
 from recipe.scores import REFERENCES
 
@@ -111,7 +112,10 @@ def write_synthetic_store(
         runs.append(_run_row(cfg, best, state, matrices, prov))
         if state != "failed" and curve_rows:
             curves.append(_curve(cfg, best, curve_rows))
-    write_parquet_atomic(rows_table(runs), root / "runs" / "part-synthetic.parquet")
+    for folder in ("runs", "curves"):
+        (root / folder).mkdir(parents=True, exist_ok=True)
+    # Runs differ in columns (q_tot_* for the two-step game): a DataFrame of the dicts takes their union.
+    pq.write_table(pa.Table.from_pandas(pd.DataFrame(runs), preserve_index=False), root / "runs" / "part-synthetic.parquet")
     if curves:
-        write_parquet_atomic(_concat(curves), root / "curves" / "part-synthetic.parquet")
+        pq.write_table(_concat(curves), root / "curves" / "part-synthetic.parquet")
     return root

@@ -1,0 +1,331 @@
+"""The paper's figures, each one function over a query's DataFrame, returning a matplotlib Figure.
+
+Colours are the paper's: darkUT (best), apricot (runner-up), darkUT_B (dark blue).
+Missing cells of a partial study are drawn as hatched "n/a" slots, never dropped.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure  # Figure, not pyplot: no global state, no window, files only (Agg)
+from matplotlib.patches import Rectangle
+
+from analysis.scores import COMBINATION, DECOMPOSITIONS, EXTRACTIONS, VALUE_LEARNING
+
+BEST, RUNNER_UP, OTHER, MISSING_EDGE = "#BF5700", "#FFD7B8", "#CFCFC4", "#9A9A9A"
+DARK_BLUE, DARK_GREY = "#005F86", "#333F48"
+RANK_COLOURS = {1: BEST, 2: RUNNER_UP}
+DECOMPOSITION_COLOURS = {"cen": DARK_GREY, "mix": BEST, "vdn": DARK_BLUE, "dec": "#7A9A5A"}
+LINE_STYLES = ["-", "--", ":", "-."]
+
+
+def _bar_colour(rank: int) -> str:
+    return RANK_COLOURS.get(rank, OTHER)
+
+
+def _draw_bars(ax, positions, rows: pd.DataFrame, horizontal: bool = False, width: float = 0.85) -> None:
+    """Bars coloured by rank; missing ones as a hatched empty slot labelled n/a; incomplete ones hatched."""
+    bar = ax.barh if horizontal else ax.bar
+    finite = rows["score"].dropna()
+    low = min(0.0, finite.min()) if len(finite) else 0.0
+    high = max(finite.max(), 0.0) if len(finite) else 1.0
+    for pos, row in zip(positions, rows.itertuples(), strict=True):
+        if np.isnan(row.score):
+            bar(pos, high - low, width, low, color="white", edgecolor=MISSING_EDGE, hatch="xx", linewidth=0.5, gid="missing")
+            middle = (low + high) / 2
+            xy = (middle, pos) if horizontal else (pos, middle)
+            ax.text(
+                *xy,
+                "n/a",
+                rotation=0 if horizontal else 90,
+                ha="center",
+                va="center",
+                fontsize=6,
+                color=DARK_GREY,
+                bbox={"facecolor": "white", "edgecolor": "none", "pad": 0.5},
+            )
+            continue
+        bar(
+            pos,
+            row.score,
+            width,
+            color=_bar_colour(row.rank),
+            edgecolor=DARK_GREY,
+            linewidth=0.4,
+            hatch=None if row.complete else "//",
+            gid=f"rank{row.rank}",
+        )
+        if row.rank in RANK_COLOURS:  # the best and runner-up values, written at the bar's end
+            xy = (row.score, pos) if horizontal else (pos, row.score)
+            ax.annotate(
+                f"{row.score:.2f}",
+                xy,
+                xytext=(3, 0) if horizontal else (0, 2),
+                textcoords="offset points",
+                fontsize=6,
+                ha="left" if horizontal else "center",
+                va="center" if horizontal else "bottom",
+            )
+
+
+def _main_positions() -> tuple[list[float], list[float]]:
+    """x of each of the 24 bars (decomposition-major, extraction innermost) and of the 12
+    (decomposition, value learning) pairs above them, so the top panel lines up."""
+    group = len(VALUE_LEARNING) * len(EXTRACTIONS) + 1
+    bars = [
+        d * group + v * len(EXTRACTIONS) + e
+        for d in range(len(DECOMPOSITIONS))
+        for v in range(len(VALUE_LEARNING))
+        for e in range(len(EXTRACTIONS))
+    ]
+    pairs = [
+        d * group + v * len(EXTRACTIONS) + (len(EXTRACTIONS) - 1) / 2
+        for d in range(len(DECOMPOSITIONS))
+        for v in range(len(VALUE_LEARNING))
+    ]
+    return bars, pairs
+
+
+def _ordered(df: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
+    order = {"decomposition": DECOMPOSITIONS, "value_learning": VALUE_LEARNING, "extraction": EXTRACTIONS}
+    return df.sort_values(keys, key=lambda s: s.map({v: i for i, v in enumerate(order[s.name])})).reset_index(drop=True)
+
+
+def main_figure(bars: pd.DataFrame, top: pd.DataFrame, right: pd.DataFrame, title: str = "") -> Figure:
+    """(a) Per task: the 24 combinations' bars (scores.main_bars), the top panel marginalized over
+    extraction and the right panel over value learning (scores.marginal)."""
+    tasks = list(dict.fromkeys(bars["task"]))
+    cols = min(2, len(tasks))
+    rows_n = -(-len(tasks) // cols)
+    fig = Figure(figsize=(8.5 * cols, 5.2 * rows_n), layout="constrained")
+    subfigs = np.atleast_1d(fig.subfigures(rows_n, cols, squeeze=False)).ravel()
+    xs, pairs = _main_positions()
+    for subfig, task in zip(subfigs, tasks, strict=False):
+        b = _ordered(bars[bars["task"] == task], COMBINATION)
+        t = _ordered(top[top["task"] == task], ["decomposition", "value_learning"])
+        r = _ordered(right[right["task"] == task], ["decomposition", "extraction"])
+        grid = subfig.add_gridspec(2, 2, height_ratios=[1, 3], width_ratios=[4, 1.3])
+        ax_main, ax_top, ax_right = subfig.add_subplot(grid[1, 0]), subfig.add_subplot(grid[0, 0]), subfig.add_subplot(grid[1, 1])
+        _draw_bars(ax_main, xs, b)
+        ax_main.set_xticks(xs, [f"{v}·{e}" for v, e in zip(b["value_learning"], b["extraction"], strict=True)], rotation=90, fontsize=7)
+        for d, name in enumerate(DECOMPOSITIONS):  # group labels under the bars
+            ax_main.text(
+                np.mean(xs[d * 6 : d * 6 + 6]),
+                -0.32,
+                name,
+                transform=ax_main.get_xaxis_transform(),
+                ha="center",
+                fontsize=9,
+                fontweight="bold",
+            )
+        ax_main.set_ylabel(f"best {b['score_kind'].iloc[0]}")
+        _draw_bars(ax_top, pairs, t, width=1.7)
+        ax_top.set_xlim(ax_main.get_xlim())
+        ax_top.set_xticks([])
+        ax_top.set_ylabel("mean over\nextraction", fontsize=8)
+        ys = list(range(len(r)))[::-1]
+        _draw_bars(ax_right, ys, r, horizontal=True)
+        ax_right.set_yticks(ys, [f"{d}·{e}" for d, e in zip(r["decomposition"], r["extraction"], strict=True)], fontsize=7)
+        ax_right.set_xlabel("mean over\nvalue learning", fontsize=8)
+        subfig.suptitle(task, fontweight="bold")
+    handles = [Rectangle((0, 0), 1, 1, color=c) for c in (BEST, RUNNER_UP, OTHER)]
+    handles += [
+        Rectangle((0, 0), 1, 1, facecolor="white", edgecolor=MISSING_EDGE, hatch="xx"),
+        Rectangle((0, 0), 1, 1, facecolor=OTHER, edgecolor=DARK_GREY, hatch="//"),
+    ]
+    fig.legend(
+        handles,
+        ["best", "runner-up", "other", "n/a (no runs)", "incomplete (not all datasets)"],
+        loc="outside lower center",
+        ncols=5,
+        fontsize=8,
+    )
+    fig.suptitle(title or "Best performance per design choice (best over alpha, mean over seeds and datasets)")
+    return fig
+
+
+def didactic_matrices(runs: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray, int]]:
+    """Per decomposition: mean and two standard deviations over seeds of the [3, 2, 2] Q_tot, and the seed count."""
+    cols = [f"q_tot_{s}_{a}{b}" for s in range(3) for a in (0, 1) for b in (0, 1)]
+    out = {}
+    for decomposition, group in runs.dropna(subset=cols).groupby("decomposition"):
+        q = group[cols].to_numpy(float).reshape(-1, 3, 2, 2)
+        out[decomposition] = (q.mean(0), 2 * q.std(0), len(q))
+    order = ("vdn", "mix", "cen", "dec")  # the paper's rows: VDN above Mix
+    return dict(sorted(out.items(), key=lambda kv: order.index(kv[0])))
+
+
+def didactic_figure(runs: pd.DataFrame, title: str = "") -> Figure:
+    """(b) The two-step game's learned Q_tot per state, mean ± 2 std over seeds, a row per decomposition."""
+    from recipe.envs.two_step import STATE_NAMES
+
+    matrices = didactic_matrices(runs)
+    fig = Figure(figsize=(9, 3 * len(matrices)), layout="constrained")
+    axes = fig.subplots(len(matrices), 3, squeeze=False)
+    finite = [m for m, _, _ in matrices.values()]
+    vmin, vmax = min(m.min() for m in finite), max(m.max() for m in finite)
+    for row, (decomposition, (mean, two_std, n)) in zip(axes, matrices.items(), strict=True):
+        for s, ax in enumerate(row):
+            ax.imshow(mean[s], cmap="Oranges", vmin=vmin, vmax=vmax)
+            for a in (0, 1):
+                for b in (0, 1):
+                    ax.text(
+                        b,
+                        a,
+                        f"{mean[s, a, b]:.2f}\n± {two_std[s, a, b]:.2f}",
+                        ha="center",
+                        va="center",
+                        fontsize=10,
+                        color="white" if mean[s, a, b] > (vmin + vmax) / 2 else "black",
+                    )
+            ax.set_xticks([0, 1], ["$u_B$=0", "$u_B$=1"])
+            ax.set_yticks([0, 1], ["$u_A$=0", "$u_A$=1"])
+            ax.set_title(f"{decomposition.upper()} ({n} seeds): {STATE_NAMES[s]}", fontsize=9)
+    fig.suptitle(title or "Learned $Q_{tot}$ on the two-step game (mean ± 2 std over seeds)")
+    return fig
+
+
+VARIANT_COLOURS = {
+    "mix + no normalization": "#CC0000",
+    "mix + actor-side remedy": RUNNER_UP,
+    "mix + SVN": BEST,
+    "cen": DARK_GREY,
+    "vdn": DARK_BLUE,
+    "dec": "#7A9A5A",
+}  # in the order the legend lists them
+
+
+def _variant(df: pd.DataFrame) -> pd.Series:
+    names = {"none": "no normalization", "actor": "actor-side remedy", "svn": "SVN"}
+    return df["decomposition"] + np.where(df["decomposition"] == "mix", " + " + df["normalization"].map(names), "")
+
+
+def _mean_band(ax, curves: pd.DataFrame, x: str, y: str, label: str, colour, style: str = "-") -> None:
+    """Mean over seeds at each step, with the min-max band over seeds."""
+    stats = curves.groupby(x)[y].agg(["mean", "min", "max"])
+    ax.plot(stats.index, stats["mean"], style, color=colour, label=label, linewidth=1.4)
+    ax.fill_between(stats.index, stats["min"], stats["max"], color=colour, alpha=0.15, linewidth=0)
+
+
+SVN_PANELS = [
+    ("q_tot_abs_max", "max $|Q_{tot}|$", "log"),
+    ("td_loss_raw", "TD loss (raw)", "log"),
+    ("actor_loss", "actor loss", "symlog"),
+    ("grad_norm", "total gradient norm", "log"),
+]
+
+
+def svn_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: str = "") -> Figure:
+    """(c) The SVN analysis: Q_tot magnitude, TD loss, actor loss and gradient norm over training,
+    mix without normalization, with the actor-side remedy and with SVN, beside VDN and dec."""
+    data = curves.merge(runs.assign(variant=_variant(runs))[["run_id", "variant"]], on="run_id")
+    present = [v for v in VARIANT_COLOURS if v in set(data["variant"])]
+    fig = Figure(figsize=(4.2 * len(SVN_PANELS), 3.6), layout="constrained")
+    axes = fig.subplots(1, len(SVN_PANELS))
+    for ax, (column, label, scale) in zip(axes, SVN_PANELS, strict=True):
+        for name in present:
+            _mean_band(ax, data[data["variant"] == name], "step", column, name, VARIANT_COLOURS[name])
+        diverged = data[data["run_id"].isin(runs.loc[runs["status"] == "diverged", "run_id"])]
+        ends = diverged.sort_values("step").groupby("run_id").tail(1)
+        ax.plot(ends["step"], ends[column], "x", color="black", markersize=6, label="diverged run ends" if len(ends) else None)
+        ax.set_yscale(scale)
+        ax.set_xlabel("gradient step")
+        ax.set_title(label)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title or "Value-scale diagnostics: mean over seeds, band = min-max")
+    return fig
+
+
+def discrete_figure(table: pd.DataFrame, title: str = "") -> Figure:
+    """(d) Discrete control: per (task, dataset) a bar per decomposition (its best configuration),
+    error bars from the minimum to the maximum over seeds. `table`: scores.cells rows, best per decomposition."""
+    groups = list(dict.fromkeys(zip(table["task"], table["dataset"], strict=True)))
+    fig = Figure(figsize=(max(5, 1.8 * len(groups)), 3.8), layout="constrained")
+    ax = fig.subplots()
+    width = 0.8 / len(DECOMPOSITIONS)
+    for i, decomposition in enumerate(DECOMPOSITIONS):
+        rows = table[table["decomposition"] == decomposition].set_index(["task", "dataset"]).reindex(groups)
+        x = np.arange(len(groups)) + (i - (len(DECOMPOSITIONS) - 1) / 2) * width
+        err = np.vstack([rows["score"] - rows["score_min"], rows["score_max"] - rows["score"]])
+        ax.bar(
+            x,
+            rows["score"],
+            width,
+            yerr=err,
+            capsize=2,
+            color=DECOMPOSITION_COLOURS[decomposition],
+            label=decomposition,
+            edgecolor=DARK_GREY,
+            linewidth=0.4,
+        )
+        for xi in x[rows["score"].isna().to_numpy()]:
+            ax.text(xi, 0, "n/a", rotation=90, ha="center", va="bottom", fontsize=6, color=MISSING_EDGE)
+    ax.set_xticks(range(len(groups)), [f"{t}\n{d.rsplit('/', 1)[-1]}" for t, d in groups], fontsize=8)
+    ax.set_ylabel(table["score_kind"].iloc[0] if "score_kind" in table else "score")
+    ax.legend(fontsize=8, ncols=len(DECOMPOSITIONS))
+    ax.set_title(title or "Discrete control: best configuration per decomposition (error bars: min-max over seeds)")
+    return fig
+
+
+def _eval_rows(curves: pd.DataFrame) -> tuple[pd.DataFrame, str]:
+    rows = curves.dropna(subset=["eval_return_mean"])
+    if "eval_normalized_mean" in rows and rows["eval_normalized_mean"].notna().any():
+        return rows, "eval_normalized_mean"
+    return rows, "eval_return_mean"
+
+
+def _facets(keys: list[tuple], per_row: int = 4, size=(4.2, 3.2)):
+    cols = min(per_row, len(keys))
+    rows = -(-len(keys) // cols)
+    fig = Figure(figsize=(size[0] * cols, size[1] * rows), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False)
+    for ax in axes.ravel()[len(keys) :]:
+        ax.set_visible(False)
+    return fig, axes.ravel()
+
+
+def offline_to_online_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: str = "") -> Figure:
+    """(e) Offline-to-online: evaluation over gradient steps scaled to [0, 1], a line per
+    (decomposition, extraction), the switch to online (the last offline step) marked."""
+    rows, y = _eval_rows(curves.merge(runs[["run_id", "task", "dataset", "decomposition", "extraction"]], on="run_id"))
+    total = curves.groupby("run_id")["step"].max()
+    rows = rows.assign(progress=rows["step"] / rows["run_id"].map(total))
+    switch = (curves[curves["phase"] == "offline"].groupby("run_id")["step"].max() / total).dropna()  # the last offline step
+    keys = list(dict.fromkeys(zip(rows["task"], rows["dataset"], strict=True)))
+    fig, axes = _facets(keys)
+    for ax, (task, dataset) in zip(axes, keys, strict=False):
+        panel = rows[(rows["task"] == task) & (rows["dataset"] == dataset)]
+        for (decomposition, extraction), g in panel.groupby(["decomposition", "extraction"]):
+            style = LINE_STYLES[EXTRACTIONS.index(extraction)]
+            _mean_band(ax, g, "progress", y, f"{decomposition} + {extraction}", DECOMPOSITION_COLOURS[decomposition], style)
+        at = switch[switch.index.isin(panel["run_id"])].mean()
+        ax.axvline(at, color="black", linestyle="--", linewidth=1)
+        ax.text(at, 1.0, " online", transform=ax.get_xaxis_transform(), va="top", fontsize=8)
+        ax.set_title(f"{task} / {dataset.rsplit('/', 1)[-1]}", fontsize=9)
+        ax.set_xlabel("gradient steps (scaled to [0, 1])")
+        ax.set_ylabel(y.replace("eval_", "").replace("_mean", "").replace("_", " "))
+        ax.legend(fontsize=7)
+    fig.suptitle(title or "Offline-to-online fine-tuning (mean over seeds, band = min-max)")
+    return fig
+
+
+def learning_curves_figure(runs: pd.DataFrame, curves: pd.DataFrame, by: list[str] | None = None, title: str = "") -> Figure:
+    """(f) Evaluation over training per (task, dataset), a line per configuration (`by`, default
+    the three design axes; pass the runs of scores.select to see each at its chosen alpha)."""
+    by = by or COMBINATION
+    rows, y = _eval_rows(curves.merge(runs[["run_id", "task", "dataset", *by]], on="run_id"))
+    keys = list(dict.fromkeys(zip(rows["task"], rows["dataset"], strict=True)))
+    fig, axes = _facets(keys)
+    for ax, (task, dataset) in zip(axes, keys, strict=False):
+        panel = rows[(rows["task"] == task) & (rows["dataset"] == dataset)]
+        for i, (key, g) in enumerate(panel.groupby(by)):
+            key = key if isinstance(key, tuple) else (key,)
+            colour = DECOMPOSITION_COLOURS.get(key[0], f"C{i % 10}") if by[0] == "decomposition" else f"C{i % 10}"
+            _mean_band(ax, g, "step", y, " · ".join(map(str, key)), colour, LINE_STYLES[i % len(LINE_STYLES)])
+        ax.set_title(f"{task} / {dataset.rsplit('/', 1)[-1]}", fontsize=9)
+        ax.set_xlabel("gradient step")
+        ax.set_ylabel(y.replace("eval_", "").replace("_mean", "").replace("_", " "))
+        ax.legend(fontsize=6, ncols=2)
+    fig.suptitle(title or "Learning curves (mean over seeds, band = min-max)")
+    return fig

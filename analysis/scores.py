@@ -1,0 +1,163 @@
+"""Scores of a study: best-over-hyperparameter selection, the main figure's bars and marginals,
+and IQM with stratified bootstrap confidence intervals (rliable style) as the robust view.
+
+Score of a run: its normalized return (written by the trainer with `recipe.scores`' references);
+for a task without a reference (the two-step game) its raw return.
+
+How the main figure's bars are computed (`Selection`, default `PAPER`). The paper's caption: "the
+best normalized return over 8 seeds ... aggregated across datasets and alpha". We read it as:
+  1. per run, the best evaluation during training (`metric="best"`; `"final"` takes the last);
+  2. per (task, dataset, decomposition, value learning, extraction, alpha, expectile), the mean over seeds;
+  3. per (task, dataset, combination), the best over the hyperparameters alpha and (IQL) expectile;
+  4. per (task, combination), the mean over the task's datasets.
+Steps 1 and 3 choose on the same seeds that report, so these bars are optimistic, as the paper's
+are. `Selection(choose_seeds=(0, 1, 2, 3))` is the held-out variant: those seeds choose the
+hyperparameters and only the other seeds report at the chosen values. `per="task"` chooses one
+value for all of a task's datasets instead of one per dataset.
+Failed runs are errors, not results: they are left out. A diverged run counts with the best
+(or last) evaluation it reached; one that diverged before any evaluation has no score.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, get_args
+
+import numpy as np
+import pandas as pd
+
+from recipe.config import Decomposition, Extraction, ValueLearning
+
+DECOMPOSITIONS: tuple[str, ...] = get_args(Decomposition)
+VALUE_LEARNING: tuple[str, ...] = get_args(ValueLearning)
+EXTRACTIONS: tuple[str, ...] = get_args(Extraction)
+COMBINATION = ["decomposition", "value_learning", "extraction"]
+HYPERPARAMETERS = ["alpha", "expectile"]  # expectile is constant (the default) for TD and SARSA runs
+
+
+@dataclass(frozen=True)
+class Selection:
+    metric: Literal["best", "final"] = "best"
+    per: Literal["dataset", "task"] = "dataset"
+    choose_seeds: tuple[int, ...] | None = None  # None: every seed chooses and reports (the paper)
+
+    def describe(self) -> str:
+        what = "best evaluation during training" if self.metric == "best" else "final evaluation"
+        seeds = (
+            "the same seeds choose and report (optimistic, as the paper)"
+            if self.choose_seeds is None
+            else f"seeds {list(self.choose_seeds)} choose, the other seeds report"
+        )
+        return f"per run: {what}; mean over seeds; best over alpha/expectile per {self.per}; mean over datasets; {seeds}"
+
+
+PAPER = Selection()
+
+
+def with_score(runs: pd.DataFrame, metric: str = "best") -> pd.DataFrame:
+    """`runs` without failed runs, plus `score` (normalized, else raw return) and `score_kind` per task."""
+    prefix = "best_eval" if metric == "best" else "eval"
+    df = runs[runs["status"] != "failed"].copy()
+    df["score"] = df[f"{prefix}_normalized_mean"].fillna(df[f"{prefix}_return_mean"])
+    normalized = df.groupby("task")[f"{prefix}_normalized_mean"].transform(lambda s: s.notna().any())
+    df["score_kind"] = np.where(normalized, "normalized return", "return")
+    return df
+
+
+def select(runs: pd.DataFrame, rule: Selection = PAPER) -> pd.DataFrame:
+    """The reporting runs at their chosen hyperparameters: one row per (task, dataset,
+    combination, reporting seed), with the chosen alpha and expectile and `score`."""
+    df = with_score(runs, rule.metric)
+    cell = ["task", "dataset", *COMBINATION, *HYPERPARAMETERS]
+    clash = df.groupby([*cell, "seed"]).size()
+    if (clash > 1).any():
+        varying = [c for c in df.columns if c not in (*cell, "seed") and df.groupby(cell + ["seed"])[c].nunique().max() > 1]
+        raise ValueError(f"runs differ in more than the design axes and hyperparameters (e.g. {varying[:5]}); filter them first")
+    chooses = df["seed"].isin(rule.choose_seeds) if rule.choose_seeds is not None else pd.Series(True, index=df.index)
+    reports = ~chooses if rule.choose_seeds is not None else chooses
+    per_dataset = df[chooses].groupby(cell, dropna=False)["score"].mean()
+    group = ["task", "dataset", *COMBINATION] if rule.per == "dataset" else ["task", *COMBINATION]
+    candidates = per_dataset.groupby(group + HYPERPARAMETERS, dropna=False).mean().reset_index()
+    chosen = candidates.sort_values("score", ascending=False, kind="stable").drop_duplicates(group)
+    chosen = chosen.rename(columns={"score": "choose_score"})
+    return df[reports].merge(chosen, on=group + HYPERPARAMETERS)
+
+
+def cells(chosen: pd.DataFrame) -> pd.DataFrame:
+    """Per (task, dataset, combination) at the chosen hyperparameters: mean, min and max over the reporting seeds."""
+    keys = ["task", "dataset", *COMBINATION]
+    out = chosen.groupby(keys)["score"].agg(score="mean", score_min="min", score_max="max", seeds="count")
+    hyper = chosen.groupby(keys)[HYPERPARAMETERS].first()
+    return out.join(hyper).reset_index()
+
+
+def _rank(df: pd.DataFrame, by: list[str]) -> pd.Series:
+    """1 = best, 2 = runner-up, ... among complete entries within each group of `by`; 0 = unranked."""
+    ranked = df["score"].where(df["complete"]).groupby([df[c] for c in by]).rank(ascending=False, method="first")
+    return ranked.fillna(0).astype(int)
+
+
+def main_bars(runs: pd.DataFrame, rule: Selection = PAPER, tasks: list[str] | None = None) -> pd.DataFrame:
+    """One row per task and each of the 4 x 3 x 2 combinations (missing ones included, score NaN):
+    `score` (mean over datasets), `datasets` (how many had data), `complete` (all of the task's
+    datasets present), `rank` (1 best, 2 runner-up among complete bars), `score_kind`."""
+    chosen = select(runs, rule)
+    per_cell = cells(chosen)
+    bars = per_cell.groupby(["task", *COMBINATION])["score"].agg(score="mean", datasets="count")
+    tasks = tasks or sorted(runs["task"].unique())
+    full = pd.MultiIndex.from_product([tasks, DECOMPOSITIONS, VALUE_LEARNING, EXTRACTIONS], names=["task", *COMBINATION])
+    bars = bars.reindex(full).reset_index()
+    bars["datasets"] = bars["datasets"].fillna(0).astype(int)
+    expected = runs.groupby("task")["dataset"].nunique()
+    bars["complete"] = bars["score"].notna() & (bars["datasets"] == bars["task"].map(expected))
+    bars["rank"] = _rank(bars, ["task"])
+    kinds = with_score(runs, rule.metric).groupby("task")["score_kind"].first()
+    bars["score_kind"] = bars["task"].map(kinds).fillna("normalized return")
+    return bars
+
+
+def marginal(bars: pd.DataFrame, over: str) -> pd.DataFrame:
+    """The bars averaged over one axis (`extraction` for the top panel, `value_learning` for the
+    right one); a marginal with a missing or incomplete constituent is itself incomplete."""
+    keep = ["task", *[c for c in COMBINATION if c != over]]
+    out = bars.groupby(keep, sort=False).agg(score=("score", "mean"), complete=("complete", "all")).reset_index()
+    out["rank"] = _rank(out, ["task"])
+    return out
+
+
+def iqm(values: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Interquartile mean: the mean of the middle 50% (scipy's trim_mean with 0.25, as rliable)."""
+    x = np.sort(values, axis=axis)
+    n = x.shape[axis]
+    cut = int(0.25 * n)
+    return np.take(x, range(cut, n - cut), axis=axis).mean(axis=axis)
+
+
+def stratified_bootstrap_iqm(scores: pd.Series, strata: pd.Series, reps: int = 2000, seed: int = 0) -> tuple[float, float, float]:
+    """IQM over all scores and its 95% percentile interval, resampling scores with replacement
+    within each stratum (a task and dataset), as rliable's stratified bootstrap."""
+    rng = np.random.default_rng(seed)
+    groups = [g.to_numpy(float) for _, g in scores.groupby(strata.to_numpy())]
+    samples = np.concatenate([g[rng.integers(0, len(g), (reps, len(g)))] for g in groups], axis=1)  # [reps, n]
+    boot = iqm(samples)
+    low, high = np.percentile(boot, [2.5, 97.5])
+    return float(iqm(np.concatenate(groups))), float(low), float(high)
+
+
+def robust(chosen: pd.DataFrame, by: list[str], reps: int = 2000) -> pd.DataFrame:
+    """Per group of `by`: IQM of the reporting seeds' scores with a 95% stratified bootstrap CI
+    (strata: task and dataset), the plain mean, and how many runs."""
+    rows = []
+    for key, group in chosen.dropna(subset=["score"]).groupby(by):
+        value, low, high = stratified_bootstrap_iqm(group["score"], group["task"] + "/" + group["dataset"], reps)
+        rows.append(
+            {
+                **dict(zip(by, key, strict=True)),
+                "iqm": value,
+                "ci_low": low,
+                "ci_high": high,
+                "mean": group["score"].mean(),
+                "runs": len(group),
+            }
+        )
+    return pd.DataFrame(rows, columns=[*by, "iqm", "ci_low", "ci_high", "mean", "runs"])

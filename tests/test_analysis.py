@@ -1,0 +1,203 @@
+"""The analysis against synthetic results stores whose right answers are known by construction:
+which bar is best and which runner-up, which marginal wins, what the held-out selection reports,
+and that the loader reads compacted, hidden, duplicated and partial stores correctly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from analysis import figures, load, scores
+from analysis.synthetic import FINAL_DROP, write_synthetic_store
+from sweeps.spec import expand, load_spec
+
+# Two tasks of the paper's figure_main, two datasets each, two alphas, two expectiles, four seeds.
+SPEC = """
+name: known
+fixed: {mode: offline, num_updates: 1000, eval_every: 500, log_every: 100}
+grid:
+  decomposition: [cen, mix, vdn, dec]
+  value_learning: [td, sarsa, iql]
+  extraction: [brac, awr]
+  alpha: [1.0, 3.0]
+conditional:
+  - when: {value_learning: iql}
+    grid: {expectile: [0.7, 0.9]}
+zip:
+  - - {task: 2ant, dataset: omiga/mamujoco/2ant/Expert}
+    - {task: 2ant, dataset: omiga/mamujoco/2ant/Medium}
+    - {task: 3hopper, dataset: omiga/mamujoco/3hopper/Expert}
+    - {task: 3hopper, dataset: omiga/mamujoco/3hopper/Medium}
+seeds: 4
+"""
+
+# score = D[task][decomposition] + V[value learning] + E[extraction] + dataset offset + alpha effect.
+# Alpha 1.0 adds 0.1 on every seed; alpha 3.0 adds +0.3 on seeds 0-1 and -0.3 on seeds 2-3 (mean 0):
+# every seed choosing (the paper) picks 1.0; seeds 0-1 choosing (held out) pick 3.0 and report -0.3.
+D = {"2ant": {"cen": 0.30, "mix": 0.40, "vdn": 0.10, "dec": 0.00}, "3hopper": {"cen": 0.45, "mix": 0.35, "vdn": 0.10, "dec": 0.05}}
+V = {"td": 0.00, "sarsa": 0.02, "iql": 0.04}
+E = {"brac": 0.00, "awr": 0.10}
+DATASET = {"Expert": 0.2, "Medium": 0.0}
+
+
+def known_score(cfg) -> float:
+    alpha = 0.1 if cfg.alpha == 1.0 else (0.3 if cfg.seed < 2 else -0.3)
+    return D[cfg.task][cfg.decomposition] + V[cfg.value_learning] + E[cfg.extraction] + DATASET[cfg.dataset.rsplit("/", 1)[-1]] + alpha
+
+
+@pytest.fixture(scope="module")
+def configs(tmp_path_factory):
+    path = tmp_path_factory.mktemp("spec") / "known.yaml"
+    path.write_text(SPEC)
+    return expand(load_spec(path))
+
+
+@pytest.fixture(scope="module")
+def store(configs, tmp_path_factory):
+    return write_synthetic_store(tmp_path_factory.mktemp("store"), configs, known_score)
+
+
+def test_load_has_every_run_typed_with_config_columns(store, configs):
+    results = load(store)
+    assert len(results.runs) == len(configs) == 4 * 2 * 2 * 4 * 4 * 4  # 4 value-learning cells: td, sarsa, iql x 2
+    assert set(results.runs["run_id"]) == {c.run_id() for c in configs}
+    assert results.runs["alpha"].dtype == np.float64 and results.runs["seed"].dtype == np.int64
+    assert {"decomposition", "value_learning", "extraction", "expectile", "code_version"} <= set(results.runs.columns)
+    assert len(results.curves) == 11 * len(configs) and results.curves["step"].dtype == np.int64
+
+
+def test_best_and_runner_up_bars(store):
+    bars = scores.main_bars(load(store).runs).set_index(["task", *scores.COMBINATION])
+    # 2ant: mix + iql + awr = 0.40 + 0.04 + 0.10 + 0.1 (alpha) + 0.1 (mean dataset offset); runner-up mix + sarsa + awr.
+    assert bars.loc[("2ant", "mix", "iql", "awr"), "rank"] == 1
+    assert bars.loc[("2ant", "mix", "sarsa", "awr"), "rank"] == 2
+    assert bars.loc[("2ant", "mix", "iql", "awr"), "score"] == pytest.approx(0.40 + 0.04 + 0.10 + 0.1 + 0.1)
+    assert bars.loc[("3hopper", "cen", "iql", "awr"), "rank"] == 1  # on 3hopper the centralized critic wins
+    assert bars.loc[("3hopper", "cen", "sarsa", "awr"), "rank"] == 2
+    assert len(bars) == 2 * 24 and bars["complete"].all()
+
+
+def test_marginals(store):
+    bars = scores.main_bars(load(store).runs)
+    top = scores.marginal(bars, "extraction").set_index(["task", "decomposition", "value_learning"])
+    right = scores.marginal(bars, "value_learning").set_index(["task", "decomposition", "extraction"])
+    assert top["rank"].idxmin() == ("2ant", "mix", "iql")  # rank 1 of 2ant sorts first
+    assert top.loc["3hopper"]["rank"].idxmin() == ("cen", "iql")
+    assert top.loc[("2ant", "mix", "iql"), "score"] == pytest.approx(0.40 + 0.04 + 0.05 + 0.1 + 0.1)  # mean of brac, awr
+    assert right.loc["2ant"]["rank"].idxmin() == ("mix", "awr") and right.loc["3hopper"]["rank"].idxmin() == ("cen", "awr")
+    assert right.loc[("3hopper", "cen", "brac"), "score"] == pytest.approx(0.45 + 0.02 + 0.1 + 0.1)  # mean over td, sarsa, iql
+
+
+def test_paper_selection_and_held_out_seeds(store):
+    runs = load(store).runs
+    paper = scores.select(runs)
+    assert set(paper["alpha"]) == {1.0} and set(paper["seed"]) == {0, 1, 2, 3}
+    held_out = scores.select(runs, scores.Selection(choose_seeds=(0, 1)))
+    assert set(held_out["alpha"]) == {3.0} and set(held_out["seed"]) == {2, 3}  # chosen on 0-1, reported by 2-3
+    gap = scores.main_bars(runs)["score"] - scores.main_bars(runs, scores.Selection(choose_seeds=(0, 1)))["score"]
+    assert np.allclose(gap, 0.1 - -0.3)  # the optimism the held-out seeds remove
+    final = scores.main_bars(runs, scores.Selection(metric="final"))
+    assert np.allclose(scores.main_bars(runs)["score"] - final["score"], FINAL_DROP)
+
+
+def test_iqm_and_bootstrap():
+    assert scores.iqm(np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 100.0])) == pytest.approx(3.5)  # middle four
+    rng = np.random.default_rng(0)
+    values = pd.Series(rng.normal(0.5, 0.1, 64))
+    value, low, high = scores.stratified_bootstrap_iqm(values, pd.Series(["a", "b"] * 32))
+    assert low < value < high and high - low < 0.1
+    constant = scores.stratified_bootstrap_iqm(pd.Series([0.3] * 8), pd.Series(["a"] * 8))
+    assert constant == pytest.approx((0.3, 0.3, 0.3))
+
+
+def test_loader_reads_parts_skips_hidden_and_drops_duplicates(tmp_path, configs):
+    some = configs[:6]
+    write_synthetic_store(tmp_path, some, lambda c: 0.5)
+    runs = pq.read_table(tmp_path / "runs" / "part-synthetic.parquet")
+    # One run's own file beside the part that also holds it (mid-compaction), with another value:
+    # the first file in name order wins, and its curves are not doubled.
+    pq.write_table(
+        runs.slice(0, 1).set_column(runs.schema.get_field_index("seconds"), "seconds", pa.array([99.0])),
+        tmp_path / "runs" / f"{some[0].run_id()}.parquet",
+    )
+    pq.write_table(runs.slice(1, 1), tmp_path / "runs" / ".in-progress.parquet.tmp.parquet")
+    pq.write_table(runs.slice(1, 1), tmp_path / "runs" / "_hidden.parquet")
+    # A two-step-game run file with q_tot_* columns the others lack.
+    extra = pa.table({"run_id": ["twostep"], "status": ["ok"], "q_tot_0_00": [7.0]})
+    pq.write_table(extra, tmp_path / "runs" / "twostep.parquet")
+    results = load(tmp_path)
+    assert len(results.runs) == 7 and results.duplicates == 1 and results.files["runs"] == 3
+    assert results.runs.set_index("run_id").loc[some[0].run_id(), "seconds"] == 99.0
+    assert results.runs["q_tot_0_00"].isna().sum() == 6
+    assert len(results.curves) == 6 * 11
+
+
+def test_curves_without_a_runs_row_are_not_results(tmp_path, configs):
+    write_synthetic_store(tmp_path, configs[:3], lambda c: 0.5)
+    runs = pq.read_table(tmp_path / "runs" / "part-synthetic.parquet")
+    pq.write_table(runs.slice(0, 2), tmp_path / "runs" / "part-synthetic.parquet")  # the third run is still in flight
+    results = load(tmp_path)
+    assert len(results.runs) == 2 and set(results.curves["run_id"]) == set(results.runs["run_id"])
+
+
+def test_empty_and_absent_stores(tmp_path):
+    (tmp_path / "runs").mkdir()
+    results = load(tmp_path)
+    assert results.runs.empty and results.curves.empty
+    with pytest.raises(FileNotFoundError):
+        load(tmp_path / "nowhere")
+
+
+def test_partial_study_marks_missing_and_incomplete_cells(configs, tmp_path):
+    # No dec runs at all on 2ant, and mix + td + brac only on 2ant's Expert dataset.
+    def dropped(c):
+        return (c.task == "2ant" and c.decomposition == "dec") or (
+            c.task == "2ant" and (c.decomposition, c.value_learning, c.extraction) == ("mix", "td", "brac") and "Medium" in c.dataset
+        )
+
+    write_synthetic_store(tmp_path, [c for c in configs if not dropped(c)], known_score)
+    bars = scores.main_bars(load(tmp_path).runs).set_index(["task", *scores.COMBINATION])
+    assert bars.loc["2ant"].loc["dec"]["score"].isna().all() and (bars.loc["2ant"].loc["dec"]["rank"] == 0).all()
+    assert not bars.loc[("2ant", "mix", "td", "brac"), "complete"] and bars.loc[("2ant", "mix", "td", "brac"), "datasets"] == 1
+    assert bars.loc[("2ant", "mix", "td", "brac"), "rank"] == 0  # incomplete bars are not ranked
+    assert bars.loc[("2ant", "mix", "iql", "awr"), "rank"] == 1
+    top = scores.marginal(bars.reset_index(), "extraction").set_index(["task", "decomposition", "value_learning"])
+    assert not top.loc[("2ant", "mix", "td"), "complete"] and not top.loc[("2ant", "dec", "iql"), "complete"]
+    fig = figures.main_figure(bars.reset_index(), top.reset_index(), scores.marginal(bars.reset_index(), "value_learning"))
+    ax = fig.subfigs[0].axes[0]
+    assert sum(p.get_gid() == "missing" for p in ax.patches) == 6 and sum(t.get_text() == "n/a" for t in ax.texts) == 6
+
+
+def test_main_figure_colours_best_and_runner_up(store):
+    bars = scores.main_bars(load(store).runs)
+    fig = figures.main_figure(bars, scores.marginal(bars, "extraction"), scores.marginal(bars, "value_learning"))
+    main = fig.subfigs[0].axes[0]  # 2ant's bars, in decomposition-major order
+    colours = {p.get_gid(): p.get_facecolor()[:3] for p in main.patches}
+    from matplotlib.colors import to_rgb
+
+    assert np.allclose(colours["rank1"], to_rgb(figures.BEST)) and np.allclose(colours["rank2"], to_rgb(figures.RUNNER_UP))
+    labels = [t.get_text() for t in main.get_xticklabels()]
+    heights = [p.get_height() for p in main.patches]
+    assert labels[int(np.argmax(heights))] == "iql·awr" and int(np.argmax(heights)) // 6 == scores.DECOMPOSITIONS.index("mix")
+
+
+def test_didactic_matrices_mean_and_two_std(tmp_path):
+    from recipe.config import RunConfig
+
+    runs = [RunConfig(task="two_step_game", decomposition=d, seed=s, num_updates=10) for d in ("vdn", "mix") for s in range(3)]
+
+    def q(cfg):
+        m = np.zeros((3, 2, 2))
+        m[2, 1, 1] = (8.0 if cfg.decomposition == "mix" else 6.5) + (cfg.seed - 1)  # seeds 0..2: -1, 0, +1
+        return m
+
+    write_synthetic_store(tmp_path, runs, lambda c: 7.0, q_tot=q)
+    matrices = figures.didactic_matrices(load(tmp_path).runs)
+    assert list(matrices) == ["vdn", "mix"]  # the paper's rows
+    mean, two_std, n = matrices["mix"]
+    assert n == 3 and mean[2, 1, 1] == pytest.approx(8.0) and two_std[2, 1, 1] == pytest.approx(2 * np.std([-1, 0, 1]))
+    assert matrices["vdn"][0][2, 1, 1] == pytest.approx(6.5)
+    figures.didactic_figure(load(tmp_path).runs)  # draws
