@@ -1,39 +1,62 @@
-"""The serial executor: every missing run of a study, one after another, in this process, through
-the same run-and-commit function that a Ray worker calls (`execute`)."""
+"""What every executor runs: `execute` trains a pack of runs (one run, or K that share a graph) and
+returns their rows; the driver commits them. The serial pool runs packs one after another in this
+process through the very same function a Ray worker calls, for debugging and tests."""
 
 from __future__ import annotations
 
 import time
 import traceback
-from collections.abc import Iterable
+from collections import deque
 
-from tqdm import tqdm
-
-from jobs.store import ResultsStore
+from jobs.store import Finished, finished
 from recipe.config import RunConfig
 from recipe.train import RunResult, train
 
 
-def execute(cfg: RunConfig, store: ResultsStore) -> str:
-    """Train one run and commit it to the store; a crash is stored as a failed run with its traceback."""
+def _failed(cfg: RunConfig) -> RunResult:
+    return RunResult(config=cfg, status="failed", rows=[], provenance={"code_version": "", "dataset_checksum": ""})
+
+
+def execute(configs: list[RunConfig]) -> list[Finished]:
+    """Train the pack; a crash is a failed run with its traceback (setup errors such as a missing
+    dataset are results of the study too, and are never retried)."""
     start = time.perf_counter()
+    if len(configs) > 1:  # the seam for packed training (one task, K runs sharing one graph)
+        from recipe.packed import train_packed
+
+        try:
+            results = train_packed(configs)
+        except Exception:
+            error = traceback.format_exc()
+            return [finished(_failed(cfg), time.perf_counter() - start, error) for cfg in configs]
+        seconds = (time.perf_counter() - start) / len(configs)
+        return [finished(result, seconds) for result in results]
+    (cfg,) = configs
     try:
-        result = train(cfg)
-        error = result.error
-    except Exception:  # setup errors (a missing dataset, a bad environment) are results of the study too
-        result = RunResult(config=cfg, status="failed", rows=[], provenance={"code_version": "", "dataset_checksum": ""})
-        error = traceback.format_exc()
-    store.write(result, time.perf_counter() - start, error)
-    return result.status
+        result, error = train(cfg), ""
+    except Exception:
+        result, error = _failed(cfg), traceback.format_exc()
+    return [finished(result, time.perf_counter() - start, error)]
 
 
-def run_serial(configs: Iterable[RunConfig], store: ResultsStore, progress: bool = True) -> dict[str, int]:
-    configs = list(configs)
-    counts = {"ok": 0, "diverged": 0, "failed": 0}
-    with tqdm(total=len(configs), disable=not progress, unit="run") as bar:
-        for cfg in configs:
-            status = execute(cfg, store)
-            counts[status] = counts.get(status, 0) + 1
-            bar.update(1)
-            bar.set_postfix(done=counts["ok"], diverged=counts["diverged"], failed=counts["failed"])
-    return counts
+class SerialPool:
+    """One pack at a time, here: `wait` trains the oldest submitted pack."""
+
+    capacity = 1
+
+    def __init__(self) -> None:
+        self._queue: deque[list[RunConfig]] = deque()
+
+    @property
+    def in_flight(self) -> int:
+        return len(self._queue)
+
+    def submit(self, pack: list[RunConfig]) -> None:
+        self._queue.append(pack)
+
+    def wait(self) -> list[tuple[list[RunConfig], list[Finished] | None]]:
+        pack = self._queue.popleft()
+        return [(pack, execute(pack))]
+
+    def close(self) -> None:
+        self._queue.clear()

@@ -222,15 +222,29 @@ def cmd_data(args: argparse.Namespace) -> int:
 
 
 def _load_study(args: argparse.Namespace):
+    """The spec, its runs (for a search: those of the trials asked so far) and its results store."""
     from jobs.store import ResultsStore
     from sweeps.spec import expand, load_spec
 
     spec = load_spec(args.spec)
-    runs = expand(spec)
-    return spec, runs, ResultsStore(args.results or f"results/{spec.name}")
+    store = ResultsStore(args.results or f"results/{spec.name}")
+    if spec.search:
+        from jobs.search import known_runs
+
+        return spec, known_runs(spec, store), store
+    return spec, expand(spec), store
 
 
-def _states(runs, store) -> tuple[dict[str, str], dict[str, int]]:
+def _planned(spec, runs) -> int:
+    """Runs the study will have: a search's are its cells x trials x seeds, most not chosen yet."""
+    if not spec.search:
+        return len(runs)
+    from sweeps.spec import cells
+
+    return len(cells(spec)) * spec.search.trials * len(spec.seed_list)
+
+
+def _states(spec, runs, store) -> tuple[dict[str, str], dict[str, int]]:
     """run_id -> done | failed | diverged | missing, and the counts, with `stale` = runs in the
     store that the spec no longer has (a removed alpha, say). A run's code version is in its
     provenance; a new commit does not make finished runs count as undone."""
@@ -239,7 +253,8 @@ def _states(runs, store) -> tuple[dict[str, str], dict[str, int]]:
     for r in runs:
         entry = stored.get(r.run_id())
         states[r.run_id()] = "missing" if entry is None else ("done" if entry["status"] == "ok" else entry["status"])
-    totals = {k: sum(v == k for v in states.values()) for k in ("done", "failed", "diverged", "missing")}
+    totals = {k: sum(v == k for v in states.values()) for k in ("done", "failed", "diverged")}
+    totals["missing"] = _planned(spec, runs) - sum(totals.values())
     totals["stale"] = len(set(stored) - set(states))
     return states, totals
 
@@ -247,43 +262,70 @@ def _states(runs, store) -> tuple[dict[str, str], dict[str, int]]:
 def _axis_values(spec, runs) -> dict[str, list[str]]:
     """For every axis of the spec (and the seed), each run's value; "-" where it does not apply."""
     active = [r.active() for r in runs]
-    return {key: [str(a.get(key, "-")) for a in active] for key in spec.axes + ["seed"]}
+    keys = spec.axes + (list(spec.search.params) if spec.search else []) + ["seed"]
+    return {key: [str(a.get(key, "-")) for a in active] for key in keys}
+
+
+def _pool(args: argparse.Namespace, spec, store):
+    if args.executor == "serial":
+        from jobs.serial import SerialPool
+
+        return SerialPool()
+    from jobs.ray_executor import RayPool
+
+    r = spec.resources
+    return RayPool(store.running_dir, address=args.address, cpus=r.cpus, gpus=r.gpus, max_concurrent=args.max_concurrent)
 
 
 def cmd_sweep_run(args: argparse.Namespace) -> int:
+    from jobs.driver import run_grid
+
     spec, runs, store = _load_study(args)
-    states, before = _states(runs, store)
+    states, before = _states(spec, runs, store)
     todo = [r for r in runs if states[r.run_id()] == "missing"]
-    print(f"{spec.name}: {len(runs)} runs, {before['done']} done, {len(todo)} to run -> {store.root}", file=sys.stderr)
-    if args.executor == "serial":
-        from jobs.serial import run_serial
+    kind = f"search of {spec.search.trials} trials per cell" if spec.search else f"{len(runs)} runs"
+    print(f"{spec.name}: {kind}, {before['done']} done, {before['missing']} to run -> {store.root}", file=sys.stderr)
+    counts: dict = {}
+    if before["missing"]:
+        pool = _pool(args, spec, store)
+        try:
+            if spec.search:
+                from jobs.search import run_search
 
-        counts = run_serial(todo, store, progress=not args.no_progress)
-    else:
-        from jobs.ray_executor import run_ray
+                counts = run_search(spec, pool, store, progress=not args.no_progress)
+            else:
+                counts = run_grid(todo, pool, store, pack=spec.pack, progress=not args.no_progress)
+        except KeyboardInterrupt:
+            print(f"\n{spec.name}: interrupted; committed runs are kept, `recipe sweep run {args.spec}` resumes", file=sys.stderr)
+            return 130
+    runs = _load_study(args)[1] if spec.search else runs
+    _, after = _states(spec, runs, store)
+    ran = sum(counts.get(k, 0) for k in ("ok", "diverged", "failed"))
+    print(
+        f"{spec.name}: ran {ran} ({counts.get('ok', 0)} ok, {counts.get('diverged', 0)} diverged, {counts.get('failed', 0)} failed, "
+        f"{counts.get('lost', 0)} lost) in {counts.get('seconds', 0)} s; store: {after['done']} done, {after['missing']} missing",
+        file=sys.stderr,
+    )
+    print(json.dumps({"name": spec.name, "ran": ran, **counts, **after}))
+    return 0
 
-        counts = (
-            run_ray(
-                todo,
-                store,
-                address=args.address,
-                cpus=spec.resources.cpus,
-                gpus=spec.resources.gpus,
-                max_concurrent=args.max_concurrent,
-                progress=not args.no_progress,
-            )
-            if todo
-            else {}
-        )
-    _, after = _states(runs, store)
-    print(json.dumps({"name": spec.name, "ran": len(todo), **counts, **after}))
+
+def cmd_sweep_compact(args: argparse.Namespace) -> int:
+    from jobs.store import ResultsStore
+
+    store = ResultsStore(args.results)
+    if not store.runs_dir.is_dir():
+        print(f"recipe sweep compact: {args.results}: no results store (no runs/ folder)", file=sys.stderr)
+        return 2
+    merged = store.compact(min_files=1, merge_parts=args.all)
+    print(json.dumps({"results": str(store.root), "merged_files": merged, "files": {k: len(store.files(store.root / k)) for k in merged}}))
     return 0
 
 
 def cmd_sweep_status(args: argparse.Namespace) -> int:
     """Completion per factor: for every value of every axis, how many of its runs are done."""
     spec, runs, store = _load_study(args)
-    states, totals = _states(runs, store)
+    states, totals = _states(spec, runs, store)
     matrix: dict[str, dict[str, dict[str, int]]] = {}
     for key, values in _axis_values(spec, runs).items():
         for r, value in zip(runs, values, strict=True):
@@ -291,10 +333,10 @@ def cmd_sweep_status(args: argparse.Namespace) -> int:
             cell["total"] += 1
             cell["done"] += states[r.run_id()] == "done"
     if args.json:
-        print(json.dumps({"name": spec.name, "total": len(runs), **totals, "matrix": matrix}))
+        print(json.dumps({"name": spec.name, "total": _planned(spec, runs), **totals, "matrix": matrix}))
         return 0
     others = ", ".join(f"{k} {v}" for k, v in totals.items() if k != "done")
-    print(f"{spec.name}: {totals['done']}/{len(runs)} done ({others}) in {store.root}")
+    print(f"{spec.name}: {totals['done']}/{_planned(spec, runs)} done ({others}) in {store.root}")
     for key, cells in matrix.items():
         print(f"  {key:<16} " + "  ".join(f"{v} {c['done']}/{c['total']}" for v, c in cells.items()))
     return 0
@@ -307,15 +349,35 @@ def cmd_sweep_plan(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     spec, runs, store = _load_study(args)
-    _, totals = _states(runs, store)
+    _, totals = _states(spec, runs, store)
     counts = {key: dict(collections.Counter(values)) for key, values in _axis_values(spec, runs).items()}
-    summary = {"name": spec.name, "total": len(runs), **totals, "counts": counts, "plan_seconds": time.perf_counter() - start}
+    summary = {"name": spec.name, "total": _planned(spec, runs), **totals, "counts": counts, "plan_seconds": time.perf_counter() - start}
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"{spec.name}: {len(runs)} runs ({', '.join(f'{k} {v}' for k, v in totals.items())}) in {store.root}")
+        print(f"{spec.name}: {_planned(spec, runs)} runs ({', '.join(f'{k} {v}' for k, v in totals.items())}) in {store.root}")
         for key, values in summary["counts"].items():
             print(f"  {key:<16} " + "  ".join(f"{v}: {n}" for v, n in values.items()))
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """Every figure whose data the results store has, with tables, completion and provenance, in OUT/index.html."""
+    from pathlib import Path
+
+    from analysis.report import render_report
+    from sweeps.spec import SpecError
+
+    if not (Path(args.results) / "runs").is_dir():
+        print(f"recipe report: {args.results} is not a results store (it has no runs/ folder)", file=sys.stderr)
+        return 2
+    try:
+        summary = render_report(args.results, args.out or Path(args.results) / "report", spec=args.spec)
+    except (SpecError, FileNotFoundError) as exc:
+        print(f"recipe report: {exc}", file=sys.stderr)
+        return 2
+    print(f"{len(summary['rendered'])} figures -> {summary['index']} (skipped: {', '.join(summary['skipped']) or 'none'})", file=sys.stderr)
+    print(json.dumps(summary))
     return 0
 
 
@@ -388,6 +450,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-concurrent", type=int, help="runs in flight at once (default: as many as the CPUs allow)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_sweep_run)
+    p = sweep_sub.add_parser("compact", help="merge a results store's small files (sweep run does it as it goes)")
+    p.add_argument("results", metavar="RESULTS_DIR")
+    p.add_argument("--all", action="store_true", help="also merge the compacted parts into one file per table")
+    p.set_defaults(func=cmd_sweep_compact)
+
+    p = sub.add_parser("report", help="render a results store's figures, tables, completion and provenance into an HTML page")
+    p.add_argument("results", metavar="RESULTS_DIR")
+    p.add_argument("--out", metavar="DIR", help="output folder (default RESULTS_DIR/report)")
+    p.add_argument("--spec", help="the study's spec, for missing runs (default sweeps/<RESULTS_DIR name>.yaml if it exists)")
+    p.set_defaults(func=cmd_report)
 
     args = parser.parse_args(argv)
     if args.command != "sweep":

@@ -11,6 +11,11 @@
     exclude: [{decomposition: dec, extraction: awr}]  # a run matching every key is dropped
     seeds: 8                                         # 0..7, or a list
     resources: {cpus: 1, gpus: 0}
+    pack: 1                                          # runs per task that share one graph (speed)
+    search:                                          # optional: Optuna picks these per design cell
+      trials: 16                                     #   trials per cell, each over every seed
+      params: {alpha: {low: 0.03, high: 10, log: true}, expectile: {low: 0.5, high: 0.99}}
+      objective: best_eval_normalized_mean           #   a runs column, averaged over the seeds
 
 A value in `when` or `exclude` may be a list: it matches any of its values. Every key is a
 RunConfig field and every value is checked against that field's type before anything runs; an
@@ -22,10 +27,10 @@ from __future__ import annotations
 import difflib
 import itertools
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
 
 from recipe.config import RunConfig
 
@@ -65,6 +70,52 @@ class Resources(BaseModel):
     gpus: float = Field(0.0, ge=0)
 
 
+OBJECTIVES = ("best_eval_normalized_mean", "eval_normalized_mean", "best_eval_return_mean", "eval_return_mean")
+
+
+class SearchParam(BaseModel):
+    """A range (`low`, `high`, `log`) for a number, or `choices`."""
+
+    model_config = ConfigDict(extra="forbid")
+    low: float | None = None
+    high: float | None = None
+    log: bool = False
+    choices: list[Any] | None = None
+
+    @model_validator(mode="after")
+    def _range_or_choices(self) -> SearchParam:
+        if self.choices is not None:
+            if not self.choices or self.low is not None or self.high is not None:
+                raise ValueError("give either a non-empty `choices` list or `low` and `high`")
+        elif self.low is None or self.high is None or not self.low < self.high or (self.log and self.low <= 0):
+            raise ValueError("a range needs low < high (and low > 0 with log: true)")
+        return self
+
+
+class Search(BaseModel):
+    """Optuna search: `trials` hyperparameter points per design cell (every combination of the
+    grid), each trained over every seed; the objective is the seeds' mean of a runs column."""
+
+    model_config = ConfigDict(extra="forbid")
+    trials: int = Field(gt=0)
+    params: dict[str, SearchParam]
+    objective: Literal[OBJECTIVES] = "best_eval_normalized_mean"  # type: ignore[valid-type]
+    direction: Literal["maximize", "minimize"] = "maximize"
+    sampler: Literal["tpe", "random"] = "tpe"
+    seed: int = 0
+
+    @field_validator("params")
+    @classmethod
+    def _params(cls, v: dict[str, SearchParam]) -> dict[str, SearchParam]:
+        if not v:
+            raise ValueError("search.params: name at least one config key to search")
+        for key, param in v.items():
+            _check_key(key, f"search.params.{key}")
+            for value in param.choices or [param.low, param.high]:
+                _check_value(key, value, f"search.params.{key}")
+        return v
+
+
 class SweepSpec(BaseModel):
     model_config = ConfigDict(extra="forbid")
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
@@ -75,6 +126,16 @@ class SweepSpec(BaseModel):
     exclude: list[dict[str, Any]] = []
     seeds: int | list[int] = 1
     resources: Resources = Resources()
+    pack: int = Field(1, ge=1)
+    search: Search | None = None
+
+    @model_validator(mode="after")
+    def _searched_keys_are_not_also_fixed(self) -> SweepSpec:
+        if self.search:
+            for key in self.search.params:
+                if key in self.fixed or key in self.axes:
+                    raise ValueError(f"search.params.{key}: also set by the grid or `fixed`; a key is either searched or given")
+        return self
 
     @field_validator("fixed")
     @classmethod
@@ -179,23 +240,34 @@ def _product(grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
     return [dict(zip(keys, values, strict=True)) for values in itertools.product(*(grid[k] for k in keys))]
 
 
-def expand(spec: SweepSpec) -> list[RunConfig]:
-    """Every run of the study, in a stable order, each once (by run_id)."""
+def cells(spec: SweepSpec) -> list[dict[str, Any]]:
+    """The grid's combinations (fixed settings included, seeds not), exclusions dropped."""
     combos = _product(spec.grid)
     for cond in spec.conditional:
         combos = [{**c, **extra} for c in combos for extra in (_product(cond.grid) if _matches(c, cond.when) else [{}])]
     for group in spec.zip:
         combos = [{**c, **values} for c in combos for values in group]
-    runs: dict[str, RunConfig] = {}
-    for combo in combos:
-        if any(_matches(combo, rule) for rule in spec.exclude):
-            continue
-        for seed in spec.seed_list:
-            try:
-                cfg = RunConfig(**{**spec.fixed, **combo, "seed": seed})
-            except ValidationError as exc:
-                raise SpecError(f"spec '{spec.name}': the run {combo} is invalid: {exc.errors()[0]['msg']}") from None
-            runs.setdefault(cfg.run_id(), cfg)
-    if not runs:
+    out = [{**spec.fixed, **c} for c in combos if not any(_matches(c, rule) for rule in spec.exclude)]
+    if not out:
         raise SpecError(f"spec '{spec.name}': the grid is empty (every run excluded?)")
+    return out
+
+
+def run_config(spec: SweepSpec, values: dict[str, Any]) -> RunConfig:
+    try:
+        return RunConfig(**values)
+    except ValidationError as exc:
+        raise SpecError(f"spec '{spec.name}': the run {values} is invalid: {exc.errors()[0]['msg']}") from None
+
+
+def expand(spec: SweepSpec) -> list[RunConfig]:
+    """Every run of a grid study, in a stable order, each once (by run_id). A search study's runs
+    are chosen as it goes (jobs.search)."""
+    if spec.search:
+        raise SpecError(f"spec '{spec.name}': a search study has no fixed list of runs; Optuna picks them as it goes")
+    runs: dict[str, RunConfig] = {}
+    for cell in cells(spec):
+        for seed in spec.seed_list:
+            cfg = run_config(spec, {**cell, "seed": seed})
+            runs.setdefault(cfg.run_id(), cfg)
     return list(runs.values())

@@ -10,6 +10,7 @@ import time
 import pyarrow.dataset as ds
 import pytest
 
+from jobs.store import ResultsStore
 from tests.test_train import _recipe
 
 pytestmark = pytest.mark.slow
@@ -29,8 +30,7 @@ def _spec(tmp_path, updates: int, seeds: int):
 
 
 def _committed(store) -> list[str]:
-    runs = store / "runs"
-    return [p.stem for p in runs.glob("*.parquet")] if runs.is_dir() else []
+    return ResultsStore(store).read_runs(["run_id"]).column("run_id").to_pylist()
 
 
 def _start(spec, store) -> subprocess.Popen:

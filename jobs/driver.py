@@ -1,0 +1,89 @@
+"""The sweep driver: feeds packs of runs to a pool (serial or Ray), commits every finished run to
+the store, compacts the store as the study grows, and shows progress (done / diverged / failed /
+running, ETA). Grid studies and Optuna searches both run through it."""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+
+from tqdm import tqdm
+
+from jobs.store import Finished, ResultsStore
+from recipe.config import RunConfig
+
+
+def make_packs(configs: list[RunConfig], pack: int) -> list[list[RunConfig]]:
+    """Groups of up to `pack` runs that can share one computation graph (recipe.packed.pack_key)."""
+    if pack <= 1:
+        return [[cfg] for cfg in configs]
+    from recipe.packed import pack_key
+
+    groups: dict[tuple, list[RunConfig]] = defaultdict(list)
+    for cfg in configs:
+        groups[pack_key(cfg)].append(cfg)
+    return [group[i : i + pack] for group in groups.values() for i in range(0, len(group), pack)]
+
+
+class Driver:
+    def __init__(self, pool, store: ResultsStore, total: int, progress: bool = True, compact_every: int = 256):
+        self.pool, self.store = pool, store
+        self.counts = {"ok": 0, "diverged": 0, "failed": 0, "lost": 0}
+        self.compact_every, self._fresh = compact_every, 0
+        self._running = 0
+        self._start = time.perf_counter()
+        self._bar = tqdm(total=total, disable=not progress, unit="run", dynamic_ncols=True)
+        store.recover()
+
+    @property
+    def full(self) -> bool:
+        return self.pool.in_flight >= self.pool.capacity
+
+    def submit(self, pack: list[RunConfig]) -> None:
+        self.pool.submit(pack)
+        self._running += len(pack)
+
+    def skip(self, runs: int) -> None:
+        """Runs found already committed (a resumed search): counted as progress, not run."""
+        self._bar.update(runs)
+
+    def collect(self) -> list[tuple[list[RunConfig], list[Finished] | None]]:
+        """Wait for at least one pack; commit its runs (a lost pack commits nothing: its runs stay missing)."""
+        done = self.pool.wait()
+        for pack, runs in done:
+            self._running -= len(pack)
+            for run in runs or []:
+                self.store.commit(run)
+                self.counts[run.status] = self.counts.get(run.status, 0) + 1
+            if runs is None:
+                self.counts["lost"] += len(pack)
+            self._fresh += len(runs or [])
+            self._bar.update(len(pack))
+        if self._fresh >= self.compact_every:
+            self.store.compact()
+            self._fresh = 0
+        self._bar.set_postfix(
+            done=self.counts["ok"], diverged=self.counts["diverged"], failed=self.counts["failed"], running=self._running, refresh=False
+        )
+        return done
+
+    def close(self) -> dict[str, float]:
+        """Stop (runs still in flight are abandoned: they stay missing), compact, and summarize."""
+        self.pool.close()
+        self._bar.close()
+        self.store.compact()
+        return {**self.counts, "seconds": round(time.perf_counter() - self._start, 2)}
+
+
+def run_grid(configs: list[RunConfig], pool, store: ResultsStore, pack: int = 1, progress: bool = True) -> dict[str, float]:
+    driver = Driver(pool, store, total=len(configs), progress=progress)
+    try:
+        for p in make_packs(configs, pack):
+            while driver.full:
+                driver.collect()
+            driver.submit(p)
+        while driver.pool.in_flight:
+            driver.collect()
+    finally:
+        summary = driver.close()
+    return summary
