@@ -64,6 +64,7 @@ def _draw_bars(ax, positions, rows: pd.DataFrame, horizontal: bool = False, widt
                 xytext=(3, 0) if horizontal else (0, 2),
                 textcoords="offset points",
                 fontsize=6,
+                rotation=0 if horizontal else 90,  # upright labels of neighbouring bars would overlap
                 ha="left" if horizontal else "center",
                 va="center" if horizontal else "bottom",
             )
@@ -136,7 +137,7 @@ def main_figure(bars: pd.DataFrame, top: pd.DataFrame, right: pd.DataFrame, titl
     ]
     fig.legend(
         handles,
-        ["best", "runner-up", "other", "n/a (no runs)", "incomplete (not all datasets)"],
+        ["best", "runner-up", "other", "n/a (no runs)", "incomplete (a dataset or cell absent)"],
         loc="outside lower center",
         ncols=5,
         fontsize=8,
@@ -241,7 +242,7 @@ def discrete_figure(table: pd.DataFrame, title: str = "") -> Figure:
     """(d) Discrete control: per (task, dataset) a bar per decomposition (its best configuration),
     error bars from the minimum to the maximum over seeds. `table`: scores.cells rows, best per decomposition."""
     groups = list(dict.fromkeys(zip(table["task"], table["dataset"], strict=True)))
-    fig = Figure(figsize=(max(5, 1.8 * len(groups)), 3.8), layout="constrained")
+    fig = Figure(figsize=(max(6.5, 1.8 * len(groups)), 3.8), layout="constrained")
     ax = fig.subplots()
     width = 0.8 / len(DECOMPOSITIONS)
     for i, decomposition in enumerate(DECOMPOSITIONS):
@@ -264,49 +265,52 @@ def discrete_figure(table: pd.DataFrame, title: str = "") -> Figure:
     ax.set_xticks(range(len(groups)), [f"{t}\n{d.rsplit('/', 1)[-1]}" for t, d in groups], fontsize=8)
     ax.set_ylabel(table["score_kind"].iloc[0] if "score_kind" in table else "score")
     ax.legend(fontsize=8, ncols=len(DECOMPOSITIONS))
-    ax.set_title(title or "Discrete control: best configuration per decomposition (error bars: min-max over seeds)")
+    ax.set_title(title or "Discrete control (error bars: min-max over seeds)")
     return fig
 
 
-def _eval_rows(curves: pd.DataFrame) -> tuple[pd.DataFrame, str]:
-    rows = curves.dropna(subset=["eval_return_mean"])
-    if "eval_normalized_mean" in rows and rows["eval_normalized_mean"].notna().any():
-        return rows, "eval_normalized_mean"
-    return rows, "eval_return_mean"
+def _eval_panels(runs: pd.DataFrame, curves: pd.DataFrame, columns: list[str]) -> list[tuple[str, pd.DataFrame, str, str]]:
+    """Evaluation rows with the runs' `columns`, per (task, dataset): (title, rows, y column, y label),
+    the normalized return where the task has a reference, else the return."""
+    rows = curves.dropna(subset=["eval_return_mean"]).merge(runs[["run_id", "task", "dataset", *columns]], on="run_id")
+    panels = []
+    for (task, dataset), panel in rows.groupby(["task", "dataset"], sort=False):
+        normalized = "eval_normalized_mean" in panel and panel["eval_normalized_mean"].notna().any()
+        y, label = ("eval_normalized_mean", "normalized return") if normalized else ("eval_return_mean", "return")
+        panels.append((f"{task} / {dataset.rsplit('/', 1)[-1]}", panel, y, label))
+    return panels
 
 
-def _facets(keys: list[tuple], per_row: int = 4, size=(4.2, 3.2)):
-    cols = min(per_row, len(keys))
-    rows = -(-len(keys) // cols)
-    fig = Figure(figsize=(size[0] * cols, size[1] * rows), layout="constrained")
-    axes = fig.subplots(rows, cols, squeeze=False)
-    for ax in axes.ravel()[len(keys) :]:
+def _facets(n: int, per_row: int = 4, size=(4.2, 3.2)):
+    cols = min(per_row, n)
+    rows = -(-n // cols)
+    fig = Figure(figsize=(max(6.0, size[0] * cols), size[1] * rows), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    for ax in axes[n:]:
         ax.set_visible(False)
-    return fig, axes.ravel()
+    return fig, axes
 
 
 def offline_to_online_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: str = "") -> Figure:
     """(e) Offline-to-online: evaluation over gradient steps scaled to [0, 1], a line per
     (decomposition, extraction), the switch to online (the last offline step) marked."""
-    rows, y = _eval_rows(curves.merge(runs[["run_id", "task", "dataset", "decomposition", "extraction"]], on="run_id"))
     total = curves.groupby("run_id")["step"].max()
-    rows = rows.assign(progress=rows["step"] / rows["run_id"].map(total))
     switch = (curves[curves["phase"] == "offline"].groupby("run_id")["step"].max() / total).dropna()  # the last offline step
-    keys = list(dict.fromkeys(zip(rows["task"], rows["dataset"], strict=True)))
-    fig, axes = _facets(keys)
-    for ax, (task, dataset) in zip(axes, keys, strict=False):
-        panel = rows[(rows["task"] == task) & (rows["dataset"] == dataset)]
+    panels = _eval_panels(runs, curves, ["decomposition", "extraction"])
+    fig, axes = _facets(len(panels))
+    for ax, (name, panel, y, label) in zip(axes, panels, strict=False):
+        panel = panel.assign(progress=panel["step"] / panel["run_id"].map(total))
         for (decomposition, extraction), g in panel.groupby(["decomposition", "extraction"]):
             style = LINE_STYLES[EXTRACTIONS.index(extraction)]
             _mean_band(ax, g, "progress", y, f"{decomposition} + {extraction}", DECOMPOSITION_COLOURS[decomposition], style)
         at = switch[switch.index.isin(panel["run_id"])].mean()
         ax.axvline(at, color="black", linestyle="--", linewidth=1)
         ax.text(at, 1.0, " online", transform=ax.get_xaxis_transform(), va="top", fontsize=8)
-        ax.set_title(f"{task} / {dataset.rsplit('/', 1)[-1]}", fontsize=9)
+        ax.set_title(name, fontsize=9)
         ax.set_xlabel("gradient steps (scaled to [0, 1])")
-        ax.set_ylabel(y.replace("eval_", "").replace("_mean", "").replace("_", " "))
+        ax.set_ylabel(label)
         ax.legend(fontsize=7)
-    fig.suptitle(title or "Offline-to-online fine-tuning (mean over seeds, band = min-max)")
+    fig.suptitle(title or "Offline-to-online (mean over seeds, band = min-max)")
     return fig
 
 
@@ -314,18 +318,15 @@ def learning_curves_figure(runs: pd.DataFrame, curves: pd.DataFrame, by: list[st
     """(f) Evaluation over training per (task, dataset), a line per configuration (`by`, default
     the three design axes; pass the runs of scores.select to see each at its chosen alpha)."""
     by = by or COMBINATION
-    rows, y = _eval_rows(curves.merge(runs[["run_id", "task", "dataset", *by]], on="run_id"))
-    keys = list(dict.fromkeys(zip(rows["task"], rows["dataset"], strict=True)))
-    fig, axes = _facets(keys)
-    for ax, (task, dataset) in zip(axes, keys, strict=False):
-        panel = rows[(rows["task"] == task) & (rows["dataset"] == dataset)]
+    panels = _eval_panels(runs, curves, by)
+    fig, axes = _facets(len(panels))
+    for ax, (name, panel, y, label) in zip(axes, panels, strict=False):
         for i, (key, g) in enumerate(panel.groupby(by)):
-            key = key if isinstance(key, tuple) else (key,)
             colour = DECOMPOSITION_COLOURS.get(key[0], f"C{i % 10}") if by[0] == "decomposition" else f"C{i % 10}"
             _mean_band(ax, g, "step", y, " · ".join(map(str, key)), colour, LINE_STYLES[i % len(LINE_STYLES)])
-        ax.set_title(f"{task} / {dataset.rsplit('/', 1)[-1]}", fontsize=9)
+        ax.set_title(name, fontsize=9)
         ax.set_xlabel("gradient step")
-        ax.set_ylabel(y.replace("eval_", "").replace("_mean", "").replace("_", " "))
+        ax.set_ylabel(label)
         ax.legend(fontsize=6, ncols=2)
     fig.suptitle(title or "Learning curves (mean over seeds, band = min-max)")
     return fig

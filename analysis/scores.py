@@ -14,6 +14,9 @@ Steps 1 and 3 choose on the same seeds that report, so these bars are optimistic
 are. `Selection(choose_seeds=(0, 1, 2, 3))` is the held-out variant: those seeds choose the
 hyperparameters and only the other seeds report at the chosen values. `per="task"` chooses one
 value for all of a task's datasets instead of one per dataset.
+The bars use the paper's recipe normalization of each decomposition (SVN for mix, the actor-side
+remedy otherwise; `recipe.config.DEFAULT_NORMALIZATION`); other normalizations are the SVN
+ablation's and are kept apart (normalization is a design axis here, never selected over).
 Failed runs are errors, not results: they are left out. A diverged run counts with the best
 (or last) evaluation it reached; one that diverged before any evaluation has no score.
 """
@@ -26,12 +29,13 @@ from typing import Literal, get_args
 import numpy as np
 import pandas as pd
 
-from recipe.config import Decomposition, Extraction, ValueLearning
+from recipe.config import DEFAULT_NORMALIZATION, Decomposition, Extraction, ValueLearning
 
 DECOMPOSITIONS: tuple[str, ...] = get_args(Decomposition)
 VALUE_LEARNING: tuple[str, ...] = get_args(ValueLearning)
 EXTRACTIONS: tuple[str, ...] = get_args(Extraction)
 COMBINATION = ["decomposition", "value_learning", "extraction"]
+DESIGN = [*COMBINATION, "normalization"]  # what a cell is; hyperparameters are chosen within it
 HYPERPARAMETERS = ["alpha", "expectile"]  # expectile is constant (the default) for TD and SARSA runs
 
 
@@ -64,11 +68,16 @@ def with_score(runs: pd.DataFrame, metric: str = "best") -> pd.DataFrame:
     return df
 
 
+def recipe_runs(runs: pd.DataFrame) -> pd.DataFrame:
+    """The runs at the paper's normalization for their decomposition (the main figure's)."""
+    return runs[runs["normalization"] == runs["decomposition"].map(DEFAULT_NORMALIZATION)]
+
+
 def select(runs: pd.DataFrame, rule: Selection = PAPER) -> pd.DataFrame:
-    """The reporting runs at their chosen hyperparameters: one row per (task, dataset,
-    combination, reporting seed), with the chosen alpha and expectile and `score`."""
+    """The reporting runs at their chosen hyperparameters: one row per (task, dataset, design
+    cell, reporting seed), with the chosen alpha and expectile, `score` and `choose_score`."""
     df = with_score(runs, rule.metric)
-    cell = ["task", "dataset", *COMBINATION, *HYPERPARAMETERS]
+    cell = ["task", "dataset", *DESIGN, *HYPERPARAMETERS]
     clash = df.groupby([*cell, "seed"]).size()
     if (clash > 1).any():
         varying = [c for c in df.columns if c not in (*cell, "seed") and df.groupby(cell + ["seed"])[c].nunique().max() > 1]
@@ -76,7 +85,7 @@ def select(runs: pd.DataFrame, rule: Selection = PAPER) -> pd.DataFrame:
     chooses = df["seed"].isin(rule.choose_seeds) if rule.choose_seeds is not None else pd.Series(True, index=df.index)
     reports = ~chooses if rule.choose_seeds is not None else chooses
     per_dataset = df[chooses].groupby(cell, dropna=False)["score"].mean()
-    group = ["task", "dataset", *COMBINATION] if rule.per == "dataset" else ["task", *COMBINATION]
+    group = ["task", "dataset", *DESIGN] if rule.per == "dataset" else ["task", *DESIGN]
     candidates = per_dataset.groupby(group + HYPERPARAMETERS, dropna=False).mean().reset_index()
     chosen = candidates.sort_values("score", ascending=False, kind="stable").drop_duplicates(group)
     chosen = chosen.rename(columns={"score": "choose_score"})
@@ -84,8 +93,8 @@ def select(runs: pd.DataFrame, rule: Selection = PAPER) -> pd.DataFrame:
 
 
 def cells(chosen: pd.DataFrame) -> pd.DataFrame:
-    """Per (task, dataset, combination) at the chosen hyperparameters: mean, min and max over the reporting seeds."""
-    keys = ["task", "dataset", *COMBINATION]
+    """Per (task, dataset, design cell) at the chosen hyperparameters: mean, min and max over the reporting seeds."""
+    keys = ["task", "dataset", *DESIGN]
     out = chosen.groupby(keys)["score"].agg(score="mean", score_min="min", score_max="max", seeds="count")
     hyper = chosen.groupby(keys)[HYPERPARAMETERS].first()
     return out.join(hyper).reset_index()
@@ -98,10 +107,11 @@ def _rank(df: pd.DataFrame, by: list[str]) -> pd.Series:
 
 
 def main_bars(runs: pd.DataFrame, rule: Selection = PAPER, tasks: list[str] | None = None) -> pd.DataFrame:
-    """One row per task and each of the 4 x 3 x 2 combinations (missing ones included, score NaN):
+    """One row per task and each of the 4 x 3 x 2 combinations (missing ones included, score NaN),
+    from the runs at the recipe's normalization:
     `score` (mean over datasets), `datasets` (how many had data), `complete` (all of the task's
     datasets present), `rank` (1 best, 2 runner-up among complete bars), `score_kind`."""
-    chosen = select(runs, rule)
+    chosen = select(recipe_runs(runs), rule)
     per_cell = cells(chosen)
     bars = per_cell.groupby(["task", *COMBINATION])["score"].agg(score="mean", datasets="count")
     tasks = tasks or sorted(runs["task"].unique())

@@ -57,7 +57,14 @@ def _curve(cfg: RunConfig, best: float, rows: int) -> dict[str, np.ndarray]:
     """`rows` logged steps, each with an evaluation; the return climbs to `best`, then ends FINAL_DROP lower.
     Mix without normalization grows its Q_tot, TD loss, actor loss and gradient norm (the paper's divergence)."""
     total = cfg.num_updates + (cfg.online_updates if cfg.mode == "offline_to_online" else 0)
-    steps = np.linspace(total / rows, total, rows).round().astype(np.int64)
+    steps = np.linspace(total / rows, total, rows)
+    if cfg.mode == "offline_to_online":  # like the trainer's, the last offline step is logged
+        half = rows // 2
+        offline = np.linspace(cfg.num_updates / half, cfg.num_updates, half)
+        steps = np.concatenate(
+            [offline, cfg.num_updates + np.linspace(cfg.online_updates / (rows - half), cfg.online_updates, rows - half)]
+        )
+    steps = steps.round().astype(np.int64)
     frac = steps / total
     normalized = best * np.minimum(frac / 0.8, 1.0)
     normalized[-1] = best - FINAL_DROP

@@ -201,3 +201,25 @@ def test_didactic_matrices_mean_and_two_std(tmp_path):
     assert n == 3 and mean[2, 1, 1] == pytest.approx(8.0) and two_std[2, 1, 1] == pytest.approx(2 * np.std([-1, 0, 1]))
     assert matrices["vdn"][0][2, 1, 1] == pytest.approx(6.5)
     figures.didactic_figure(load(tmp_path).runs)  # draws
+
+
+O2O_SPEC = """
+name: o2o
+fixed: {task: 2ant, dataset: omiga/mamujoco/2ant/Medium, mode: offline_to_online, num_updates: 1000, online_updates: 1000}
+grid: {decomposition: [mix, vdn], extraction: [brac, awr]}
+seeds: 2
+"""
+
+
+def test_offline_to_online_marks_the_switch_and_discrete_bars_span_seeds(tmp_path):
+    path = tmp_path / "o2o.yaml"
+    path.write_text(O2O_SPEC)
+    write_synthetic_store(tmp_path / "store", expand(load_spec(path)), lambda c: 0.5 + 0.1 * c.seed)
+    results = load(tmp_path / "store")
+    fig = figures.offline_to_online_figure(results.runs, results.curves)
+    switch = [line for line in fig.axes[0].lines if line.get_linestyle() == "--" and line.get_color() == "black"]
+    assert len(switch) == 1 and switch[0].get_xdata()[0] == pytest.approx(0.5)  # 1000 offline of 2000 updates
+    table = scores.cells(scores.select(results.runs)).assign(score_kind="normalized return")
+    best = table.sort_values("score", ascending=False).drop_duplicates(["task", "dataset", "decomposition"])
+    assert np.allclose(best[["score", "score_min", "score_max"]].to_numpy(), [[0.55, 0.5, 0.6]] * 2)  # seeds 0, 1
+    figures.discrete_figure(best)  # draws with min-max error bars

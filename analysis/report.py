@@ -1,0 +1,304 @@
+"""`recipe report RESULTS_DIR --out DIR`: every figure whose data the store has (PNG and PDF),
+tables, the completion state of the study and provenance, in `DIR/index.html`; the page says
+which figures it skipped and why. No script, no network: a folder that opens from disk.
+"""
+
+from __future__ import annotations
+
+import datetime
+import html
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+from matplotlib.figure import Figure
+
+from analysis import figures, scores
+from analysis.results import Results, load
+
+# The paper's discrete-control figure (SMACv1/v2 on SMAX) and our discrete MPE variant; the main
+# figure covers the other tasks.
+DISCRETE_TASKS = ("3m", "2s3z", "terran_5_vs_5", "zerg_5_vs_5", "simple_spread_discrete")
+SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"
+
+
+@dataclass
+class Section:
+    name: str  # file stem of its images
+    title: str
+    figure: Figure | None = None
+    caption: str = ""
+    tables: list[tuple[str, str]] = field(default_factory=list)  # (heading, HTML)
+
+
+class Skip(Exception):
+    """A figure whose data the store does not have; the message says what is absent."""
+
+
+def _table(df: pd.DataFrame) -> str:
+    return df.to_html(index=False, na_rep="n/a", float_format=lambda v: f"{v:.3f}", border=0, classes="data")
+
+
+def _offline(runs: pd.DataFrame, discrete: bool) -> pd.DataFrame:
+    runs = runs[(runs["mode"] == "offline") & (runs["task"].isin(DISCRETE_TASKS) == discrete)]
+    return runs[runs["status"] != "failed"]
+
+
+def main_section(results: Results) -> list[Section]:
+    runs = _offline(results.runs, discrete=False)
+    if runs.empty:
+        raise Skip("no finished offline runs on a continuous-control (or didactic) task")
+    try:
+        bars = scores.main_bars(runs)
+    except ValueError as exc:  # e.g. the SVN ablation: runs differ in normalization, not in the figure's axes
+        raise Skip(str(exc)) from None
+    top, right = scores.marginal(bars, "extraction"), scores.marginal(bars, "value_learning")
+    chosen = scores.select(scores.recipe_runs(runs))
+    table = bars.assign(bar=bars["rank"].map({1: "best", 2: "runner-up"}).fillna(""))
+    table = table.drop(columns="rank")
+    robust = scores.robust(chosen, ["task", *scores.COMBINATION])
+    picked = scores.cells(chosen)
+    section = Section(
+        "main",
+        "Best performance per design choice",
+        figures.main_figure(bars, top, right),
+        "Runs at the recipe's normalization (mix: SVN, others: actor-side remedy). "
+        f"Selection: {scores.PAPER.describe()}. Hatched 'n/a' slots: no runs; '//' bars: a dataset (or, for a marginal, a "
+        "cell) is absent, so they are not ranked. Top panel: mean over extraction; right panel: mean over value learning.",
+        [
+            ("Bars (score = mean over datasets of the best-over-alpha mean over seeds)", _table(table)),
+            ("Robust view: IQM over the reporting seeds and datasets, 95% stratified bootstrap CI", _table(robust)),
+            ("Chosen hyperparameters per task, dataset and combination", _table(picked)),
+        ],
+    )
+    held = _held_out(runs)
+    return [section] + ([held] if held else [])
+
+
+def _held_out(runs: pd.DataFrame) -> Section | None:
+    """The held-out check of the selection: the first half of the seeds chooses, the rest reports."""
+    seeds = sorted(runs["seed"].unique())
+    if len(seeds) < 2:
+        return None
+    rule = scores.Selection(choose_seeds=tuple(int(s) for s in seeds[: len(seeds) // 2]))
+    paper, held = scores.main_bars(runs), scores.main_bars(runs, rule)
+    keys = ["task", *scores.COMBINATION]
+    both = paper[keys + ["score"]].merge(held[keys + ["score"]], on=keys, suffixes=("_paper", "_held_out")).dropna()
+    both["optimism"] = both["score_paper"] - both["score_held_out"]
+    return Section("held_out", "Selection check: held-out seeds", None, rule.describe(), [("Paper rule vs held-out seeds", _table(both))])
+
+
+def didactic_sections(results: Results) -> list[Section]:
+    from recipe.didactic import format_matrices
+
+    runs = results.ok[results.ok["task"] == "two_step_game"]
+    if runs.empty or "q_tot_2_11" not in runs or runs["q_tot_2_11"].isna().all():
+        raise Skip("no finished two_step_game runs with learned Q_tot (q_tot_* columns)")
+    sections = []
+    for value_learning, group in runs.groupby("value_learning"):
+        matrices = figures.didactic_matrices(group)
+        text = "\n\n".join(f"{d.upper()} ({n} seeds):\n{format_matrices(m, s)}" for d, (m, s, n) in matrices.items())
+        payoff = group.groupby("decomposition")["eval_return_mean"].agg(lambda s: ", ".join(f"{v:g}" for v in s)).reset_index()
+        sections.append(
+            Section(
+                f"didactic_{value_learning}",
+                f"Two-step game: learned Q_tot ({value_learning})",
+                figures.didactic_figure(group, f"Learned $Q_{{tot}}$, two-step game, {value_learning} (mean ± 2 std over seeds)"),
+                "Each cell: mean and two standard deviations over seeds of min-over-heads Q_tot.",
+                [("Q_tot matrices", f"<pre>{html.escape(text)}</pre>"), ("Greedy payoff per seed", _table(payoff))],
+            )
+        )
+    return sections
+
+
+def svn_sections(results: Results) -> list[Section]:
+    runs = results.runs[(results.runs["mode"] == "offline") & (results.runs["status"] != "failed")]
+    mix = runs[runs["decomposition"] == "mix"]
+    groups = [key for key, g in mix.groupby(["task", "dataset"]) if (g["normalization"] != "svn").any()]
+    if not groups:
+        raise Skip("no mix runs without SVN (the analysis compares mix with normalization none / actor / svn)")
+    sections = []
+    for task, dataset in groups:
+        group = runs[(runs["task"] == task) & (runs["dataset"] == dataset)]
+        curves = results.curves[results.curves["run_id"].isin(group["run_id"])]
+        counts = group.groupby(["decomposition", "normalization", "status"]).size().rename("runs").reset_index()
+        sections.append(
+            Section(
+                f"svn_{task}",
+                f"Value-scale analysis: {task} / {dataset}",
+                figures.svn_figure(group, curves, f"Value-scale diagnostics on {task} / {dataset} (mean over seeds, band = min-max)"),
+                "Mix without normalization, with the actor-side remedy and with SVN, beside the other decompositions.",
+                [("Runs", _table(counts))],
+            )
+        )
+    return sections
+
+
+def discrete_section(results: Results) -> list[Section]:
+    runs = _offline(results.runs, discrete=True)
+    if runs.empty:
+        raise Skip(f"no finished offline runs on a discrete-control task ({', '.join(DISCRETE_TASKS)})")
+    per_cell = scores.cells(scores.select(scores.recipe_runs(runs))).merge(
+        scores.with_score(runs)[["task", "score_kind"]].drop_duplicates(), on="task"
+    )
+    best = per_cell.sort_values("score", ascending=False).drop_duplicates(["task", "dataset", "decomposition"])
+    best = best.sort_values(["task", "dataset", "decomposition"])
+    caption = "Per decomposition its best (value learning, extraction, alpha) by mean over seeds; error bars: min and max over seeds."
+    return [Section("discrete", "Discrete control", figures.discrete_figure(best), caption, [("Bars", _table(best))])]
+
+
+def offline_to_online_section(results: Results) -> list[Section]:
+    runs = results.ok[results.ok["mode"] == "offline_to_online"]
+    if runs.empty:
+        raise Skip("no finished offline_to_online runs")
+    curves = results.curves[results.curves["run_id"].isin(runs["run_id"])]
+    caption = "Gradient steps scaled to [0, 1]; the dashed line is the last offline step (online fine-tuning after it)."
+    return [Section("offline_to_online", "Offline-to-online", figures.offline_to_online_figure(runs, curves), caption)]
+
+
+def learning_curves_section(results: Results) -> list[Section]:
+    runs = results.runs[(results.runs["mode"] == "offline") & (results.runs["status"] != "failed")]
+    if runs.empty or "eval_return_mean" not in results.curves or results.curves["eval_return_mean"].isna().all():
+        raise Skip("no offline runs with evaluation rows in curves/")
+    try:  # each design cell at its chosen hyperparameters
+        runs = runs[runs["run_id"].isin(scores.select(runs)["run_id"])]
+    except ValueError as exc:  # runs that differ in more than design and hyperparameters: nothing to choose between
+        raise Skip(str(exc)) from None
+    by = scores.COMBINATION + (["normalization"] if runs["normalization"].nunique() > 1 else [])
+    note = "each configuration at its chosen alpha (and expectile)"
+    curves = results.curves[results.curves["run_id"].isin(runs["run_id"])]
+    return [
+        Section(
+            "learning_curves", "Learning curves", figures.learning_curves_figure(runs, curves, by), f"Evaluation over training; {note}."
+        )
+    ]
+
+
+FIGURES: list[tuple[str, Callable[[Results], list[Section]]]] = [
+    ("(a) main figure", main_section),
+    ("(b) didactic Q_tot matrices", didactic_sections),
+    ("(c) SVN analysis curves", svn_sections),
+    ("(d) discrete control", discrete_section),
+    ("(e) offline-to-online", offline_to_online_section),
+    ("(f) learning curves", learning_curves_section),
+]
+
+
+def completion(results: Results, spec_path: Path | None) -> tuple[str, pd.DataFrame | None, dict[str, int]]:
+    """Counts of done / diverged / failed (and missing / stale with the study's spec), and per
+    axis value how many of its runs are done."""
+    stored = results.runs.set_index("run_id")["status"]
+    if spec_path is None:
+        counts = stored.value_counts().to_dict()
+        return "no study spec found: missing runs unknown (pass --spec)", None, {k: int(v) for k, v in counts.items()}
+    from sweeps.spec import expand, load_spec
+
+    spec = load_spec(spec_path)
+    if getattr(spec, "search", None):  # a search chooses its runs as it goes: no fixed list to compare with
+        counts = stored.value_counts().to_dict()
+        return f"{spec_path} is a search: missing runs unknown", None, {k: int(v) for k, v in counts.items()}
+    configs = expand(spec)
+    axes = [*spec.axes, "seed"]
+    expected = pd.DataFrame([{"run_id": c.run_id(), **{k: str(a.get(k, "-")) for k in axes}} for c in configs for a in [c.active()]])
+    expected["state"] = expected["run_id"].map(stored).fillna("missing").replace({"ok": "done"})
+    counts = expected["state"].value_counts().to_dict() | {"stale": int((~stored.index.isin(expected["run_id"])).sum())}
+    rows = [
+        {"axis": axis, "value": value, "done": int((group["state"] == "done").sum()), "total": len(group)}
+        for axis in axes
+        for value, group in expected.groupby(axis, sort=False)
+    ]
+    return f"against {spec_path} ({len(configs)} runs)", pd.DataFrame(rows), {k: int(v) for k, v in counts.items()}
+
+
+def provenance(results: Results) -> pd.DataFrame:
+    runs = results.runs
+    cols = [c for c in ("code_version", "python", "version_torch", "version_numpy", "version_pyarrow", "host") if c in runs]
+    if not cols:
+        return pd.DataFrame()
+    return runs.groupby(cols, dropna=False).size().rename("runs").reset_index()
+
+
+def _find_spec(root: Path) -> Path | None:
+    candidate = SWEEPS / f"{root.resolve().name}.yaml"
+    return candidate if candidate.is_file() else None
+
+
+def render_report(results_dir: str | Path, out_dir: str | Path, spec: str | Path | None = None, dpi: int = 110) -> dict:
+    """Write `out_dir/index.html` and its images; return what was rendered and skipped, and the timings."""
+    start = time.perf_counter()
+    results = load(results_dir)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    spec_path = Path(spec) if spec else _find_spec(results.root)
+    sections, skipped = [], []
+    for label, build in FIGURES:
+        try:
+            if results.runs.empty:
+                raise Skip("the store has no finished runs yet")
+            sections += build(results)
+        except Skip as reason:
+            skipped.append((label, str(reason)))
+    for s in sections:
+        if s.figure is not None:
+            s.figure.savefig(out / f"{s.name}.png", dpi=dpi)
+            s.figure.savefig(out / f"{s.name}.pdf")
+    state, per_axis, counts = completion(results, spec_path)
+    page = _page(results, sections, skipped, state, per_axis, counts)
+    (out / "index.html").write_text(page)
+    return {
+        "index": str(out / "index.html"),
+        "rendered": [s.name for s in sections if s.figure is not None],
+        "skipped": [label for label, _ in skipped],
+        "completion": counts,
+        "load_seconds": results.seconds,
+        "seconds": time.perf_counter() - start,
+    }
+
+
+CSS = """body{font-family:system-ui,sans-serif;max-width:1400px;margin:2em auto;padding:0 1em;color:#333F48}
+h1,h2{color:#BF5700} img{max-width:100%;border:1px solid #ddd} table.data{border-collapse:collapse;font-size:12px;margin:.5em 0}
+table.data td,table.data th{padding:2px 8px;border-bottom:1px solid #eee;text-align:right} .skipped{color:#9A9A9A}
+details{margin:.5em 0} pre{background:#F5F4F0;padding:.5em}"""
+
+
+def _page(results: Results, sections: list[Section], skipped, state, per_axis, counts) -> str:
+    from recipe.provenance import code_version
+
+    esc = html.escape
+    parts = [
+        f"<!doctype html><html><head><meta charset='utf-8'><title>Report: {esc(str(results.root))}</title>",
+        f"<style>{CSS}</style></head><body><h1>Report of {esc(str(results.root))}</h1>",
+    ]
+    summary = ", ".join(f"{k} {v}" for k, v in counts.items())
+    parts.append(f"<h2>Completion</h2><p id='completion'>{esc(summary)} &mdash; {esc(state)}.</p>")
+    if per_axis is not None:
+        parts.append(f"<details><summary>Done per axis value</summary>{_table(per_axis)}</details>")
+    failed = results.runs[results.runs["status"] == "failed"]
+    if len(failed):
+        last = failed["error"].fillna("").str.strip().str.split("\n").str[-1]
+        shown = failed.assign(error=last)[["run_id", "task", "dataset", *scores.COMBINATION, "seed", "error"]].head(50)
+        parts.append(f"<details><summary>Failed runs ({len(failed)}, first 50)</summary>{_table(shown)}</details>")
+    for s in sections:
+        parts.append(f"<h2 id='{s.name}'>{esc(s.title)}</h2>")
+        if s.figure is not None:
+            parts.append(f"<a href='{s.name}.pdf'><img src='{s.name}.png' alt='{esc(s.title)}'></a>")
+        parts.append(f"<p>{esc(s.caption)} (<a href='{s.name}.pdf'>PDF</a>)</p>" if s.figure is not None else f"<p>{esc(s.caption)}</p>")
+        for heading, table in s.tables:
+            parts.append(f"<details><summary>{esc(heading)}</summary>{table}</details>")
+    parts.append("<h2>Skipped (data absent)</h2><ul id='skipped'>")
+    parts += [f"<li class='skipped'><b>{esc(label)}</b>: {esc(reason)}</li>" for label, reason in skipped] or ["<li>nothing</li>"]
+    parts.append("</ul><h2>Provenance</h2>")
+    when = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    parts.append(
+        f"<p>Rendered {when} by marl-recipe {esc(code_version())} from {results.files['runs']} runs files and "
+        f"{results.files['curves']} curves files ({len(results.runs)} runs, {len(results.curves)} curve rows, "
+        f"{results.duplicates} duplicate rows dropped), loaded in {results.seconds:.2f} s.</p>"
+    )
+    parts.append(_table(provenance(results)))
+    if "dataset_checksum" in results.runs:
+        checksums = results.runs.groupby(["task", "dataset"])["dataset_checksum"].unique().map(", ".join).reset_index()
+        parts.append(f"<details><summary>Dataset checksums</summary>{_table(checksums)}</details>")
+    parts.append("</body></html>")
+    return "\n".join(parts)
