@@ -25,7 +25,7 @@ def test_figure_main_is_the_papers_16384_runs_without_any_data():
     assert all(r.num_updates == 500_000 and r.eval_every == 50_000 and r.eval_episodes == 10 for r in runs)
 
 
-@pytest.mark.parametrize("name", ["didactic", "svn_ablation", "quick"])
+@pytest.mark.parametrize("name", ["didactic", "svn_ablation", "discrete", "offline_to_online", "quick"])
 def test_the_other_specs_expand(name):
     runs = expand(load_spec(SWEEPS / f"{name}.yaml"))
     assert runs and len(runs) == len({r.run_id() for r in runs})
