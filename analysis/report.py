@@ -52,7 +52,7 @@ def main_section(results: Results) -> list[Section]:
         raise Skip("no finished offline runs on a continuous-control (or didactic) task")
     try:
         bars = scores.main_bars(runs)
-    except ValueError as exc:  # e.g. the SVN ablation: runs differ in normalization, not in the figure's axes
+    except ValueError as exc:  # runs that differ in a setting beside the design axes and alpha (num_updates, say)
         raise Skip(str(exc)) from None
     top, right = scores.marginal(bars, "extraction"), scores.marginal(bars, "value_learning")
     chosen = scores.select(scores.recipe_runs(runs))
@@ -97,15 +97,17 @@ def didactic_sections(results: Results) -> list[Section]:
     if runs.empty or "q_tot_2_11" not in runs or runs["q_tot_2_11"].isna().all():
         raise Skip("no finished two_step_game runs with learned Q_tot (q_tot_* columns)")
     sections = []
-    for value_learning, group in runs.groupby("value_learning"):
+    for (value_learning, extraction), group in runs.groupby(["value_learning", "extraction"]):  # seeds of one setting per matrix
         matrices = figures.didactic_matrices(group)
         text = "\n\n".join(f"{d.upper()} ({n} seeds):\n{format_matrices(m, s)}" for d, (m, s, n) in matrices.items())
         payoff = group.groupby("decomposition")["eval_return_mean"].agg(lambda s: ", ".join(f"{v:g}" for v in s)).reset_index()
         sections.append(
             Section(
-                f"didactic_{value_learning}",
-                f"Two-step game: learned Q_tot ({value_learning})",
-                figures.didactic_figure(group, f"Learned $Q_{{tot}}$, two-step game, {value_learning} (mean ± 2 std over seeds)"),
+                f"didactic_{value_learning}_{extraction}",
+                f"Two-step game: learned Q_tot ({value_learning}, {extraction})",
+                figures.didactic_figure(
+                    group, f"Learned $Q_{{tot}}$, two-step game, {value_learning} + {extraction} (mean ± 2 std over seeds)"
+                ),
                 "Each cell: mean and two standard deviations over seeds of min-over-heads Q_tot.",
                 [("Q_tot matrices", f"<pre>{html.escape(text)}</pre>"), ("Greedy payoff per seed", _table(payoff))],
             )
@@ -294,7 +296,9 @@ def _page(results: Results, sections: list[Section], skipped, state, per_axis, c
     parts.append(
         f"<p>Rendered {when} by marl-recipe {esc(code_version())} from {results.files['runs']} runs files and "
         f"{results.files['curves']} curves files ({len(results.runs)} runs, {len(results.curves)} curve rows, "
-        f"{results.duplicates} duplicate rows dropped), loaded in {results.seconds:.2f} s.</p>"
+        f"{results.duplicates} duplicate rows dropped), loaded in {results.seconds:.2f} s"
+        + (" (many small files: `recipe sweep compact` merges them)" if results.files["runs"] > 1000 else "")
+        + ".</p>"
     )
     parts.append(_table(provenance(results)))
     if "dataset_checksum" in results.runs:

@@ -28,15 +28,22 @@ def visible_parquet_files(folder: Path) -> list[str]:
     return sorted(str(p) for p in folder.glob("*.parquet") if not p.name.startswith((".", "_")))
 
 
-def read_table(folder: Path) -> pa.Table | None:
+def read_table(folder: Path, attempts: int = 3) -> tuple[pa.Table | None, int]:
     """Every visible file of `folder` as one table with the union of their columns (nulls where a
-    file lacks one); None when there is no file."""
-    files = visible_parquet_files(folder)
-    if not files:
-        return None
-    factory = ds.FileSystemDatasetFactory(pafs.LocalFileSystem(), files, ds.ParquetFileFormat())
-    schema = factory.inspect(promote_options="permissive")  # every file's schema, unified
-    return factory.finish(schema).to_table()  # rows in file order, so "first" means first file
+    file lacks one), and how many files; None when there is none. A file that compaction moves away
+    between listing and reading (its rows are then in a new part) makes it list and read again."""
+    while True:
+        files = visible_parquet_files(folder)
+        if not files:
+            return None, 0
+        try:
+            factory = ds.FileSystemDatasetFactory(pafs.LocalFileSystem(), files, ds.ParquetFileFormat())
+            schema = factory.inspect(promote_options="permissive")  # every file's schema, unified
+            return factory.finish(schema).to_table(), len(files)  # rows in file order: "first" means first file
+        except FileNotFoundError:
+            attempts -= 1
+            if attempts == 0:
+                raise
 
 
 @dataclass
@@ -62,7 +69,7 @@ def load(path: str | Path) -> Results:
     root = Path(path)
     if not root.is_dir():
         raise FileNotFoundError(f"no results store at {root}")
-    runs_table, curves_table = read_table(root / "runs"), read_table(root / "curves")
+    (runs_table, runs_files), (curves_table, curves_files) = read_table(root / "runs"), read_table(root / "curves")
     runs = runs_table.to_pandas() if runs_table is not None else _empty_runs()
     before = len(runs)
     runs = runs.drop_duplicates("run_id", keep="first").reset_index(drop=True)
@@ -73,5 +80,5 @@ def load(path: str | Path) -> Results:
         curves = curves.drop_duplicates(["run_id", "step"], keep="first").reset_index(drop=True)
     else:
         curves = pd.DataFrame({"run_id": pd.Series(dtype="str"), "step": pd.Series(dtype="int64")})
-    files = {"runs": len(visible_parquet_files(root / "runs")), "curves": len(visible_parquet_files(root / "curves"))}
+    files = {"runs": runs_files, "curves": curves_files}
     return Results(root, runs, curves, files, before - len(runs), time.perf_counter() - start)

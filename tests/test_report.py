@@ -84,7 +84,7 @@ def full_report(tmp_path_factory):
 
 def test_every_figure_with_data_renders(full_report):
     out, summary = full_report
-    assert summary["rendered"] == ["main", "didactic_td", "svn_2ant", "discrete", "offline_to_online", "learning_curves"]
+    assert summary["rendered"] == ["main", "didactic_td_brac", "svn_2ant", "discrete", "offline_to_online", "learning_curves"]
     assert summary["skipped"] == []
     for name in summary["rendered"]:
         assert (out / f"{name}.png").stat().st_size > 10_000 and (out / f"{name}.pdf").stat().st_size > 5_000
@@ -122,7 +122,7 @@ def test_cli_report_and_bad_input(tmp_path, capsys):
     write_synthetic_store(tmp_path / "store", configs, lambda c: 7.0, q_tot=_q_tot)
     assert main(["report", str(tmp_path / "store"), "--out", str(tmp_path / "out")]) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert "didactic_td" in summary["rendered"] and (tmp_path / "out" / "index.html").is_file()
+    assert "didactic_td_brac" in summary["rendered"] and (tmp_path / "out" / "index.html").is_file()
     assert main(["report", str(tmp_path / "nowhere")]) == 2
     assert "not a results store" in capsys.readouterr().err
     assert main(["report", str(tmp_path / "store"), "--spec", str(tmp_path / "absent.yaml")]) == 2
