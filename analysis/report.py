@@ -168,7 +168,8 @@ def learning_curves_section(results: Results) -> list[Section]:
         runs = runs[runs["run_id"].isin(scores.select(runs)["run_id"])]
     except ValueError as exc:  # runs that differ in more than design and hyperparameters: nothing to choose between
         raise Skip(str(exc)) from None
-    by = scores.COMBINATION + (["normalization"] if runs["normalization"].nunique() > 1 else [])
+    ablation = runs.groupby("decomposition")["normalization"].nunique().max() > 1  # more than the recipe's one per decomposition
+    by = scores.COMBINATION + (["normalization"] if ablation else [])
     note = "each configuration at its chosen alpha (and expectile)"
     curves = results.curves[results.curves["run_id"].isin(runs["run_id"])]
     return [
@@ -205,13 +206,15 @@ def completion(results: Results, spec_path: Path | None) -> tuple[str, pd.DataFr
     axes = [*spec.axes, "seed"]
     expected = pd.DataFrame([{"run_id": c.run_id(), **{k: str(a.get(k, "-")) for k in axes}} for c in configs for a in [c.active()]])
     expected["state"] = expected["run_id"].map(stored).fillna("missing").replace({"ok": "done"})
-    counts = expected["state"].value_counts().to_dict() | {"stale": int((~stored.index.isin(expected["run_id"])).sum())}
+    counts = {k: int((expected["state"] == k).sum()) for k in ("done", "diverged", "failed", "missing")}
+    counts["stale"] = int((~stored.index.isin(expected["run_id"])).sum())
     rows = [
         {"axis": axis, "value": value, "done": int((group["state"] == "done").sum()), "total": len(group)}
         for axis in axes
         for value, group in expected.groupby(axis, sort=False)
     ]
-    return f"against {spec_path} ({len(configs)} runs)", pd.DataFrame(rows), {k: int(v) for k, v in counts.items()}
+    shown = spec_path.resolve().relative_to(SWEEPS.parent) if spec_path.resolve().is_relative_to(SWEEPS.parent) else spec_path
+    return f"against {shown} ({len(configs)} runs)", pd.DataFrame(rows), counts
 
 
 def provenance(results: Results) -> pd.DataFrame:

@@ -109,7 +109,7 @@ seeds: 2
     (tmp_path / "failed" / "runs" / "part-synthetic.parquet").rename(tmp_path / "store" / "runs" / "part-failed.parquet")
     summary = render_report(tmp_path / "store", tmp_path / "report", spec=spec)
     assert summary["rendered"] == ["main", "learning_curves"]
-    assert summary["completion"] == {"done": 5, "missing": 2, "failed": 1, "stale": 0}
+    assert summary["completion"] == {"done": 5, "diverged": 0, "failed": 1, "missing": 2, "stale": 0}
     page = (tmp_path / "report" / "index.html").read_text()
     for label in ("(b) didactic Q_tot matrices", "(c) SVN analysis curves", "(d) discrete control", "(e) offline-to-online"):
         assert label in page.split("Skipped (data absent)")[1]
