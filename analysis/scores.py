@@ -101,7 +101,8 @@ def cells(chosen: pd.DataFrame) -> pd.DataFrame:
 
 
 def _rank(df: pd.DataFrame, by: list[str]) -> pd.Series:
-    """1 = best, 2 = runner-up, ... among complete entries within each group of `by`; 0 = unranked."""
+    """1 = best, 2 = runner-up, ... among complete entries within each group of `by`; 0 = unranked.
+    Ties go to the entry that comes first (the figure's order: cen, mix, vdn, dec; td, sarsa, iql; brac, awr)."""
     ranked = df["score"].where(df["complete"]).groupby([df[c] for c in by]).rank(ascending=False, method="first")
     return ranked.fillna(0).astype(int)
 
