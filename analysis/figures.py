@@ -20,10 +20,6 @@ DECOMPOSITION_COLOURS = {"cen": DARK_GREY, "mix": BEST, "vdn": DARK_BLUE, "dec":
 LINE_STYLES = ["-", "--", ":", "-."]
 
 
-def _bar_colour(rank: int) -> str:
-    return RANK_COLOURS.get(rank, OTHER)
-
-
 def _draw_bars(ax, positions, rows: pd.DataFrame, horizontal: bool = False, width: float = 0.85) -> None:
     """Bars coloured by rank; missing ones as a hatched empty slot labelled n/a; incomplete ones hatched."""
     bar = ax.barh if horizontal else ax.bar
@@ -50,7 +46,7 @@ def _draw_bars(ax, positions, rows: pd.DataFrame, horizontal: bool = False, widt
             pos,
             row.score,
             width,
-            color=_bar_colour(row.rank),
+            color=RANK_COLOURS.get(row.rank, OTHER),
             edgecolor=DARK_GREY,
             linewidth=0.4,
             hatch=None if row.complete else "//",
@@ -100,7 +96,7 @@ def main_figure(bars: pd.DataFrame, top: pd.DataFrame, right: pd.DataFrame, titl
     cols = min(2, len(tasks))
     rows_n = -(-len(tasks) // cols)
     fig = Figure(figsize=(8.5 * cols, 5.2 * rows_n), layout="constrained")
-    subfigs = np.atleast_1d(fig.subfigures(rows_n, cols, squeeze=False)).ravel()
+    subfigs = fig.subfigures(rows_n, cols, squeeze=False).ravel()
     xs, pairs = _main_positions()
     for subfig, task in zip(subfigs, tasks, strict=False):
         b = _ordered(bars[bars["task"] == task], COMBINATION)
@@ -110,9 +106,10 @@ def main_figure(bars: pd.DataFrame, top: pd.DataFrame, right: pd.DataFrame, titl
         ax_main, ax_top, ax_right = subfig.add_subplot(grid[1, 0]), subfig.add_subplot(grid[0, 0]), subfig.add_subplot(grid[1, 1])
         _draw_bars(ax_main, xs, b)
         ax_main.set_xticks(xs, [f"{v}·{e}" for v, e in zip(b["value_learning"], b["extraction"], strict=True)], rotation=90, fontsize=7)
+        per_group = len(VALUE_LEARNING) * len(EXTRACTIONS)
         for d, name in enumerate(DECOMPOSITIONS):  # group labels under the bars
             ax_main.text(
-                np.mean(xs[d * 6 : d * 6 + 6]),
+                np.mean(xs[d * per_group : (d + 1) * per_group]),
                 -0.32,
                 name,
                 transform=ax_main.get_xaxis_transform(),
@@ -164,8 +161,8 @@ def didactic_figure(runs: pd.DataFrame, title: str = "") -> Figure:
     matrices = didactic_matrices(runs)
     fig = Figure(figsize=(9, 3 * len(matrices)), layout="constrained")
     axes = fig.subplots(len(matrices), 3, squeeze=False)
-    finite = [m for m, _, _ in matrices.values()]
-    vmin, vmax = min(m.min() for m in finite), max(m.max() for m in finite)
+    means = [m for m, _, _ in matrices.values()]
+    vmin, vmax = min(m.min() for m in means), max(m.max() for m in means)  # one colour scale for every panel
     for row, (decomposition, (mean, two_std, n)) in zip(axes, matrices.items(), strict=True):
         for s, ax in enumerate(row):
             ax.imshow(mean[s], cmap="Oranges", vmin=vmin, vmax=vmax)
