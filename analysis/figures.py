@@ -17,7 +17,7 @@ BEST, RUNNER_UP, OTHER, MISSING_EDGE = "#BF5700", "#FFD7B8", "#CFCFC4", "#9A9A9A
 DARK_BLUE, DARK_GREY = "#005F86", "#333F48"
 RANK_COLOURS = {1: BEST, 2: RUNNER_UP}
 DECOMPOSITION_COLOURS = {"cen": DARK_GREY, "mix": BEST, "vdn": DARK_BLUE, "dec": "#7A9A5A"}
-LINE_STYLES = ["-", "--", ":", "-."]
+LINE_STYLES = ["-", "--", ":", "-.", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1))]
 
 
 def _draw_bars(ax, positions, rows: pd.DataFrame, horizontal: bool = False, width: float = 0.85) -> None:
@@ -199,11 +199,12 @@ def _variant(df: pd.DataFrame) -> pd.Series:
     return df["decomposition"] + np.where(df["decomposition"] == "mix", " + " + df["normalization"].map(names), "")
 
 
-def _mean_band(ax, curves: pd.DataFrame, x: str, y: str, label: str, colour, style: str = "-") -> None:
+def _mean_band(ax, curves: pd.DataFrame, x: str, y: str, label: str, colour, style="-", band: bool = True) -> None:
     """Mean over seeds at each step, with the min-max band over seeds."""
     stats = curves.groupby(x)[y].agg(["mean", "min", "max"])
-    ax.plot(stats.index, stats["mean"], style, color=colour, label=label, linewidth=1.4)
-    ax.fill_between(stats.index, stats["min"], stats["max"], color=colour, alpha=0.15, linewidth=0)
+    ax.plot(stats.index, stats["mean"], linestyle=style, color=colour, label=label, linewidth=1.4)
+    if band:
+        ax.fill_between(stats.index, stats["min"], stats["max"], color=colour, alpha=0.15, linewidth=0)
 
 
 SVN_PANELS = [
@@ -271,7 +272,7 @@ def _eval_panels(runs: pd.DataFrame, curves: pd.DataFrame, columns: list[str]) -
     the normalized return where the task has a reference, else the return."""
     rows = curves.dropna(subset=["eval_return_mean"]).merge(runs[["run_id", "task", "dataset", *columns]], on="run_id")
     panels = []
-    for (task, dataset), panel in rows.groupby(["task", "dataset"], sort=False):
+    for (task, dataset), panel in rows.groupby(["task", "dataset"]):
         normalized = "eval_normalized_mean" in panel and panel["eval_normalized_mean"].notna().any()
         y, label = ("eval_normalized_mean", "normalized return") if normalized else ("eval_return_mean", "return")
         panels.append((f"{task} / {dataset.rsplit('/', 1)[-1]}", panel, y, label))
@@ -316,14 +317,19 @@ def learning_curves_figure(runs: pd.DataFrame, curves: pd.DataFrame, by: list[st
     the three design axes; pass the runs of scores.select to see each at its chosen alpha)."""
     by = by or COMBINATION
     panels = _eval_panels(runs, curves, by)
+    lines = runs.groupby(by).ngroups
+    band = lines <= 6  # beyond a few lines the bands hide each other
+    styles: dict[tuple, int] = {}  # one line style per setting after the first key, the same in every panel
     fig, axes = _facets(len(panels))
     for ax, (name, panel, y, label) in zip(axes, panels, strict=False):
         for i, (key, g) in enumerate(panel.groupby(by)):
             colour = DECOMPOSITION_COLOURS.get(key[0], f"C{i % 10}") if by[0] == "decomposition" else f"C{i % 10}"
-            _mean_band(ax, g, "step", y, " · ".join(map(str, key)), colour, LINE_STYLES[i % len(LINE_STYLES)])
+            style = LINE_STYLES[styles.setdefault(key[1:], len(styles)) % len(LINE_STYLES)]
+            _mean_band(ax, g, "step", y, " · ".join(map(str, key)), colour, style, band)
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("gradient step")
         ax.set_ylabel(label)
-        ax.legend(fontsize=6, ncols=2)
-    fig.suptitle(title or "Learning curves (mean over seeds, band = min-max)")
+    legend = {label: handle for ax in axes for handle, label in zip(*ax.get_legend_handles_labels(), strict=True)}
+    fig.legend(legend.values(), legend.keys(), loc="outside right upper", fontsize=7)
+    fig.suptitle(title or f"Learning curves (mean over seeds{', band = min-max' if band else ''})")
     return fig
