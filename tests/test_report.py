@@ -140,15 +140,17 @@ window.addEventListener("load", () => {
 def _images_in_browser(report_dir, browser: str) -> list:
     """Open a copy of the page with a checker script beside it (so relative images resolve) and
     read, from the DOM after the load event, each image's source and whether it decoded."""
-    page = report_dir / "_browser_check.html"
+    page = report_dir.resolve() / "_browser_check.html"
     page.write_text((report_dir / "index.html").read_text().replace("</body>", CHECK))
-    proc = subprocess.run(
-        [browser, "--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=10000", "--dump-dom", page.as_uri()],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    page.unlink()
+    try:
+        proc = subprocess.run(
+            [browser, "--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=10000", "--dump-dom", page.as_uri()],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        page.unlink()
     found = re.search(r'data-images="([^"]*)"', proc.stdout)
     assert found, f"the browser did not run the page's check: {proc.stderr[-2000:]}"
     return json.loads(found.group(1).replace("&quot;", '"'))
