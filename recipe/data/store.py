@@ -54,9 +54,18 @@ def save_dataset(path: str | Path, steps: dict[str, np.ndarray], metadata: dict)
         for key in STEP_FIELDS:
             np.save(tmp / f"{key}.npy", np.ascontiguousarray(steps[key]))
         (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
+        # Two runs of a sweep may build the same dataset at once: swap by renames, never delete in
+        # place, so a reader that already opened (memory-mapped) the other copy keeps reading it.
+        old = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.old."))
         if path.exists():
-            shutil.rmtree(path)
-        os.replace(tmp, path)
+            os.replace(path, old / "dataset")
+        try:
+            os.replace(tmp, path)
+        except OSError:  # another builder's copy landed in between: the same data, keep it
+            if not is_dataset(path):
+                raise
+            shutil.rmtree(tmp, ignore_errors=True)
+        shutil.rmtree(old, ignore_errors=True)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
