@@ -1,12 +1,16 @@
 """The agent owns actor, critic (+ mixer), target critic, IQL's V and one optimizer.
 
-`losses(batch)` returns each loss with its metrics; `update(batch)` sums them, does one backward
-and one optimizer step, and updates the target. Metrics stay on the device.
+`losses(batch)` returns each loss with its metrics; `forward(batch)` sums them (the pure part of an
+update, which torch.compile and the packed trainer's vmap take); `update(batch)` adds one backward,
+one optimizer step and the target update. Metrics stay on the device.
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import warnings
+from collections.abc import Callable
 
 import torch
 from torch import nn
@@ -17,9 +21,11 @@ from recipe.config import RunConfig
 from recipe.envs.base import EnvSpec
 from recipe.extract.awr import awr_loss
 from recipe.extract.brac import brac_loss
-from recipe.nets import Actor, frozen, polyak_update
+from recipe.nets import Actor, polyak_update
 from recipe.normalize import td_loss
 from recipe.value.base import bellman_target
+
+Metrics = dict[str, torch.Tensor]
 
 
 class Agent(nn.Module):
@@ -33,13 +39,17 @@ class Agent(nn.Module):
         self.svn, self.normalize_actor = normalization_flags(cfg)
         # A tensor, not a Python float: a compiled update need not be rebuilt per alpha value.
         self.register_buffer("alpha", torch.tensor(float(cfg.alpha)))
-        trainable = [p for p in self.parameters() if p.requires_grad]
-        self.optimizer = torch.optim.Adam(trainable, lr=cfg.lr, foreach=True)
+        # Parameter lists built once (module.to() keeps the Parameter objects, so they stay valid).
+        self.trainable = [p for p in self.parameters() if p.requires_grad]
+        self.polyak_pairs = (list(self.target_critic.parameters()), list(self.critic.parameters()))
+        self.optimizer = torch.optim.Adam(self.trainable, lr=cfg.lr, foreach=True, capturable=cfg.cuda_graphs)
+        self._loss_fn: Callable[[Batch], tuple[torch.Tensor, Metrics]] | None = None  # forward, or its compiled form
+        self._graphed: GraphedUpdate | None = None
 
     def trainable_parameters(self) -> list[nn.Parameter]:
-        return [p for group in self.optimizer.param_groups for p in group["params"]]
+        return self.trainable
 
-    def losses(self, batch: Batch) -> dict[str, tuple[torch.Tensor, dict[str, torch.Tensor]]]:
+    def losses(self, batch: Batch) -> dict[str, tuple[torch.Tensor, Metrics]]:
         cfg = self.cfg
         with torch.no_grad():
             reward = self.critic.group_rewards(batch.rewards)  # [B, K]
@@ -48,27 +58,100 @@ class Agent(nn.Module):
         q = self.critic(batch.obs, batch.state, batch.actions)  # [H, B, K]
         out = {"critic": td_loss(q, target, self.svn), "value": self.value.loss(batch, self.target_critic)}
         if cfg.extraction == "brac":
-            with frozen(self.critic):
-                out["actor"] = brac_loss(batch, self.actor, self.critic, self.alpha, self.normalize_actor)
+            out["actor"] = brac_loss(batch, self.actor, self.critic, self.alpha, self.normalize_actor)
         else:
             out["actor"] = awr_loss(batch, self.actor, self.target_critic, self.value, self.alpha, self.normalize_actor, cfg.awr_max_weight)
         return out
 
-    def update(self, batch: Batch) -> dict[str, torch.Tensor]:
-        losses = self.losses(batch)
+    def forward(self, batch: Batch) -> tuple[torch.Tensor, Metrics]:
+        """The summed loss [] and the metrics of one update (nothing is stepped)."""
+        with autocast(self.cfg.precision, batch.obs.device):
+            losses = self.losses(batch)
         total = sum(loss for loss, _ in losses.values())
-        self.optimizer.zero_grad(set_to_none=True)
-        total.backward()
-        grads = [p.grad for p in self.trainable_parameters() if p.grad is not None]
-        grad_norm = torch.nn.utils.get_total_norm(grads)
-        self.optimizer.step()
-        polyak_update(self.target_critic, self.critic, self.cfg.polyak)
-        metrics = {"loss": total.detach(), "grad_norm": grad_norm}
+        metrics = {"loss": total.detach()}
         for _, m in losses.values():
             metrics.update(m)
-        return metrics
+        return total, metrics
+
+    def step(self, batch: Batch) -> Metrics:
+        """One update: losses, one backward, one Adam step, the Polyak target update."""
+        if self._loss_fn is None:
+            self._loss_fn = compile_with_fallback(self.forward, batch, params=self.trainable) if self.cfg.compile else self.forward
+        total, metrics = self._loss_fn(batch)
+        self.optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        grad_norm = torch.nn.utils.get_total_norm([p.grad for p in self.trainable if p.grad is not None])
+        self.optimizer.step()
+        polyak_update(*self.polyak_pairs, self.cfg.polyak)
+        return {**metrics, "grad_norm": grad_norm}
+
+    def update(self, batch: Batch) -> Metrics:
+        """`step`, replayed as a CUDA graph when cuda_graphs is on and the batch is on a CUDA device."""
+        if self.cfg.cuda_graphs and batch.obs.device.type == "cuda":
+            if self._graphed is None:
+                self._graphed = GraphedUpdate(self.step)
+            return self._graphed(batch)
+        return self.step(batch)
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:
         """Decentralized greedy actions [B, N, A]: each agent from its own observation."""
         return self.actor.mode(obs, legal)
+
+
+def autocast(precision: str, device: torch.device) -> contextlib.AbstractContextManager:
+    """bf16: matmuls in bfloat16 under autocast (the critic's output layer and the losses stay fp32,
+    see nets.EnsembleMLP); fp32: nothing. No weight-cast cache, so CUDA graph capture works."""
+    if precision == "bf16":
+        return torch.autocast(device.type, dtype=torch.bfloat16, cache_enabled=False)
+    return contextlib.nullcontext()
+
+
+def compile_with_fallback(fn: Callable, *args, params: list[torch.Tensor]) -> Callable:
+    """torch.compile(fn), compiled now on a probe forward and backward of fn(*args) (the gradients of
+    `params` are discarded), so that a failure (no C++ compiler, an unsupported op) falls back to
+    eager here rather than in the middle of a run. Shapes are static; alpha and expectile are
+    tensors, so runs that differ only in them reuse the compiled code."""
+    compiled = torch.compile(fn, dynamic=False)
+    try:
+        compiled(*args)[0].sum().backward()
+    except Exception as exc:  # noqa: BLE001 - any compiler failure means: run eagerly
+        warnings.warn(f"torch.compile failed, running eagerly: {type(exc).__name__}: {exc}", stacklevel=2)
+        return fn
+    finally:
+        for p in params:
+            p.grad = None
+    return compiled
+
+
+class GraphedUpdate:
+    """A whole update (losses, backward, optimizer, Polyak) captured once as a CUDA graph and then
+    replayed: each batch is copied into static input tensors, and the metrics come back in static
+    output tensors, overwritten by the next update (the loop reads them before that). The first
+    `warmup` updates run normally on a side stream, as capture requires (they are real updates).
+    The optimizer must be capturable (Agent makes Adam so when cuda_graphs is on)."""
+
+    def __init__(self, step: Callable[[Batch], Metrics], warmup: int = 3):
+        self.step, self.warmup, self.calls = step, warmup, 0
+        self.graph: torch.cuda.CUDAGraph | None = None
+        self.static_batch: Batch | None = None
+        self.static_out: Metrics = {}
+
+    def __call__(self, batch: Batch) -> Metrics:
+        self.calls += 1
+        if self.calls <= self.warmup:
+            side = torch.cuda.Stream()
+            side.wait_stream(torch.cuda.current_stream())
+            with torch.cuda.stream(side):
+                out = self.step(batch)
+            torch.cuda.current_stream().wait_stream(side)
+            return out
+        if self.graph is None:  # capture records the kernels without running them; the replay below runs them
+            self.static_batch = Batch(*(t.clone() for t in batch))
+            self.graph = torch.cuda.CUDAGraph()
+            with torch.cuda.graph(self.graph):
+                self.static_out = self.step(self.static_batch)
+        for static, new in zip(self.static_batch, batch, strict=True):
+            static.copy_(new)
+        self.graph.replay()
+        return self.static_out

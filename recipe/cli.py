@@ -381,6 +381,19 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]  # benchmarks/ sits beside the package in a checkout; it is not installed
+    if not (root / "benchmarks" / "bench.py").exists():
+        print(f"recipe bench: needs a source checkout (no benchmarks/bench.py under {root})", file=sys.stderr)
+        return 2
+    sys.path.insert(0, str(root))
+    from benchmarks.bench import cli
+
+    return cli(args)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="recipe", description="Offline multi-agent RL: the paper's design space as one trainer.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -460,6 +473,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", metavar="DIR", help="output folder (default RESULTS_DIR/report)")
     p.add_argument("--spec", help="the study's spec, for missing runs (default sweeps/<RESULTS_DIR name>.yaml if it exists)")
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("bench", help="speed: updates/s and GFLOP/s beside the machine's sgemm rate, packed runs, sampling")
+    p.add_argument("--quick", action="store_true", help="headline configurations only, shorter windows (a few minutes)")
+    p.add_argument("--json", action="store_true", help="last line of stdout: every figure as one JSON object")
+    p.add_argument("--threads", type=int, default=0, help="torch threads (default: torch's own choice)")
+    p.add_argument("--device", default="auto", choices=["auto", "cpu", "cuda"])
+    p.add_argument("--pack", type=int, default=16, help="members K of the packed measurement")
+    p.set_defaults(func=cmd_bench)
 
     args = parser.parse_args(argv)
     if args.command != "sweep":

@@ -22,13 +22,14 @@ Extraction = Literal["brac", "awr"]
 Normalization = Literal["none", "actor", "svn"]
 Device = Literal["cpu", "cuda", "auto"]
 Mode = Literal["offline", "online", "offline_to_online"]
+Precision = Literal["fp32", "bf16"]
 
 # The paper's defaults: SVN keeps the non-linear mixer stable; the other decompositions use the
 # actor-side remedy (paper, footnote of "Policy extraction").
 DEFAULT_NORMALIZATION: dict[str, str] = {"mix": "svn", "cen": "actor", "vdn": "actor", "dec": "actor"}
 
 # Fields that say how a run is executed, not what it computes: left out of run_id.
-EXECUTION_FIELDS = frozenset({"device", "checkpoint_dir", "policy_every", "policy_dir"})
+EXECUTION_FIELDS = frozenset({"device", "checkpoint_dir", "policy_every", "policy_dir", "compile", "cuda_graphs"})
 ONLINE_FIELDS = ("env_steps_per_update", "learning_starts", "exploration_noise", "buffer_capacity")
 
 
@@ -102,6 +103,17 @@ class RunConfig(BaseModel):
     """Mixer embedding width (paper: 32; applies only to mix)."""
     hypernet_hidden_dim: int = Field(128, ge=1)
     """Hidden width of the mixer's hypernetworks (paper: 128; applies only to mix)."""
+
+    # --- arithmetic and execution (compile and cuda_graphs change speed, not what is computed)
+    precision: Precision = "fp32"
+    """fp32; or bf16 (autocast of the losses' matmuls to bfloat16; parameters, optimizer and
+    LayerNorm stay fp32). bf16 changes the numbers, so it is part of run_id."""
+    compile: bool = False
+    """torch.compile the loss computation (forward and backward); falls back to eager if compiling fails.
+    Costs tens of seconds of compilation at the start, so it pays only for long runs."""
+    cuda_graphs: bool = False
+    """On a CUDA device, capture the whole update (losses, backward, Adam, Polyak) as one CUDA graph
+    and replay it; ignored on the CPU."""
 
     # --- logging, evaluation, divergence
     log_every: int = Field(1000, ge=1)

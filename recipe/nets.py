@@ -1,10 +1,8 @@
-"""Networks: ensembled critic MLP, shared-parameter actor, Polyak update, frozen()."""
+"""Networks: ensembled critic MLP, shared-parameter actor, Polyak update, frozen_call()."""
 
 from __future__ import annotations
 
-import contextlib
 import math
-from collections.abc import Iterator
 
 import torch
 import torch.nn.functional as F
@@ -12,6 +10,12 @@ from torch import nn
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 ILLEGAL_LOGIT = -1e9  # finite, so a softmax over masked logits never produces NaN
+
+
+def full_precision(x: torch.Tensor) -> torch.autocast:
+    """A region without autocast: under precision=bf16 the output layers (Q, V, the action) stay fp32,
+    so values keep their precision (bf16 resolves 100 only to about 0.5)."""
+    return torch.autocast(x.device.type, enabled=False)
 
 
 def with_agent_ids(obs: torch.Tensor) -> torch.Tensor:
@@ -47,13 +51,13 @@ class EnsembleMLP(nn.Module):
         if x.dim() == 2:
             x = x.expand(self.heads, *x.shape)
         last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            x = torch.baddbmm(b, x, w)  # [H, B, d_out]
-            if i < last:
-                if self.layernorm:
-                    x = F.layer_norm(x, x.shape[-1:]) * self.ln_scales[i] + self.ln_shifts[i]
-                x = F.relu(x)
-        return x
+        for i in range(last):
+            x = torch.baddbmm(self.biases[i], x, self.weights[i])  # [H, B, d_out]
+            if self.layernorm:  # per-head affine in one op (layer_norm's own weight cannot differ by head)
+                x = torch.addcmul(self.ln_shifts[i], F.layer_norm(x, x.shape[-1:]), self.ln_scales[i])
+            x = F.relu(x)
+        with full_precision(x):
+            return torch.baddbmm(self.biases[last], x.float(), self.weights[last])  # [H, B, out_dim]
 
 
 def mlp(in_dim: int, out_dim: int, hidden_dim: int, hidden_layers: int) -> nn.Sequential:
@@ -81,7 +85,12 @@ class Actor(nn.Module):
 
     def logits(self, obs: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:
         """[B, N, O], [B, N, A] -> masked logits (discrete) or pre-tanh means (continuous) [B, N, A]."""
-        out = self.net(with_agent_ids(obs))
+        *trunk, head = self.net
+        x = with_agent_ids(obs)
+        for layer in trunk:
+            x = layer(x)
+        with full_precision(x):
+            out = head(x.float())
         return out.masked_fill(~legal, ILLEGAL_LOGIT) if self.discrete else out
 
     def mode(self, obs: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:
@@ -107,29 +116,29 @@ class Actor(nn.Module):
 
     def bc_loss(self, obs: torch.Tensor, legal: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Behaviour cloning per agent [B, N]: squared error of the mode, or cross-entropy."""
+        return self.relaxed_and_bc(obs, legal, actions)[1]
+
+    def relaxed_and_bc(self, obs: torch.Tensor, legal: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """BRAC's two terms from one forward pass: the relaxed action [B, N, A] and the BC loss [B, N]
+        (for continuous actions the mode is the relaxed action, tanh(mean))."""
+        out = self.logits(obs, legal)
         if self.discrete:
-            return -self.log_prob(obs, legal, actions)
-        return (self.mode(obs, legal) - actions).pow(2).sum(-1)
+            return torch.softmax(out, -1), -(torch.log_softmax(out, -1) * actions).sum(-1)
+        relaxed = torch.tanh(out)
+        return relaxed, (relaxed - actions).pow(2).sum(-1)
 
 
 @torch.no_grad()
-def polyak_update(target: nn.Module, online: nn.Module, coefficient: float) -> None:
-    """target <- (1 - c) * target + c * online, in one fused foreach op."""
-    t_params = list(target.parameters())
-    o_params = list(online.parameters())
-    if len(t_params) != len(o_params):
+def polyak_update(target: list[torch.Tensor], online: list[torch.Tensor], coefficient: float) -> None:
+    """target <- (1 - c) * target + c * online, in one fused foreach op (parameter lists, cached by the caller)."""
+    if len(target) != len(online):
         raise ValueError("target and online networks differ in structure")
-    torch._foreach_lerp_(t_params, o_params, coefficient)
+    torch._foreach_lerp_(target, online, coefficient)
 
 
-@contextlib.contextmanager
-def frozen(*modules: nn.Module) -> Iterator[None]:
-    """Build the graph without these modules' parameters: a loss computed inside trains only the rest."""
-    params = [p for m in modules for p in m.parameters() if p.requires_grad]
-    for p in params:
-        p.requires_grad_(False)
-    try:
-        yield
-    finally:
-        for p in params:
-            p.requires_grad_(True)
+def frozen_call(module: nn.Module, *args: torch.Tensor) -> torch.Tensor:
+    """module(*args) with its parameters detached: gradients reach the inputs, never the module.
+    A functional call rather than toggling requires_grad, so it also works under torch.compile and
+    vmap (the packed trainer), where the parameters are not leaves of their own."""
+    params = {name: p.detach() for name, p in module.named_parameters()}
+    return torch.func.functional_call(module, params, args)

@@ -32,6 +32,8 @@ from recipe.policy import save_policy
 from recipe.provenance import provenance
 from recipe.tasks import Task, get_task
 
+TIMING_KEYS = ("updates_per_second", "eval_seconds")  # row entries measured, not computed: they differ between repeats
+
 
 @dataclass
 class RunResult:
@@ -41,6 +43,8 @@ class RunResult:
     provenance: dict[str, str]
     error: str = ""
     agent: Agent | None = field(default=None, repr=False)
+    wall_seconds: float = float("nan")  # of this train() call (of the whole pack for packed runs)
+    pack_size: int = 1  # runs trained together in one packed task (recipe.packed)
 
     @property
     def run_id(self) -> str:
@@ -60,6 +64,10 @@ class RunResult:
         }
         if evals:
             out.update({k: v for k, v in evals[-1].items() if k.startswith("eval_")})
+        # Where the time went: the whole call, and of it the evaluations (rows hold each one's seconds).
+        out["eval_seconds"] = float(sum(r.get("eval_seconds", 0.0) for r in self.rows))
+        out["wall_seconds"] = self.wall_seconds
+        out["pack_size"] = self.pack_size
         if self.error:
             out["error"] = self.error
         out.update({k: v for k, v in last.items() if k not in out})
@@ -176,6 +184,7 @@ class _Run:
 def train(cfg: RunConfig, *, data: OfflineData | None = None, progress: bool = False, stop_at: int | None = None) -> RunResult:
     """Run `cfg` to the end (or resume it from its checkpoint). `stop_at`: stop as `interrupted`
     at the first checkpoint written at or after that update, as a preempted job would."""
+    started = time.perf_counter()
     device = resolve_device(cfg.device)
     task = get_task(cfg.task)
     plan = phases(cfg)
@@ -219,7 +228,16 @@ def train(cfg: RunConfig, *, data: OfflineData | None = None, progress: bool = F
         provenance=provenance(data.checksum if data is not None else "online"),
         error=error,
         agent=run.agent,
+        wall_seconds=time.perf_counter() - started,
     )
+
+
+def evaluate_run(env, actor, cfg: RunConfig, data: OfflineData | None, device: torch.device) -> dict[str, float]:
+    """One evaluation of a run, with its wall time (`eval_seconds`; the summary adds them up)."""
+    started = time.perf_counter()
+    score_key = data.metadata.get("reference_key", cfg.task) if data is not None else cfg.task
+    out = evaluate(env, actor, cfg.eval_episodes, seed=cfg.seed * 100_003, device=device, task=score_key)
+    return {**out, "eval_seconds": time.perf_counter() - started}
 
 
 def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> str:
@@ -263,10 +281,7 @@ def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> st
                 run.rows.append(row)
                 return "diverged"
             if do_eval:
-                score_key = run.data.metadata.get("reference_key", cfg.task) if run.data is not None else cfg.task
-                row.update(
-                    evaluate(run.eval_env, agent.actor, cfg.eval_episodes, seed=cfg.seed * 100_003, device=run.device, task=score_key)
-                )
+                row.update(evaluate_run(run.eval_env, agent.actor, cfg, run.data, run.device))
             run.rows.append(row)
             bar.update(window_steps)
             bar.set_postfix(

@@ -9,11 +9,11 @@ import torch
 from recipe.config import RunConfig
 from recipe.data.replay import ReplayBuffer
 from recipe.envs.base import EnvSpec, TimeStep
-from recipe.train import checkpoint_path, train
+from recipe.train import TIMING_KEYS, checkpoint_path, train
 
 
 def _strip(rows):
-    return [{k: v for k, v in r.items() if k != "updates_per_second"} for r in rows]
+    return [{k: v for k, v in r.items() if k not in TIMING_KEYS} for r in rows]
 
 
 @pytest.mark.parametrize("mode", ["offline", "online", "offline_to_online"])

@@ -12,7 +12,7 @@ import torch
 
 from recipe.config import RunConfig
 from recipe.data.offline import OfflineData
-from recipe.train import train
+from recipe.train import TIMING_KEYS, train
 
 
 def _quick(**overrides) -> RunConfig:
@@ -21,7 +21,7 @@ def _quick(**overrides) -> RunConfig:
 
 def test_a_run_is_determined_by_its_config_and_seed():
     def rows(seed):
-        return [{k: v for k, v in r.items() if k != "updates_per_second"} for r in train(_quick(seed=seed)).rows]
+        return [{k: v for k, v in r.items() if k not in TIMING_KEYS} for r in train(_quick(seed=seed)).rows]
 
     assert rows(3) == rows(3)
     assert rows(3) != rows(4)

@@ -13,6 +13,7 @@ from torch import nn
 
 from recipe.decompose.base import AgentUtilities, Decomposition
 from recipe.envs.base import EnvSpec
+from recipe.nets import full_precision
 
 
 class MonotonicMixer(nn.Module):
@@ -46,4 +47,6 @@ class Mix(Decomposition):
         self.mixer = MonotonicMixer(spec.n_agents, spec.state_dim, embed_dim, hypernet_hidden_dim)
 
     def q_values(self, obs, state, actions):
-        return self.mixer(self.utilities(obs, actions), state)  # [H, B, 1]
+        agent_qs = self.utilities(obs, actions)  # [H, B, N]
+        with full_precision(agent_qs):  # Q_tot in fp32 under precision=bf16; the mixer is small
+            return self.mixer(agent_qs, state)  # [H, B, 1]

@@ -7,17 +7,18 @@ import torch
 
 from recipe.batch import Batch
 from recipe.decompose.base import Decomposition
-from recipe.nets import Actor
+from recipe.nets import Actor, frozen_call
 from recipe.normalize import normalized_actor_q
 
 
 def brac_loss(
     batch: Batch, actor: Actor, critic: Decomposition, alpha: torch.Tensor, normalize: bool
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """The critic must be frozen by the caller, so this loss trains only the actor."""
-    actions = actor.relaxed(batch.obs, batch.legal)  # [B, N, A]
-    q = critic(batch.obs, batch.state, actions).min(0).values  # [B, K]
+    """Trains only the actor: the critic is called with detached parameters, so its gradient stops at
+    the action. One actor forward pass serves both the Q term and behaviour cloning."""
+    actions, bc_per_agent = actor.relaxed_and_bc(batch.obs, batch.legal, batch.actions)  # [B, N, A], [B, N]
+    q = frozen_call(critic, batch.obs, batch.state, actions).min(0).values  # [B, K]
     q_term = normalized_actor_q(q) if normalize else q
-    bc = actor.bc_loss(batch.obs, batch.legal, batch.actions).mean()
+    bc = bc_per_agent.mean()
     loss = -q_term.mean() + alpha * bc
     return loss, {"actor_loss": loss.detach(), "actor_q": q.detach().mean(), "bc_loss": bc.detach()}

@@ -11,7 +11,7 @@ from recipe.nets import EnsembleMLP
 from recipe.value.base import ValueLearning
 
 
-def expectile_loss(diff: torch.Tensor, expectile: float) -> torch.Tensor:
+def expectile_loss(diff: torch.Tensor, expectile: float | torch.Tensor) -> torch.Tensor:
     """Asymmetric L2: |tau - 1(diff < 0)| * diff^2, with diff = Q - V."""
     weight = torch.where(diff < 0, 1.0 - expectile, expectile)
     return weight * diff.pow(2)
@@ -20,7 +20,9 @@ def expectile_loss(diff: torch.Tensor, expectile: float) -> torch.Tensor:
 class IQL(ValueLearning):
     def __init__(self, critic: Decomposition, expectile: float, hidden_dim: int, hidden_layers: int, layernorm: bool):
         super().__init__()
-        self.expectile = expectile
+        # A tensor, not a Python float: a compiled update need not be rebuilt per expectile value, and
+        # packed runs stack one expectile per member.
+        self.register_buffer("expectile", torch.tensor(float(expectile)))
         self.value_input = critic.value_input
         self.v_net = EnsembleMLP(critic.value_input_dim, 1, hidden_dim, hidden_layers, heads=1, layernorm=layernorm)
 

@@ -1,0 +1,243 @@
+"""Packed runs: K runs that share one computation graph, trained as one task.
+
+Runs pack when they differ only in seed, alpha and expectile (`pack_key`). Each member is built
+exactly as `train()` builds a run alone (its own seed for initialisation and its own generator for
+sampling), then the members' parameters are stacked along a leading member dimension [K, ...] and
+one update is `vmap` of `Agent.forward` over that dimension: the batched matmuls of every member
+run as one. Nothing mixes members: one Adam over the stacked tensors is elementwise, so each
+member's optimizer state is its own slice, and the gradient of the summed loss is each member's
+own gradient. A member that diverges leaves the pack (its slices are dropped); the others go on
+untouched. Every member's RunResult is what `train(cfg)` returns for it alone, up to float
+rounding of the batched kernels (tests/test_packed.py).
+
+Only offline runs pack; other configs get a key of their own and train alone.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import torch
+from tqdm import tqdm
+
+from recipe.agent import Agent, GraphedUpdate, Metrics, compile_with_fallback
+from recipe.batch import Batch
+from recipe.build import resolve_device
+from recipe.config import EXECUTION_FIELDS, RunConfig
+from recipe.data.offline import OfflineData
+from recipe.nets import polyak_update
+from recipe.provenance import provenance
+from recipe.tasks import get_task
+from recipe.train import RunResult, _diverged, check_dataset_matches, evaluate_run, train
+
+# What may differ between the members of one pack: per-member tensors (alpha, expectile) or state.
+MEMBER_FIELDS = ("seed", "alpha", "expectile")
+
+
+def pack_key(cfg: RunConfig) -> tuple:
+    """Configs with equal keys can train as one packed task."""
+    if cfg.mode != "offline" or cfg.checkpoint_every or cfg.policy_every:
+        return ("alone", cfg.run_id())  # online interaction, checkpoints and policy snapshots stay per run
+    shared = {k: v for k, v in cfg.active().items() if k not in MEMBER_FIELDS}
+    shared.update({k: getattr(cfg, k) for k in sorted(EXECUTION_FIELDS)})
+    return tuple(sorted(shared.items()))
+
+
+class PackedAgent:
+    """K agents of one structure trained as one (see the module docstring). `agents[k]` stays a
+    usable Agent whose parameters are views of member k's slice (evaluation, results)."""
+
+    def __init__(self, agents: list[Agent]):
+        self.agents = agents
+        self.template = agents[0]  # the structure functional_call runs; any member would do
+        cfg = self.template.cfg
+        self.params = {
+            name: torch.stack([a.get_parameter(name).detach() for a in agents]).requires_grad_(p.requires_grad)
+            for name, p in self.template.named_parameters()
+        }
+        self.buffers = {name: torch.stack([a.get_buffer(name) for a in agents]) for name, _ in self.template.named_buffers()}
+        self.optimizer = torch.optim.Adam(self._trainable(), lr=cfg.lr, foreach=True, capturable=cfg.cuda_graphs)
+        self._bind_views()
+        self._loss_fn = None
+        self._graphed: GraphedUpdate | None = None
+
+    def __len__(self) -> int:
+        return len(self.agents)
+
+    def _trainable(self) -> list[torch.Tensor]:
+        return [p for p in self.params.values() if p.requires_grad]
+
+    def _bind_views(self) -> None:
+        for k, agent in enumerate(self.agents):
+            for name, stacked in self.params.items():
+                agent.get_parameter(name).data = stacked.data[k]
+            for name, stacked in self.buffers.items():
+                agent.get_buffer(name).data = stacked[k]
+        target = [n for n in self.params if n.startswith("target_critic.")]
+        self.polyak_pairs = ([self.params[n] for n in target], [self.params[n.removeprefix("target_")] for n in target])
+
+    def _member_forward(self, params: dict, buffers: dict, batch: Batch) -> tuple[torch.Tensor, Metrics]:
+        return torch.func.functional_call(self.template, (params, buffers), (batch,))
+
+    def forward(self, params: dict, buffers: dict, batch: Batch) -> tuple[torch.Tensor, Metrics]:
+        """Every member's summed loss [K] and metrics (each [K]); batch fields are [K, B, ...]."""
+        return torch.func.vmap(self._member_forward, randomness="error")(params, buffers, batch)
+
+    def _inputs(self, batch: Batch) -> tuple[dict, dict, Batch]:
+        return self.params, self.buffers, batch
+
+    def step(self, batch: Batch) -> Metrics:
+        if self._loss_fn is None:
+            compile_now = self.template.cfg.compile
+            self._loss_fn = (
+                compile_with_fallback(self.forward, *self._inputs(batch), params=self._trainable()) if compile_now else self.forward
+            )
+        total, metrics = self._loss_fn(*self._inputs(batch))
+        self.optimizer.zero_grad(set_to_none=True)
+        total.sum().backward()  # members share no parameter: each slice gets its own member's gradient
+        grads = [p.grad for p in self._trainable() if p.grad is not None]
+        # Per member as torch.nn.utils.get_total_norm does it alone: the norm of the per-tensor norms.
+        grad_norm = torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g.flatten(1), dim=1) for g in grads]), dim=0)
+        self.optimizer.step()
+        polyak_update(*self.polyak_pairs, self.template.cfg.polyak)
+        return {**metrics, "grad_norm": grad_norm}
+
+    def update(self, batch: Batch) -> Metrics:
+        cfg = self.template.cfg
+        if cfg.cuda_graphs and batch.obs.device.type == "cuda":
+            if self._graphed is None:
+                self._graphed = GraphedUpdate(self.step)
+            return self._graphed(batch)
+        return self.step(batch)
+
+    def keep(self, members: list[int]) -> None:
+        """Only these members go on (the others diverged): their slices of parameters, buffers and
+        Adam state move into new, smaller stacks. The dropped agents keep their last parameters."""
+        index = torch.tensor(members, device=next(iter(self.params.values())).device)
+        old_trainable, old_state = self._trainable(), self.optimizer.state
+        self.params = {n: p.detach()[index].requires_grad_(p.requires_grad) for n, p in self.params.items()}
+        self.buffers = {n: b[index] for n, b in self.buffers.items()}
+        self.agents = [self.agents[k] for k in members]
+        self.template = self.agents[0]
+        cfg = self.template.cfg
+        self.optimizer = torch.optim.Adam(self._trainable(), lr=cfg.lr, foreach=True, capturable=cfg.cuda_graphs)
+        for old, new in zip(old_trainable, self._trainable(), strict=True):
+            if old in old_state:  # Adam's step count is one scalar for all members (they step together)
+                self.optimizer.state[new] = {k: v.clone() if k == "step" else v[index] for k, v in old_state[old].items()}
+        self._bind_views()
+        self._loss_fn, self._graphed = None, None  # new shapes: compile and capture again
+
+
+def sample_members(data: OfflineData, generators: list[torch.Generator], sequences: int, length: int) -> Batch:
+    """Each member's batch from its own generator, stacked [K, B, ...]: the same draws and windows
+    as OfflineData.sample makes for that member alone, gathered in one indexing per field."""
+    n = len(data.sample_positions)
+    device = data.sample_positions.device
+    starts = torch.stack([torch.randint(n, (sequences, 1), generator=g, device=device) for g in generators])  # [K, S, 1]
+    idx = data.sample_positions[((starts + torch.arange(length, device=device)) % n).reshape(-1)]  # [K * B]
+    nxt = data.next_index[idx]
+    k = len(generators)
+
+    def take(field: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+        return field[rows].view(k, -1, *field.shape[1:])
+
+    return Batch(
+        obs=take(data.obs, idx),
+        state=take(data.state, idx),
+        actions=take(data.actions, idx),
+        legal=take(data.legal, idx),
+        rewards=take(data.rewards, idx),
+        done=take(data.terminated, idx),
+        next_obs=take(data.obs, nxt),
+        next_state=take(data.state, nxt),
+        next_actions=take(data.actions, nxt),
+        next_legal=take(data.legal, nxt),
+    )
+
+
+class _Member:
+    """One run of the pack: its config, sampling stream, rows and outcome."""
+
+    def __init__(self, cfg: RunConfig, agent: Agent, device: torch.device):
+        self.cfg, self.agent = cfg, agent
+        self.generator = torch.Generator(device=device).manual_seed(cfg.seed)
+        self.rows: list[dict[str, Any]] = []
+        self.status, self.error = "ok", ""
+
+
+def train_packed(configs: list[RunConfig], progress: bool = False, *, data: OfflineData | None = None) -> list[RunResult]:
+    """Train `configs` (equal pack_key) as one packed task; one RunResult per config, in order,
+    each as `train(cfg)` would return it."""
+    keys = {pack_key(c) for c in configs}
+    if len(keys) != 1:
+        raise ValueError("train_packed: the configs differ in more than seed, alpha and expectile (see pack_key)")
+    if len(configs) == 1 or next(iter(keys))[0] == "alone":
+        return [train(cfg, data=data, progress=progress) for cfg in configs]
+    started = time.perf_counter()
+    cfg0 = configs[0]
+    device = resolve_device(cfg0.device)
+    task = get_task(cfg0.task)
+    if data is None:
+        data = task.dataset(cfg0.dataset)
+    check_dataset_matches(data, task)
+    data = data.to(device)
+    members = []
+    for cfg in configs:
+        with torch.random.fork_rng(devices=[device] if device.type == "cuda" else []):
+            torch.manual_seed(cfg.seed)  # initialised exactly as train() initialises the run alone
+            members.append(_Member(cfg, Agent(cfg, task.spec).to(device), device))
+    packed = PackedAgent([m.agent for m in members])
+    env = task.make_env()  # evaluations reset it by seed, so members can share it
+    bar = tqdm(total=cfg0.num_updates, disable=not progress, leave=False, unit="upd", desc=f"{cfg0.task} pack of {len(configs)}")
+    try:
+        _loop(packed, members, data, env, bar)
+    except Exception as exc:  # a crash fails the members still training; finished ones keep their status
+        for m in members:
+            if m.status == "ok":
+                m.status, m.error = "failed", f"{type(exc).__name__}: {exc}"
+    finally:
+        bar.close()
+        env.close()
+    prov = provenance(data.checksum)
+    seconds = time.perf_counter() - started
+    return [RunResult(m.cfg, m.status, m.rows, prov, m.error, agent=m.agent, wall_seconds=seconds, pack_size=len(configs)) for m in members]
+
+
+def _loop(packed: PackedAgent, members: list[_Member], data: OfflineData, env, bar: tqdm) -> None:
+    cfg = members[0].cfg
+    active = list(members)  # members[i] of the pack is packed.agents[i]
+    window_start, window_steps = time.perf_counter(), 0
+    for step in range(1, cfg.num_updates + 1):
+        batch = sample_members(data, [m.generator for m in active], cfg.batch_sequences, cfg.sequence_length)
+        metrics = packed.update(batch)
+        window_steps += 1
+        last = step == cfg.num_updates
+        log, do_eval = step % cfg.log_every == 0 or last, step % cfg.eval_every == 0 or last
+        if not (log or do_eval):
+            continue
+        names = list(metrics)
+        values = torch.stack([metrics[k].float() for k in names], dim=1).tolist()  # [K, M]: one host sync
+        speed = window_steps / (time.perf_counter() - window_start)
+        going = []
+        for i, (m, member_values) in enumerate(zip(active, values, strict=True)):
+            row: dict[str, Any] = {
+                "step": step,
+                "phase": "offline",
+                **dict(zip(names, member_values, strict=True)),
+                "updates_per_second": speed,
+            }
+            if _diverged(row, m.cfg.divergence_bound):
+                m.status = "diverged"
+            else:
+                going.append(i)
+                if do_eval:
+                    row.update(evaluate_run(env, m.agent.actor, m.cfg, data, data.obs.device))
+            m.rows.append(row)
+        if len(going) < len(active):
+            if not going:
+                return
+            packed.keep(going)
+            active = [active[i] for i in going]
+        bar.update(window_steps)
+        window_start, window_steps = time.perf_counter(), 0

@@ -1,0 +1,114 @@
+"""Packed runs: each member's results equal the same run trained alone, members are isolated (a
+NaN in one leaves the others unchanged), and only runs that share a computation graph pack."""
+
+import math
+
+import pytest
+import torch
+
+from recipe.agent import Agent
+from recipe.config import RunConfig
+from recipe.packed import PackedAgent, pack_key, sample_members, train_packed
+from recipe.train import TIMING_KEYS, train
+from tests.conftest import CONTINUOUS, random_data, tiny_config
+
+
+def _quick(**overrides) -> RunConfig:
+    base = dict(task="two_step_game", num_updates=60, log_every=20, eval_every=30, hidden_dim=32, hidden_layers=2, device="cpu")
+    return RunConfig(**{**base, **overrides})
+
+
+def _assert_same_run(packed, alone) -> None:
+    assert packed.status == alone.status, (packed.status, alone.status, packed.error)
+    assert [r["step"] for r in packed.rows] == [r["step"] for r in alone.rows]
+    for p, a in zip(packed.rows, alone.rows, strict=True):
+        assert p.keys() == a.keys()
+        for key in p.keys() - set(TIMING_KEYS):
+            if isinstance(a[key], float) and not math.isfinite(a[key]):
+                assert not math.isfinite(p[key]), key
+            elif isinstance(a[key], float):
+                assert p[key] == pytest.approx(a[key], rel=1e-4, abs=1e-5), (p["step"], key)
+            else:
+                assert p[key] == a[key], key
+    assert packed.provenance == alone.provenance
+
+
+@pytest.mark.parametrize(
+    "axes",
+    [
+        dict(decomposition="mix", value_learning="td", extraction="brac"),
+        dict(decomposition="vdn", value_learning="iql", extraction="awr"),
+        dict(decomposition="dec", value_learning="sarsa", extraction="awr", normalization="none"),
+        dict(decomposition="cen", value_learning="iql", extraction="brac"),
+    ],
+    ids=["mix-td-brac", "vdn-iql-awr", "dec-sarsa-awr", "cen-iql-brac"],
+)
+def test_a_packed_member_equals_the_run_trained_alone(axes):
+    configs = [_quick(**axes, seed=s, alpha=a, expectile=e) for s, a, e in [(0, 1.0, 0.7), (1, 3.0, 0.9), (5, 0.3, 0.6)]]
+    packed = train_packed(configs)
+    assert [r.config for r in packed] == configs
+    for result, cfg in zip(packed, configs, strict=True):
+        alone = train(cfg)
+        _assert_same_run(result, alone)
+        assert result.summary()["run_id"] == alone.summary()["run_id"] and result.pack_size == 3
+        # the member's agent view holds its own final parameters
+        for (name, p), q in zip(result.agent.named_parameters(), alone.agent.parameters(), strict=True):
+            torch.testing.assert_close(p, q, rtol=1e-3, atol=1e-4, msg=name)
+
+
+def test_a_diverging_member_ends_alone_and_leaves_the_others_unchanged():
+    # alpha = 1e38 overflows BRAC's gradient to inf on the first update: that member's Adam state and
+    # parameters turn NaN, it diverges at the first log step and leaves the pack; the others go on.
+    configs = [_quick(seed=0), _quick(seed=1, alpha=1e38), _quick(seed=2, alpha=0.5)]
+    packed = train_packed(configs)
+    assert [r.status for r in packed] == ["ok", "diverged", "ok"]
+    bad = packed[1]
+    assert len(bad.rows) == 1 and bad.rows[0]["step"] == 20 and not math.isfinite(bad.rows[0]["grad_norm"])
+    _assert_same_run(bad, train(configs[1]))
+    for k in (0, 2):
+        _assert_same_run(packed[k], train(configs[k]))
+
+
+def test_a_nan_in_one_member_does_not_reach_the_others_parameters():
+    spec = CONTINUOUS
+    data = random_data(spec)
+
+    def packed_after_updates(poison: bool) -> PackedAgent:
+        agents = []
+        for seed in range(3):
+            torch.manual_seed(seed)
+            agents.append(Agent(tiny_config(seed=seed, value_learning="iql", extraction="brac"), spec))
+        packed = PackedAgent(agents)
+        gens = [torch.Generator().manual_seed(s) for s in range(3)]
+        if poison:  # through member 1's own view: writes its slice of the stacked parameters
+            with torch.no_grad():
+                agents[1].critic.utilities.net.weights[0].fill_(float("nan"))
+        for _ in range(3):
+            metrics = packed.update(sample_members(data, gens, 4, 5))
+        assert math.isnan(metrics["loss"][1]) == poison and torch.isfinite(metrics["loss"][[0, 2]]).all()
+        return packed
+
+    clean, poisoned = packed_after_updates(False), packed_after_updates(True)
+    for name, p in poisoned.params.items():
+        assert torch.equal(p[0], clean.params[name][0]) and torch.equal(p[2], clean.params[name][2]), name
+    assert any(torch.isnan(p[1]).any() for p in poisoned.params.values())
+
+
+def test_members_sample_their_own_streams_like_runs_alone():
+    data = random_data(CONTINUOUS)
+    stacked = sample_members(data, [torch.Generator().manual_seed(s) for s in (3, 4)], 4, 5)
+    for k, seed in enumerate((3, 4)):
+        alone = data.sample(4, 5, torch.Generator().manual_seed(seed))
+        for field, a, b in zip(alone._fields, alone, stacked, strict=True):
+            assert torch.equal(b[k], a), field
+
+
+def test_only_runs_that_share_a_graph_share_a_pack_key():
+    base = RunConfig(task="two_step_game")
+    assert pack_key(base) == pack_key(base.model_copy(update={"seed": 3, "alpha": 2.0, "expectile": 0.9}))
+    for change in ({"hidden_dim": 2 * base.hidden_dim}, {"decomposition": "vdn"}, {"lr": 2 * base.lr}, {"compile": True}, {"num_updates": base.num_updates + 1}):
+        assert pack_key(base) != pack_key(base.model_copy(update=change)), change
+    online = RunConfig(task="two_step_game", mode="online")
+    assert pack_key(online) != pack_key(online.model_copy(update={"seed": 1}))  # trains alone
+    with pytest.raises(ValueError, match="differ in more than"):
+        train_packed([base, base.model_copy(update={"hidden_dim": 2 * base.hidden_dim})])
