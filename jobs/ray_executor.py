@@ -57,10 +57,11 @@ class RayPool:
         import ray
 
         self._ray = ray
-        address = address or os.environ.get("RAY_ADDRESS")
+        # No address: a new embedded Ray ("local"; None would join, or hang on, whatever `ray
+        # start` last left on this machine). Embedded means no dashboard (one started would
+        # listen on 127.0.0.1 only, Ray's default); on a cluster the head's own settings apply.
+        address = address or os.environ.get("RAY_ADDRESS") or "local"
         if not ray.is_initialized():
-            # Embedded: no dashboard (a started one would listen on 127.0.0.1 only, Ray's default);
-            # on a cluster the head's own settings apply.
             ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
         self._remote = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=retries, retry_exceptions=False)(_task)
         self.capacity = max_concurrent or max(1, int(ray.cluster_resources().get("CPU", 1) // cpus))

@@ -48,6 +48,9 @@ def head(tmp_path):
     yield f"127.0.0.1:{port}", f"http://127.0.0.1:{dashboard}"
     os.killpg(proc.pid, signal.SIGTERM)  # --block: the head stops its own processes (and only its own)
     proc.wait(timeout=60)
+    current = Path("/tmp/ray/ray_current_cluster")  # `ray start`'s pointer for a later plain ray.init(): not to a dead head
+    if current.is_file() and f":{port}" in current.read_text():
+        current.unlink()
 
 
 def test_sweep_run_joins_an_existing_cluster_and_ray_job_submit_runs_a_spec(tmp_path, head):
