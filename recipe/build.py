@@ -25,7 +25,7 @@ def build_decomposition(cfg: RunConfig, spec: EnvSpec) -> Decomposition:
         case "cen":
             return Centralized(spec, **net)
         case "mix":
-            return Mix(spec, **net, embed_dim=cfg.mixer_embed_dim, hypernet_hidden_dim=cfg.hypernet_hidden_dim)
+            return Mix(spec, **net, embed_dim=cfg.mixer_embed_dim, hypernet_hidden_dim=cfg.hypernet_hidden_dim, frozen=cfg.freeze_mixer)
         case "vdn":
             return VDN(spec, **net)
         case "dec":

@@ -103,6 +103,9 @@ class RunConfig(BaseModel):
     """Mixer embedding width (paper: 32; applies only to mix)."""
     hypernet_hidden_dim: int = Field(128, ge=1)
     """Hidden width of the mixer's hypernetworks (paper: 128; applies only to mix)."""
+    freeze_mixer: bool = False
+    """Keep the mixer's hypernetworks at their initialization (applies only to mix): the paper's
+    public code, by default, gives its mixer no trainable parameters; this asks whether it matters."""
 
     # --- arithmetic and execution (compile and cuda_graphs change speed, not what is computed)
     precision: Precision = "fp32"
@@ -180,6 +183,7 @@ class RunConfig(BaseModel):
         if self.decomposition != "mix":
             values.pop("mixer_embed_dim")
             values.pop("hypernet_hidden_dim")
+            values.pop("freeze_mixer")
         if self.mode == "offline":
             for key in ONLINE_FIELDS:
                 values.pop(key)

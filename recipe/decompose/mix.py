@@ -2,7 +2,8 @@
 
 Hypernetworks of the global state produce the mixing weights; their absolute value keeps the
 mixer monotonic, so each agent's greedy action is the joint greedy action (IGM). The mixer's
-parameters belong to this module, so the optimizer and the target copy both include them.
+parameters belong to this module, so the optimizer and the target copy both include them
+(unless `freeze_mixer` keeps them at their initialization).
 """
 
 from __future__ import annotations
@@ -40,11 +41,20 @@ class MonotonicMixer(nn.Module):
 
 class Mix(Decomposition):
     def __init__(
-        self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool, embed_dim: int, hypernet_hidden_dim: int
+        self,
+        spec: EnvSpec,
+        hidden_dim: int,
+        hidden_layers: int,
+        heads: int,
+        layernorm: bool,
+        embed_dim: int,
+        hypernet_hidden_dim: int,
+        frozen: bool = False,
     ):
         super().__init__(spec, heads)
         self.utilities = AgentUtilities(spec, hidden_dim, hidden_layers, heads, layernorm)
         self.mixer = MonotonicMixer(spec.n_agents, spec.state_dim, embed_dim, hypernet_hidden_dim)
+        self.mixer.requires_grad_(not frozen)  # frozen: the optimizer takes only trainable parameters
 
     def q_values(self, obs, state, actions):
         agent_qs = self.utilities(obs, actions)  # [H, B, N]
