@@ -1,11 +1,12 @@
 """The serial executor and the Parquet results store: every run committed once, a second run of a
 finished spec runs nothing, an extended spec runs only its new cells, failures keep their
-traceback. (Ray execution and the kill -9 tests come with the rest of the sweep issue.)"""
+traceback, a packed sweep stores what solo runs would. (Ray and the kill -9 tests: test_ray.py.)"""
 
 import json
 import os
 import subprocess
 
+import numpy as np
 import pyarrow.dataset as ds
 
 from tests.test_train import _recipe
@@ -73,3 +74,22 @@ def test_a_failed_run_is_stored_with_its_traceback(tmp_path, monkeypatch):
     assert json.loads(proc.stdout.strip().splitlines()[-1])["failed"] == 1
     (row,) = ds.dataset(tmp_path / "store" / "runs", format="parquet").to_table().to_pylist()
     assert row["status"] == "failed" and "FileNotFoundError" in row["error"] and "recipe data download" in row["error"]
+
+
+def test_a_packed_sweep_writes_one_row_per_run_equal_to_the_runs_trained_alone(tmp_path):
+    """`pack: 2` trains a seed pair as one task; the store holds the same runs with the same numbers."""
+    spec = tmp_path / "packed.yaml"
+    for pack in (1, 2):
+        spec.write_text(SPEC.replace("{seeds}", "2").replace("name: tiny", f"name: tiny\npack: {pack}"))
+        subprocess.run(
+            [*_recipe(), "sweep", "run", str(spec), "--results", str(tmp_path / f"pack{pack}"), "--no-progress", "--executor", "serial"],
+            capture_output=True,
+            text=True,
+            timeout=600,
+            check=True,
+        )
+    alone, packed = (ds.dataset(tmp_path / f"pack{p}" / "runs").to_table().to_pandas().set_index("run_id").sort_index() for p in (1, 2))
+    assert list(alone.index) == list(packed.index) and len(alone) == 4
+    assert (packed["status"] == "ok").all()
+    for column in ("best_eval_return_mean", "eval_return_mean", "q_tot_2_11"):
+        assert np.allclose(alone[column], packed[column], atol=1e-3), column
