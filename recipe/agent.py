@@ -55,12 +55,17 @@ class Agent(nn.Module):
             reward = self.critic.group_rewards(batch.rewards)  # [B, K]
             next_value = self.value.next_value(batch, self.target_critic, self.actor)  # [B, K]
             target = bellman_target(reward, batch.done, next_value, cfg.discount)
+            # Target Q of the dataset actions: IQL's V and AWR's advantage both need it; computed once.
+            uses_data_q = self.value.uses_data_q or cfg.extraction == "awr"
+            data_q = self.target_critic(batch.obs, batch.state, batch.actions).min(0).values if uses_data_q else None  # [B, K]
         q = self.critic(batch.obs, batch.state, batch.actions)  # [H, B, K]
-        out = {"critic": td_loss(q, target, self.svn), "value": self.value.loss(batch, self.target_critic)}
+        out = {"critic": td_loss(q, target, self.svn), "value": self.value.loss(batch, data_q)}
         if cfg.extraction == "brac":
             out["actor"] = brac_loss(batch, self.actor, self.critic, self.alpha, self.normalize_actor)
         else:
-            out["actor"] = awr_loss(batch, self.actor, self.target_critic, self.value, self.alpha, self.normalize_actor, cfg.awr_max_weight)
+            out["actor"] = awr_loss(
+                batch, self.actor, self.target_critic, self.value, data_q, self.alpha, self.normalize_actor, cfg.awr_max_weight
+            )
         return out
 
     def forward(self, batch: Batch) -> tuple[torch.Tensor, Metrics]:

@@ -106,7 +106,8 @@ def test_members_sample_their_own_streams_like_runs_alone():
 def test_only_runs_that_share_a_graph_share_a_pack_key():
     base = RunConfig(task="two_step_game")
     assert pack_key(base) == pack_key(base.model_copy(update={"seed": 3, "alpha": 2.0, "expectile": 0.9}))
-    for change in ({"hidden_dim": 2 * base.hidden_dim}, {"decomposition": "vdn"}, {"lr": 2 * base.lr}, {"compile": True}, {"num_updates": base.num_updates + 1}):
+    changes = ({"hidden_dim": 2 * base.hidden_dim}, {"decomposition": "vdn"}, {"lr": 2 * base.lr}, {"compile": True}, {"num_updates": 7})
+    for change in changes:
         assert pack_key(base) != pack_key(base.model_copy(update=change)), change
     online = RunConfig(task="two_step_game", mode="online")
     assert pack_key(online) != pack_key(online.model_copy(update={"seed": 1}))  # trains alone

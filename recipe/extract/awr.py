@@ -20,11 +20,18 @@ def awr_weights(advantage: torch.Tensor, alpha: torch.Tensor, max_weight: float)
 
 
 def awr_loss(
-    batch: Batch, actor: Actor, target_critic: Decomposition, value: ValueLearning, alpha: torch.Tensor, normalize: bool, max_weight: float
+    batch: Batch,
+    actor: Actor,
+    target_critic: Decomposition,
+    value: ValueLearning,
+    data_q: torch.Tensor,
+    alpha: torch.Tensor,
+    normalize: bool,
+    max_weight: float,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """`data_q`: the target critic's Q of the dataset actions, min over heads [B, K] (shared with IQL's V loss)."""
     with torch.no_grad():
-        q = target_critic(batch.obs, batch.state, batch.actions).min(0).values  # [B, K]
-        advantage = q - value.baseline(batch, target_critic, actor)  # [B, K]
+        advantage = data_q - value.baseline(batch, target_critic, actor)  # [B, K]
         if normalize:
             advantage = (advantage - advantage.mean(0)) / (advantage.std(0) + EPS)
         weights = awr_weights(advantage, alpha, max_weight)  # [B, K]; K = 1 broadcasts over agents

@@ -20,12 +20,15 @@ def bellman_target(reward: torch.Tensor, done: torch.Tensor, next_value: torch.T
 class ValueLearning(nn.Module):
     """Subclasses say which next-state value Q bootstraps from; IQL also learns a V of its own."""
 
+    uses_data_q = False  # whether `loss` needs the target Q of the dataset actions
+
     def next_value(self, batch: Batch, target_critic: Decomposition, actor: Actor) -> torch.Tensor:
         """Value of s' [B, K], computed without gradients."""
         raise NotImplementedError
 
-    def loss(self, batch: Batch, target_critic: Decomposition) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        """This option's own loss (IQL's expectile V); nothing for TD and SARSA."""
+    def loss(self, batch: Batch, data_q: torch.Tensor | None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """This option's own loss (IQL's expectile V); nothing for TD and SARSA. `data_q`: the target
+        critic's Q of the dataset actions, min over heads [B, K] (computed once per update, see Agent)."""
         return torch.zeros((), device=batch.obs.device), {}
 
     def baseline(self, batch: Batch, target_critic: Decomposition, actor: Actor) -> torch.Tensor:

@@ -34,11 +34,11 @@ class IQL(ValueLearning):
     def next_value(self, batch, target_critic, actor):
         return self.value(batch.next_obs, batch.next_state)
 
-    def loss(self, batch, target_critic):
-        with torch.no_grad():
-            q = target_critic(batch.obs, batch.state, batch.actions).min(0).values  # [B, K]
+    uses_data_q = True
+
+    def loss(self, batch, data_q):
         v = self.value(batch.obs, batch.state)
-        loss = expectile_loss(q - v, self.expectile).mean()
+        loss = expectile_loss(data_q - v, self.expectile).mean()  # data_q: target Q of the dataset actions [B, K]
         return loss, {"v_loss": loss.detach(), "v_mean": v.detach().mean()}
 
     def baseline(self, batch, target_critic, actor):
