@@ -191,12 +191,16 @@ VARIANT_COLOURS = {
     "cen": DARK_GREY,
     "vdn": DARK_BLUE,
     "dec": "#7A9A5A",
+    "mix + no normalization, frozen mixer": "#CC0000",  # dashed: the paper's public code never trains its mixer
+    "mix + SVN, frozen mixer": BEST,
 }  # in the order the legend lists them
 
 
 def _variant(df: pd.DataFrame) -> pd.Series:
     names = {"none": "no normalization", "actor": "actor-side remedy", "svn": "SVN"}
-    return df["decomposition"] + np.where(df["decomposition"] == "mix", " + " + df["normalization"].map(names), "")
+    mix = df["decomposition"] == "mix"
+    frozen = mix & df.get("freeze_mixer", pd.Series(False, index=df.index)).fillna(False).astype(bool)
+    return df["decomposition"] + np.where(mix, " + " + df["normalization"].map(names), "") + np.where(frozen, ", frozen mixer", "")
 
 
 def _mean_band(ax, curves: pd.DataFrame, x: str, y: str, label: str, colour, style="-", band: bool = True) -> None:
@@ -224,7 +228,8 @@ def svn_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: str = "") -> Fig
     axes = fig.subplots(1, len(SVN_PANELS))
     for ax, (column, label, scale) in zip(axes, SVN_PANELS, strict=True):
         for name in present:
-            _mean_band(ax, data[data["variant"] == name], "step", column, name, VARIANT_COLOURS[name])
+            style = "--" if name.endswith("frozen mixer") else "-"
+            _mean_band(ax, data[data["variant"] == name], "step", column, name, VARIANT_COLOURS[name], style)
         diverged = data[data["run_id"].isin(runs.loc[runs["status"] == "diverged", "run_id"])]
         ends = diverged.sort_values("step").groupby("run_id").tail(1)
         ax.plot(ends["step"], ends[column], "x", color="black", markersize=6, label="diverged run ends" if len(ends) else None)

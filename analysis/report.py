@@ -125,17 +125,34 @@ def svn_sections(results: Results) -> list[Section]:
     for task, dataset in groups:
         group = runs[(runs["task"] == task) & (runs["dataset"] == dataset)]
         curves = results.curves[results.curves["run_id"].isin(group["run_id"])]
-        counts = group.groupby(["decomposition", "normalization", "status"]).size().rename("runs").reset_index()
+        keys = ["decomposition", "normalization", *(["freeze_mixer"] if "freeze_mixer" in group else []), "status"]
+        counts = group.groupby(keys).size().rename("runs").reset_index()
         sections.append(
             Section(
                 f"svn_{task}",
                 f"Value-scale analysis: {task} / {dataset}",
                 figures.svn_figure(group, curves, f"Value-scale diagnostics on {task} / {dataset} (mean over seeds, band = min-max)"),
                 "Mix without normalization, with the actor-side remedy and with SVN, beside the other decompositions.",
-                [("Runs", _table(counts))],
+                [("Growth over training (median over seeds)", _table(_growth(group, curves))), ("Runs", _table(counts))],
             )
         )
     return sections
+
+
+def _growth(runs: pd.DataFrame, curves: pd.DataFrame) -> pd.DataFrame:
+    """Per variant, each diagnostic at the first and the last logged step, and their ratio: the
+    paper's question is whether it grows by orders of magnitude."""
+    variants = runs.assign(variant=figures._variant(runs))[["run_id", "variant"]]
+    data = curves.merge(variants, on="run_id").sort_values("step")
+    ends = data.groupby("run_id").agg(
+        variant=("variant", "first"),
+        **{f"{c} first": (c, "first") for c in ("q_tot_abs_max", "td_loss_raw")},
+        **{f"{c} last": (c, "last") for c in ("q_tot_abs_max", "td_loss_raw")},
+    )
+    table = ends.groupby("variant").median(numeric_only=True)
+    for c in ("q_tot_abs_max", "td_loss_raw"):
+        table[f"{c} x"] = table[f"{c} last"] / table[f"{c} first"]
+    return table.round(3).reset_index()
 
 
 def discrete_section(results: Results) -> list[Section]:
