@@ -247,13 +247,43 @@ def _find_spec(root: Path) -> Path | None:
     return candidate if candidate.is_file() else None
 
 
-def render_report(results_dir: str | Path, out_dir: str | Path, spec: str | Path | None = None, dpi: int = 110) -> dict:
-    """Write `out_dir/index.html` and its images; return what was rendered and skipped, and the timings."""
+def _merged(stores: list[Results]) -> Results:
+    """Several stores read as one (a report over several studies); run_ids are unique across them."""
+    runs = pd.concat([r.runs for r in stores], ignore_index=True).drop_duplicates("run_id")
+    curves = pd.concat([r.curves for r in stores], ignore_index=True)
+    files = {k: sum(r.files[k] for r in stores) for k in ("runs", "curves")}
+    label = Path(" + ".join(str(r.root) for r in stores))
+    return Results(label, runs, curves, files, sum(r.duplicates for r in stores), sum(r.seconds for r in stores))
+
+
+def _completions(stores: list[Results], specs: list[Path | None]):
+    """One store: its completion. Several: each store's, with a `store` column, and the counts summed."""
+    if len(stores) == 1:
+        return completion(stores[0], specs[0])
+    states, tables, totals = [], [], {}
+    for store, spec in zip(stores, specs, strict=True):
+        state, per_axis, counts = completion(store, spec)
+        states.append(f"{store.root.name}: {', '.join(f'{k} {v}' for k, v in counts.items())} {state}")
+        if per_axis is not None:
+            tables.append(per_axis.assign(store=store.root.name))
+        for k, v in counts.items():
+            totals[k] = totals.get(k, 0) + v
+    return "; ".join(states), (pd.concat(tables, ignore_index=True) if tables else None), totals
+
+
+def render_report(results_dir: str | Path | list, out_dir: str | Path, spec: str | Path | list | None = None, dpi: int = 110) -> dict:
+    """Write `out_dir/index.html` and its images from one results store or several (with one spec
+    per store, or none); return what was rendered and skipped, and the timings."""
     start = time.perf_counter()
-    results = load(results_dir)
+    dirs = list(results_dir) if isinstance(results_dir, list | tuple) else [results_dir]
+    specs = list(spec) if isinstance(spec, list | tuple) else [spec] * len(dirs)
+    if len(specs) != len(dirs):
+        raise ValueError(f"give one --spec per results store ({len(dirs)} stores, {len(specs)} specs) or none")
+    stores = [load(d) for d in dirs]
+    results = stores[0] if len(stores) == 1 else _merged(stores)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    spec_path = Path(spec) if spec else _find_spec(results.root)
+    spec_paths = [Path(sp) if sp else _find_spec(store.root) for sp, store in zip(specs, stores, strict=True)]
     sections, skipped = [], []
     for label, build in FIGURES:
         try:
@@ -266,7 +296,7 @@ def render_report(results_dir: str | Path, out_dir: str | Path, spec: str | Path
         if s.figure is not None:
             s.figure.savefig(out / f"{s.name}.png", dpi=dpi)
             s.figure.savefig(out / f"{s.name}.pdf")
-    state, per_axis, counts = completion(results, spec_path)
+    state, per_axis, counts = _completions(stores, spec_paths)
     page = _page(results, sections, skipped, state, per_axis, counts)
     (out / "index.html").write_text(page)
     return {

@@ -368,12 +368,16 @@ def cmd_report(args: argparse.Namespace) -> int:
     from analysis.report import render_report
     from sweeps.spec import SpecError
 
-    if not (Path(args.results) / "runs").is_dir():
-        print(f"recipe report: {args.results} is not a results store (it has no runs/ folder)", file=sys.stderr)
+    for results in args.results:
+        if not (Path(results) / "runs").is_dir():
+            print(f"recipe report: {results} is not a results store (it has no runs/ folder)", file=sys.stderr)
+            return 2
+    if len(args.results) > 1 and not args.out:
+        print("recipe report: several results stores need --out", file=sys.stderr)
         return 2
     try:
-        summary = render_report(args.results, args.out or Path(args.results) / "report", spec=args.spec)
-    except (SpecError, FileNotFoundError) as exc:
+        summary = render_report(args.results, args.out or Path(args.results[0]) / "report", spec=args.spec)
+    except (SpecError, FileNotFoundError, ValueError) as exc:
         print(f"recipe report: {exc}", file=sys.stderr)
         return 2
     print(f"{len(summary['rendered'])} figures -> {summary['index']} (skipped: {', '.join(summary['skipped']) or 'none'})", file=sys.stderr)
@@ -469,9 +473,11 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(func=cmd_sweep_compact)
 
     p = sub.add_parser("report", help="render a results store's figures, tables, completion and provenance into an HTML page")
-    p.add_argument("results", metavar="RESULTS_DIR")
+    p.add_argument("results", metavar="RESULTS_DIR", nargs="+", help="one results store, or several rendered as one report")
     p.add_argument("--out", metavar="DIR", help="output folder (default RESULTS_DIR/report)")
-    p.add_argument("--spec", help="the study's spec, for missing runs (default sweeps/<RESULTS_DIR name>.yaml if it exists)")
+    p.add_argument(
+        "--spec", action="append", help="the study's spec, for missing runs (default sweeps/<RESULTS_DIR name>.yaml); once per store"
+    )
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("bench", help="speed: updates/s and GFLOP/s beside the machine's sgemm rate, packed runs, sampling")

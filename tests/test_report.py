@@ -129,6 +129,20 @@ def test_cli_report_and_bad_input(tmp_path, capsys):
     assert main(["report", str(tmp_path / "store"), "--spec", str(tmp_path / "absent.yaml")]) == 2
 
 
+def test_several_stores_render_as_one_report_with_each_stores_completion(tmp_path, capsys):
+    spec_a, configs = _configs(tmp_path, SPECS["didactic"])
+    write_synthetic_store(tmp_path / "a", configs, lambda c: 7.0, status=lambda c: "failed")
+    write_synthetic_store(tmp_path / "b", configs[:2], lambda c: 7.0, status=lambda c: "failed")
+    args = ["report", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "out"), "--spec", str(spec_a)]
+    assert main(args) == 2 and "one --spec per results store" in capsys.readouterr().err
+    assert main([*args, "--spec", str(spec_a)]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["completion"]["failed"] == len(configs) + 2
+    page = (tmp_path / "out" / "index.html").read_text()
+    assert "a: done 0, diverged 0, failed 6, missing 0" in page and "b: done 0, diverged 0, failed 2, missing 4" in page
+    assert main(["report", str(tmp_path / "a"), str(tmp_path / "b")]) == 2  # several stores need --out
+
+
 CHECK = """<script>
 window.addEventListener("load", () => {
   const images = [...document.images].map(i => [i.getAttribute("src"), i.complete && i.naturalWidth > 0]);
