@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import sys
@@ -229,7 +230,7 @@ def run(quick: bool, device_name: str, k: int = 16) -> dict[str, Any]:
         updates = plan["paper_updates"] if paper else plan["small_updates"]
         if mode.get("precision") == "bf16" and device.type == "cpu":
             updates = max(2, updates // 2)  # bf16 without native support is slow on a CPU
-        r = measure_single(cfg, SHAPES[shape], data[shape], updates, plan["repeats"], warmup=2 if paper else 5)
+        r = _guarded(bool(mode), measure_single, cfg, SHAPES[shape], data[shape], updates, plan["repeats"], warmup=2 if paper else 5)
         r = {"kind": "single", "shape": shape, "net": net, "value_learning": vl, "extraction": ex, "mode": _mode_name(mode), **r}
         r["fraction_of_sgemm"] = r["achieved_gflops"] / out["sgemm_gflops"]
         results.append(r)
@@ -247,20 +248,31 @@ def run(quick: bool, device_name: str, k: int = 16) -> dict[str, Any]:
         for mode in plan["modes"]:
             single(shape, "4x512", vl, ex, **mode)
 
-    packed_nets = plan["packed_nets"] + (["4x512"] if plan["packed_paper"] else [])
-    for net in packed_nets:
+    packed_runs = [(net, {}) for net in plan["packed_nets"]]
+    if plan["packed_paper"]:
+        packed_runs += [("4x512", {}), ("4x512", {"cuda_graphs": True})]
+    for net, mode in packed_runs:
         paper = net == "4x512"
-        cfg = config("2ant", net, "td", "brac", device_name)
-        solo = next(r for r in results if r["kind"] == "single" and r["net"] == net and r["shape"] == "2ant" and r["mode"] == "eager-fp32")
+        cfg = config("2ant", net, "td", "brac", device_name, **mode)
+        solo = _find(results, "2ant", net, "td", "brac", "eager-fp32")
         updates = max(2, (plan["paper_updates"] if paper else plan["small_updates"]) // 4)
-        r = measure_packed(cfg, SHAPES["2ant"], data["2ant"], k, updates, plan["repeats"], warmup=2)
-        r = {"kind": "packed", "shape": "2ant", "net": net, "value_learning": "td", "extraction": "brac", "k": k, **r}
+        r = _guarded(paper, measure_packed, cfg, SHAPES["2ant"], data["2ant"], k, updates, plan["repeats"], warmup=2)
+        r = {
+            "kind": "packed",
+            "shape": "2ant",
+            "net": net,
+            "value_learning": "td",
+            "extraction": "brac",
+            "mode": _mode_name(mode),
+            "k": k,
+            **r,
+        }
         r["sequential_updates_per_s"] = solo["updates_per_s"]  # K runs one after another: one run's rate
         r["speedup"] = r["aggregate_updates_per_s"] / solo["updates_per_s"]
         results.append(r)
         _log(
-            f"packed K={k} 2ant {net}: {r['packed_updates_per_s']:.2f} packed upd/s = {r['aggregate_updates_per_s']:.1f} run-updates/s "
-            f"vs {solo['updates_per_s']:.1f} sequential: {r['speedup']:.2f}x"
+            f"packed K={k} 2ant {net} {r['mode']}: {r['packed_updates_per_s']:.2f} packed upd/s = "
+            f"{r['aggregate_updates_per_s']:.1f} run-updates/s vs {solo['updates_per_s']:.1f} sequential: {r['speedup']:.2f}x"
         )
 
     sampling = measure_sampling(SHAPES["2ant"], plan["sample_steps"], device, k)
@@ -295,10 +307,29 @@ def run(quick: bool, device_name: str, k: int = 16) -> dict[str, Any]:
             "results": results,
         }
     )
-    packed_paper = [r for r in results if r["kind"] == "packed" and r["net"] == "4x512"]
-    if packed_paper:
-        out["packed_speedup_paper"] = packed_paper[0]["speedup"]
+    for r in results:
+        if r["kind"] == "packed" and r["net"] == "4x512":  # on a GPU: eager and CUDA-graphed packs against eager runs alone
+            out["packed_speedup_paper" + ("_cuda_graphs" if r["mode"] == "cuda-graphs" else "")] = r["speedup"]
     return out
+
+
+def _guarded(optional: bool, measure, *args, **kwargs) -> dict[str, Any]:
+    """An optional path (bf16, compile, CUDA graphs, the GPU-only packs) that fails is reported in
+    its result, not fatal to the benchmark."""
+    try:
+        return measure(*args, **kwargs)
+    except Exception as exc:
+        if not optional:
+            raise
+        _log(f"  failed: {type(exc).__name__}: {exc}")
+        nan = float("nan")
+        keys = ("updates_per_s", "updates_per_s_median", "gflop_per_update", "achieved_gflops", "first_update_s")
+        return {
+            "error": f"{type(exc).__name__}: {exc}",
+            **dict.fromkeys(keys, nan),
+            "packed_updates_per_s": nan,
+            "aggregate_updates_per_s": nan,
+        }
 
 
 def _mode_name(mode: dict[str, Any]) -> str:
@@ -319,7 +350,7 @@ def _find(results: list[dict], shape: str, net: str, vl: str, ex: str, mode: str
 
 def _jsonable(value: Any) -> Any:
     if isinstance(value, float):
-        return round(value, 4)
+        return round(value, 4) if math.isfinite(value) else None
     if isinstance(value, dict):
         return {k: _jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple):

@@ -42,7 +42,7 @@ class Agent(nn.Module):
         # Parameter lists built once (module.to() keeps the Parameter objects, so they stay valid).
         self.trainable = [p for p in self.parameters() if p.requires_grad]
         self.polyak_pairs = (list(self.target_critic.parameters()), list(self.critic.parameters()))
-        self.optimizer = torch.optim.Adam(self.trainable, lr=cfg.lr, foreach=True, capturable=cfg.cuda_graphs)
+        self.optimizer = torch.optim.Adam(self.trainable, lr=cfg.lr, foreach=True)
         self._loss_fn: Callable[[Batch], tuple[torch.Tensor, Metrics]] | None = None  # forward, or its compiled form
         self._graphed: GraphedUpdate | None = None
 
@@ -94,7 +94,7 @@ class Agent(nn.Module):
         """`step`, replayed as a CUDA graph when cuda_graphs is on and the batch is on a CUDA device."""
         if self.cfg.cuda_graphs and batch.obs.device.type == "cuda":
             if self._graphed is None:
-                self._graphed = GraphedUpdate(self.step)
+                self._graphed = GraphedUpdate(self.step, self.optimizer)
             return self._graphed(batch)
         return self.step(batch)
 
@@ -134,10 +134,16 @@ class GraphedUpdate:
     replayed: each batch is copied into static input tensors, and the metrics come back in static
     output tensors, overwritten by the next update (the loop reads them before that). The first
     `warmup` updates run normally on a side stream, as capture requires (they are real updates).
-    The optimizer must be capturable (Agent makes Adam so when cuda_graphs is on)."""
+    The optimizer becomes capturable: its step counts move to the parameters' device."""
 
-    def __init__(self, step: Callable[[Batch], Metrics], warmup: int = 3):
+    def __init__(self, step: Callable[[Batch], Metrics], optimizer: torch.optim.Optimizer, warmup: int = 3):
         self.step, self.warmup, self.calls = step, warmup, 0
+        for group in optimizer.param_groups:
+            group["capturable"] = True
+            for p in group["params"]:
+                state = optimizer.state.get(p, {})
+                if "step" in state:  # a resumed run's Adam state
+                    state["step"] = state["step"].to(p.device)
         self.graph: torch.cuda.CUDAGraph | None = None
         self.static_batch: Batch | None = None
         self.static_out: Metrics = {}

@@ -57,13 +57,10 @@ class PackedAgent:
             for name, p in self.template.named_parameters()
         }
         self.buffers = {name: torch.stack([a.get_buffer(name) for a in agents]) for name, _ in self.template.named_buffers()}
-        self.optimizer = torch.optim.Adam(self._trainable(), lr=cfg.lr, foreach=True, capturable=cfg.cuda_graphs)
+        self.optimizer = torch.optim.Adam(self._trainable(), lr=cfg.lr, foreach=True)
         self._bind_views()
         self._loss_fn = None
         self._graphed: GraphedUpdate | None = None
-
-    def __len__(self) -> int:
-        return len(self.agents)
 
     def _trainable(self) -> list[torch.Tensor]:
         return [p for p in self.params.values() if p.requires_grad]
@@ -84,16 +81,13 @@ class PackedAgent:
         """Every member's summed loss [K] and metrics (each [K]); batch fields are [K, B, ...]."""
         return torch.func.vmap(self._member_forward, randomness="error")(params, buffers, batch)
 
-    def _inputs(self, batch: Batch) -> tuple[dict, dict, Batch]:
-        return self.params, self.buffers, batch
-
     def step(self, batch: Batch) -> Metrics:
         if self._loss_fn is None:
-            compile_now = self.template.cfg.compile
+            inputs = (self.params, self.buffers, batch)
             self._loss_fn = (
-                compile_with_fallback(self.forward, *self._inputs(batch), params=self._trainable()) if compile_now else self.forward
+                compile_with_fallback(self.forward, *inputs, params=self._trainable()) if self.template.cfg.compile else self.forward
             )
-        total, metrics = self._loss_fn(*self._inputs(batch))
+        total, metrics = self._loss_fn(self.params, self.buffers, batch)
         self.optimizer.zero_grad(set_to_none=True)
         total.sum().backward()  # members share no parameter: each slice gets its own member's gradient
         grads = [p.grad for p in self._trainable() if p.grad is not None]
@@ -107,7 +101,7 @@ class PackedAgent:
         cfg = self.template.cfg
         if cfg.cuda_graphs and batch.obs.device.type == "cuda":
             if self._graphed is None:
-                self._graphed = GraphedUpdate(self.step)
+                self._graphed = GraphedUpdate(self.step, self.optimizer)
             return self._graphed(batch)
         return self.step(batch)
 
@@ -121,7 +115,7 @@ class PackedAgent:
         self.agents = [self.agents[k] for k in members]
         self.template = self.agents[0]
         cfg = self.template.cfg
-        self.optimizer = torch.optim.Adam(self._trainable(), lr=cfg.lr, foreach=True, capturable=cfg.cuda_graphs)
+        self.optimizer = torch.optim.Adam(self._trainable(), lr=cfg.lr, foreach=True)
         for old, new in zip(old_trainable, self._trainable(), strict=True):
             if old in old_state:  # Adam's step count is one scalar for all members (they step together)
                 self.optimizer.state[new] = {k: v.clone() if k == "step" else v[index] for k, v in old_state[old].items()}

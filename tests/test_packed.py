@@ -113,3 +113,11 @@ def test_only_runs_that_share_a_graph_share_a_pack_key():
     assert pack_key(online) != pack_key(online.model_copy(update={"seed": 1}))  # trains alone
     with pytest.raises(ValueError, match="differ in more than"):
         train_packed([base, base.model_copy(update={"hidden_dim": 2 * base.hidden_dim})])
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+@pytest.mark.parametrize("cuda_graphs", [False, True], ids=["eager", "cuda-graphs"])
+def test_on_a_gpu_a_packed_member_equals_the_run_trained_alone(cuda_graphs):
+    configs = [_quick(device="cuda", cuda_graphs=cuda_graphs, seed=s, alpha=a) for s, a in [(0, 1.0), (1, 3.0)]]
+    for result, cfg in zip(train_packed(configs), configs, strict=True):
+        _assert_same_run(result, train(cfg.model_copy(update={"cuda_graphs": False})))

@@ -79,9 +79,10 @@ def test_bf16_keeps_values_actions_and_losses_in_fp32():
     assert bf16.cfg.run_id() != fp32.cfg.run_id()
 
 
-def test_execution_options_leave_the_run_id_alone():
+def test_execution_options_leave_the_run_id_alone_and_cuda_graphs_is_ignored_on_the_cpu():
     cfg = tiny_config()
     assert cfg.model_copy(update={"compile": True, "cuda_graphs": True}).run_id() == cfg.run_id()
+    assert _updates(_agent(cuda_graphs=True), 2) == _updates(_agent(), 2)
 
 
 def test_agent_update_moves_only_through_cached_parameter_lists():
