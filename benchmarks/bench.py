@@ -215,6 +215,9 @@ def run(quick: bool, device_name: str, k: int = 16) -> dict[str, Any]:
     out: dict[str, Any] = {
         "device": str(device),
         "threads": torch.get_num_threads(),
+        # libgomp's threads spin while waiting by default; on cores shared with other work that alone
+        # slowed a 2-thread paper-size update 8x here (PASSIVE sleeps instead). Set before the run starts.
+        "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY", "default"),
         "quick": quick,
         "load_before": os.getloadavg(),
         "jax_reference_updates_per_s": JAX_REFERENCE_UPDATES_PER_S,
