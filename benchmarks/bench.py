@@ -196,11 +196,11 @@ def _plan(quick: bool, device: torch.device) -> dict[str, Any]:
         "combos": combos,
         "modes": modes,
         "mode_configs": [("2ant", "td", "brac")] if quick else [("2ant", vl, ex) for vl, ex in combos],
-        "packed_nets": ["2x64"] if quick else ["2x64", "2x256"],
+        "packed_nets": ["2x64", "2x256"],
         "packed_paper": device.type == "cuda",
-        "paper_updates": 4 if quick else 10,
+        "paper_updates": 5 if quick else 10,
         "small_updates": 20 if quick else 50,
-        "repeats": 3 if quick else 5,
+        "repeats": 4 if quick else 5,
         "sample_steps": 1_000_000 if quick else 2_000_000,
     }
 
@@ -290,7 +290,7 @@ def run(quick: bool, device_name: str, k: int = 16) -> dict[str, Any]:
     )
     compiled = _find(results, "2ant", "4x512", "td", "brac", "compile")
     bf16 = _find(results, "2ant", "4x512", "td", "brac", "bf16")
-    packed_small = next(r for r in results if r["kind"] == "packed" and r["net"] == "2x64")
+    packed_small, packed_256 = (next(r for r in results if r["kind"] == "packed" and r["net"] == net) for net in ("2x64", "2x256"))
     out.update(
         {
             "single_updates_per_s": headline["updates_per_s"],
@@ -303,7 +303,8 @@ def run(quick: bool, device_name: str, k: int = 16) -> dict[str, Any]:
             "compile_first_update_s": compiled["first_update_s"],
             "single_updates_per_s_bf16": bf16["updates_per_s"],
             "packed_k": k,
-            "packed_speedup_small": packed_small["speedup"],
+            "packed_speedup_small": packed_small["speedup"],  # 2 x 64
+            "packed_speedup_2x256": packed_256["speedup"],
             "sample_fraction_of_update": sampling["fraction_of_paper_update"],
             "sampling": sampling,
             "load_after": os.getloadavg(),
