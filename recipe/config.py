@@ -109,8 +109,9 @@ class RunConfig(BaseModel):
 
     # --- arithmetic and execution (compile and cuda_graphs change speed, not what is computed)
     precision: Precision = "fp32"
-    """fp32; or bf16 (autocast of the losses' matmuls to bfloat16; parameters, optimizer and
-    LayerNorm stay fp32). bf16 changes the numbers, so it is part of run_id."""
+    """fp32; or bf16: the hidden layers' matmuls under bfloat16 autocast, while parameters, Adam, the
+    output layers (Q, V, actions), the mixer and the losses stay fp32. Part of run_id (it changes the
+    numbers). Slower than fp32 on a CPU without bf16 units (this project's: 3.5x)."""
     compile: bool = False
     """torch.compile the loss computation (forward and backward); falls back to eager if compiling fails.
     Costs tens of seconds of compilation at the start, so it pays only for long runs."""
