@@ -70,7 +70,7 @@ class PackedAgent:
             for name, p in self.template.named_parameters()
         }
         self.buffers = {name: torch.stack([a.get_buffer(name) for a in agents]) for name, _ in self.template.named_buffers()}
-        self.optimizer = torch.optim.Adam(self._trainable(), lr=cfg.lr, foreach=True)
+        self.optimizer = torch.optim.Adam(self._trainable(), lr=cfg.lr, fused=True)
         self._bind_views()
         self._loss_fn = None
         self._graphed: GraphedUpdate | None = None
@@ -128,7 +128,7 @@ class PackedAgent:
         self.agents = [self.agents[k] for k in members]
         self.template = self.agents[0]
         cfg = self.template.cfg
-        self.optimizer = torch.optim.Adam(self._trainable(), lr=cfg.lr, foreach=True)
+        self.optimizer = torch.optim.Adam(self._trainable(), lr=cfg.lr, fused=True)
         for old, new in zip(old_trainable, self._trainable(), strict=True):
             if old in old_state:  # Adam's step count is one scalar for all members (they step together)
                 self.optimizer.state[new] = {k: v.clone() if k == "step" else v[index] for k, v in old_state[old].items()}
