@@ -55,7 +55,7 @@ class EnsembleMLP(nn.Module):
             x = torch.baddbmm(self.biases[i], x, self.weights[i])  # [H, B, d_out]
             if self.layernorm:  # per-head affine in one op (layer_norm's own weight cannot differ by head)
                 x = torch.addcmul(self.ln_shifts[i], F.layer_norm(x, x.shape[-1:]), self.ln_scales[i])
-            x = F.relu(x)
+            x = F.relu_(x)  # in place: neither baddbmm's nor addcmul's backward needs its output; a new buffer costs as much as the op
         with full_precision(x):
             return torch.baddbmm(self.biases[last], x.float(), self.weights[last])  # [H, B, out_dim]
 
@@ -64,7 +64,7 @@ def mlp(in_dim: int, out_dim: int, hidden_dim: int, hidden_layers: int) -> nn.Se
     layers: list[nn.Module] = []
     d = in_dim
     for _ in range(hidden_layers):
-        layers += [nn.Linear(d, hidden_dim), nn.ReLU()]
+        layers += [nn.Linear(d, hidden_dim), nn.ReLU(inplace=True)]  # Linear's backward needs its input, not its output
         d = hidden_dim
     layers.append(nn.Linear(d, out_dim))
     return nn.Sequential(*layers)
