@@ -5,7 +5,8 @@ machine's sgemm GFLOP/s measured in the same run. A benchmark, never a timed tes
   (6 agents, obs 9, action 1, state 17) problems; mix + SVN with TD or IQL and BRAC or AWR; paper
   networks (4 x 512) and small ones (2 x 64, 2 x 256); eager fp32 (the default path), compiled, bf16.
 - packed runs: K runs in one packed update against K runs one after another (whose aggregate
-  rate is one run's rate).
+  rate is one run's rate), and the fixed cost per update that packing shares out (a 1 x 1 batch),
+  with the speedup that fixed cost allows at the paper's batch.
 - data path: one batch sampled from a 1M-transition (quick) or 2M-transition dataset, as a
   fraction of an update.
 
@@ -250,6 +251,7 @@ def run(quick: bool, device_name: str, k: int = 16) -> dict[str, Any]:
     for shape, vl, ex in plan["mode_configs"]:
         for mode in plan["modes"]:
             single(shape, "4x512", vl, ex, **mode)
+    single("2ant", "2x64", "td", "brac", compile=True)  # small networks gain most from fusion
 
     packed_runs = [(net, {}) for net in plan["packed_nets"]]
     if plan["packed_paper"]:
@@ -278,9 +280,27 @@ def run(quick: bool, device_name: str, k: int = 16) -> dict[str, Any]:
             f"{r['aggregate_updates_per_s']:.1f} run-updates/s vs {solo['updates_per_s']:.1f} sequential: {r['speedup']:.2f}x"
         )
 
+    # What packing can remove: the fixed cost of an update (kernel launches, Python, autograd), seen
+    # with a 1 x 1 batch. If a small run's time at the paper's batch is mostly not that, packing K
+    # runs cannot divide it by much (Amdahl): `packed_bound_small` is that ceiling.
+    tiny = config("2ant", "2x64", "td", "brac", device_name).model_copy(update={"batch_sequences": 1, "sequence_length": 1})
+    tiny_solo = measure_single(tiny, SHAPES["2ant"], data["2ant"], plan["small_updates"], plan["repeats"], warmup=5)
+    tiny_packed = measure_packed(tiny, SHAPES["2ant"], data["2ant"], k, plan["small_updates"], plan["repeats"], warmup=2)
+    small = _find(results, "2ant", "2x64", "td", "brac", "eager-fp32")
+    fixed = small["updates_per_s"] / tiny_solo["updates_per_s"]  # fixed cost as a fraction of a 32 x 20 update
+    overhead = {
+        "fixed_cost_ms": 1e3 / tiny_solo["updates_per_s"],
+        "fixed_cost_fraction_small": fixed,
+        "packed_speedup_batch_1x1": tiny_packed["aggregate_updates_per_s"] / tiny_solo["updates_per_s"],
+        "packed_bound_small": 1 / (1 - fixed + fixed / k),
+    }
+    _log(
+        f"fixed cost of a 2 x 64 update (1 x 1 batch): {overhead['fixed_cost_ms']:.2f} ms = {100 * fixed:.0f}% of a 32 x 20 one; "
+        f"packing K={k} at 1 x 1: {overhead['packed_speedup_batch_1x1']:.2f}x; ceiling at 32 x 20: {overhead['packed_bound_small']:.2f}x"
+    )
+
     sampling = measure_sampling(SHAPES["2ant"], plan["sample_steps"], device, k)
     headline = _find(results, "2ant", "4x512", "td", "brac", "eager-fp32")
-    small = _find(results, "2ant", "2x64", "td", "brac", "eager-fp32")
     sampling["fraction_of_paper_update"] = sampling["sample_ms"] / (1e3 / headline["updates_per_s"])
     sampling["fraction_of_2x64_update"] = sampling["sample_ms"] / (1e3 / small["updates_per_s"])
     _log(
@@ -302,9 +322,11 @@ def run(quick: bool, device_name: str, k: int = 16) -> dict[str, Any]:
             "achieved_gflops_compiled": compiled["achieved_gflops"],
             "compile_first_update_s": compiled["first_update_s"],
             "single_updates_per_s_bf16": bf16["updates_per_s"],
+            "small_compile_speedup": _find(results, "2ant", "2x64", "td", "brac", "compile")["updates_per_s"] / small["updates_per_s"],
             "packed_k": k,
             "packed_speedup_small": packed_small["speedup"],  # 2 x 64
             "packed_speedup_2x256": packed_256["speedup"],
+            **overhead,
             "sample_fraction_of_update": sampling["fraction_of_paper_update"],
             "sampling": sampling,
             "load_after": os.getloadavg(),
