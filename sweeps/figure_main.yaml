@@ -10,6 +10,9 @@ fixed:
   eval_every: 50000
   eval_episodes: 10
   log_every: 5000
+  # Compiled once per run (~20 s on a 2-core CPU, against hours of updates): 1.25x a paper-size
+  # eager update there; falls back to eager where compilation fails (recipe bench measures both).
+  compile: true
 grid:
   decomposition: [cen, mix, vdn, dec]
   value_learning: [td, sarsa, iql]
