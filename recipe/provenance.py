@@ -13,12 +13,19 @@ LIBRARIES = ("torch", "numpy", "pydantic", "pyarrow")
 
 @functools.cache
 def code_version() -> str:
-    """git commit (with -dirty) of the checkout this package runs from, else the package version."""
+    """git commit (with -dirty if tracked code differs from it) of the checkout this package runs
+    from, else the package version. Changes under results/ do not count: a sweep into a committed
+    store rewrites its tracked files, and that is not a change of code."""
     root = Path(__file__).resolve().parent.parent
+
+    def git(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=5)
+
     try:
-        out = subprocess.run(["git", "describe", "--always", "--dirty", "--abbrev=12"], cwd=root, capture_output=True, text=True, timeout=5)
+        out = git("describe", "--always", "--abbrev=12")
         if out.returncode == 0 and out.stdout.strip():
-            return out.stdout.strip()
+            dirty = git("diff", "--quiet", "HEAD", "--", ".", ":(exclude)results").returncode == 1
+            return out.stdout.strip() + ("-dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         pass
     try:
