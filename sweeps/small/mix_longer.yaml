@@ -1,11 +1,19 @@
 # Does Mix catch up with more updates? (issue 8) In sweeps/small/design_space.yaml (1,000 updates)
 # Mix + BRAC collapses on 6halfcheetah (normalized -0.55 with TD) where cen and VDN reach 0.65-0.71.
 # The same cell with 5x the updates: 6halfcheetah Medium, TD + BRAC, cen / mix / vdn at the
-# recipe's normalization, 2 x 64 networks, batches of 8 x 10, 5,000 updates, 2 seeds.
+# recipe's normalization (mix: SVN; cen, vdn: the actor-side remedy), and Mix without normalization,
+# with the actor remedy only, with a frozen mixer, and with AWR instead of BRAC; 2 x 64 networks,
+# batches of 8 x 10, 5,000 updates, 2 seeds.
 name: mix_longer
 fixed: {mode: offline, task: 6halfcheetah, dataset: medium, value_learning: td, extraction: brac, alpha: 1.0,
         hidden_dim: 64, hidden_layers: 2, batch_sequences: 8, sequence_length: 10, num_updates: 5000,
         log_every: 250, eval_every: 1000, eval_episodes: 3, mixer_embed_dim: 16, hypernet_hidden_dim: 64}
-grid:
-  decomposition: [cen, mix, vdn]
+zip:
+  - - {decomposition: cen}
+    - {decomposition: vdn}
+    - {decomposition: mix}
+    - {decomposition: mix, normalization: none}
+    - {decomposition: mix, normalization: actor}
+    - {decomposition: mix, freeze_mixer: true}
+    - {decomposition: mix, extraction: awr}
 seeds: 2
