@@ -2,8 +2,8 @@
 # Mix + BRAC collapses on 6halfcheetah (normalized -0.55 with TD) where cen and VDN reach 0.65-0.71.
 # The same cell with 5x the updates: 6halfcheetah Medium, TD + BRAC, cen / mix / vdn at the
 # recipe's normalization (mix: SVN; cen, vdn: the actor-side remedy), and Mix without normalization,
-# with the actor remedy only, with a frozen mixer, and with AWR instead of BRAC; 2 x 64 networks,
-# batches of 8 x 10, 5,000 updates, 2 seeds.
+# with the actor remedy only, with a frozen mixer, with AWR instead of BRAC, and with the paper's
+# batch of 32 x 20; 2 x 64 networks, batches of 8 x 10 (else), 5,000 updates, 2 seeds.
 name: mix_longer
 fixed: {mode: offline, task: 6halfcheetah, dataset: medium, value_learning: td, extraction: brac, alpha: 1.0,
         hidden_dim: 64, hidden_layers: 2, batch_sequences: 8, sequence_length: 10, num_updates: 5000,
@@ -16,4 +16,5 @@ zip:
     - {decomposition: mix, normalization: actor}
     - {decomposition: mix, freeze_mixer: true}
     - {decomposition: mix, extraction: awr}
+    - {decomposition: mix, batch_sequences: 32, sequence_length: 20}
 seeds: 2
