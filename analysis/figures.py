@@ -12,6 +12,7 @@ from matplotlib.figure import Figure  # Figure, not pyplot: no global state, no 
 from matplotlib.patches import Rectangle
 
 from analysis.scores import COMBINATION, DECOMPOSITIONS, EXTRACTIONS, VALUE_LEARNING
+from recipe.config import EXECUTION_FIELDS, RunConfig
 
 BEST, RUNNER_UP, OTHER, MISSING_EDGE = "#BF5700", "#FFD7B8", "#CFCFC4", "#9A9A9A"
 DARK_BLUE, DARK_GREY = "#005F86", "#333F48"
@@ -196,11 +197,28 @@ VARIANT_COLOURS = {
 }  # in the order the legend lists them
 
 
-def _variant(df: pd.DataFrame) -> pd.Series:
+def _base_variant(df: pd.DataFrame) -> pd.Series:
+    """The VARIANT_COLOURS name of each run: decomposition, mix's normalization, frozen mixer."""
     names = {"none": "no normalization", "actor": "actor-side remedy", "svn": "SVN"}
     mix = df["decomposition"] == "mix"
     frozen = mix & df.get("freeze_mixer", pd.Series(False, index=df.index)).fillna(False).astype(bool)
     return df["decomposition"] + np.where(mix, " + " + df["normalization"].map(names), "") + np.where(frozen, ", frozen mixer", "")
+
+
+def _other_settings(df: pd.DataFrame) -> pd.Series:
+    """Suffixes like ", extraction=awr": each run's settings, beyond those its base name says, that
+    differ from the most common value among these runs (seeds aside), so unlike runs never share a line."""
+    named = {"seed", "decomposition", "normalization", "freeze_mixer", *EXECUTION_FIELDS}
+    suffix = pd.Series("", index=df.index)
+    for column in (c for c in RunConfig.model_fields if c in df and c not in named):
+        values = df[column].astype(str)
+        odd = values != values.mode().iloc[0]
+        suffix[odd] += f", {column}=" + values[odd]
+    return suffix
+
+
+def _variant(df: pd.DataFrame) -> pd.Series:
+    return _base_variant(df) + _other_settings(df)
 
 
 def _mean_band(ax, curves: pd.DataFrame, x: str, y: str, label: str, colour, style="-", band: bool = True) -> None:
@@ -222,14 +240,22 @@ SVN_PANELS = [
 def svn_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: str = "") -> Figure:
     """(c) The SVN analysis: Q_tot magnitude, TD loss, actor loss and gradient norm over training,
     mix without normalization, with the actor-side remedy and with SVN, beside VDN and dec."""
-    data = curves.merge(runs.assign(variant=_variant(runs))[["run_id", "variant"]], on="run_id")
-    present = [v for v in VARIANT_COLOURS if v in set(data["variant"])]
+    named = runs.assign(base=_base_variant(runs), other=_other_settings(runs))
+    named["variant"] = named["base"] + named["other"]
+    data = curves.merge(named[["run_id", "variant"]], on="run_id")
+    # Legend order: VARIANT_COLOURS', then the other settings; a variant with other settings keeps
+    # its base colour, dotted or dash-dotted (a frozen mixer is dashed).
+    lines = named.drop_duplicates("variant").assign(order=lambda d: d["base"].map(list(VARIANT_COLOURS).index))
+    lines = lines.sort_values(["order", "other"])
+    others = [o for o in dict.fromkeys(lines["other"]) if o]
     fig = Figure(figsize=(4.2 * len(SVN_PANELS), 3.6), layout="constrained")
     axes = fig.subplots(1, len(SVN_PANELS))
     for ax, (column, label, scale) in zip(axes, SVN_PANELS, strict=True):
-        for name in present:
-            style = "--" if name.endswith("frozen mixer") else "-"
-            _mean_band(ax, data[data["variant"] == name], "step", column, name, VARIANT_COLOURS[name], style)
+        for line in lines.itertuples():
+            style = "--" if line.base.endswith("frozen mixer") else "-"
+            if line.other:
+                style = (":", "-.")[others.index(line.other) % 2]
+            _mean_band(ax, data[data["variant"] == line.variant], "step", column, line.variant, VARIANT_COLOURS[line.base], style)
         diverged = data[data["run_id"].isin(runs.loc[runs["status"] == "diverged", "run_id"])]
         ends = diverged.sort_values("step").groupby("run_id").tail(1)
         ax.plot(ends["step"], ends[column], "x", color="black", markersize=6, label="diverged run ends" if len(ends) else None)

@@ -223,3 +223,32 @@ def test_offline_to_online_marks_the_switch_and_discrete_bars_span_seeds(tmp_pat
     best = table.sort_values("score", ascending=False).drop_duplicates(["task", "dataset", "decomposition"])
     assert np.allclose(best[["score", "score_min", "score_max"]].to_numpy(), [[0.55, 0.5, 0.6]] * 2)  # seeds 0, 1
     figures.discrete_figure(best)  # draws with min-max error bars
+
+
+def test_value_scale_variants_keep_unlike_runs_apart():
+    """Runs that differ in a setting the variant's name does not say (AWR instead of BRAC, a larger
+    batch) get a line of their own, not an average with the others."""
+    runs = pd.DataFrame(
+        {
+            "run_id": list("abcde"),
+            "decomposition": ["mix", "mix", "mix", "mix", "cen"],
+            "normalization": ["svn", "svn", "svn", "svn", "actor"],
+            "freeze_mixer": [False, False, False, False, None],
+            "extraction": ["brac", "brac", "awr", "brac", "brac"],
+            "batch_sequences": [8, 8, 8, 32, 8],
+            "seed": [0, 1, 0, 0, 0],
+            "status": "ok",
+        }
+    )
+    assert list(figures._variant(runs)) == [
+        "mix + SVN",
+        "mix + SVN",
+        "mix + SVN, extraction=awr",
+        "mix + SVN, batch_sequences=32",
+        "cen",
+    ]
+    diagnostics = dict.fromkeys(["q_tot_abs_max", "td_loss_raw", "actor_loss", "grad_norm"], 1.0)
+    curves = pd.DataFrame([{"run_id": r, "step": s, **diagnostics} for r in "abcde" for s in (1, 2)])
+    fig = figures.svn_figure(runs, curves)
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert labels == ["mix + SVN", "mix + SVN, batch_sequences=32", "mix + SVN, extraction=awr", "cen"]
