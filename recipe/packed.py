@@ -46,8 +46,8 @@ def pack_key(cfg: RunConfig) -> tuple:
 
 def auto_pack_size(cfg: RunConfig) -> int:
     """Runs per pack when a study asks for automatic packing, from `recipe bench` on this project's
-    2-core CPU: K = 16 packed 2 x 64 runs gave 1.3-1.5x the updates of 16 runs one after another, but
-    2 x 256 ones only 0.7x (K members' activations no longer fit the caches, and the elementwise
+    2-core CPU: K = 16 packed 2 x 64 runs gave 1.3-2.0x the updates of 16 runs one after another, but
+    2 x 256 ones only 0.7-0.9x (K members' activations no longer fit the caches, and the elementwise
     work does not get cheaper), so on a CPU only networks up to 64 wide pack. On a GPU, where a run
     alone leaves the device mostly idle, 16 (not yet measured: benchmarks/gpu_check.sh)."""
     if pack_key(cfg)[0] == "alone":
