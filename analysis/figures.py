@@ -6,6 +6,8 @@ Missing cells of a partial study are drawn as hatched "n/a" slots, never dropped
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure  # Figure, not pyplot: no global state, no window, files only (Agg)
@@ -209,6 +211,7 @@ def _other_settings(df: pd.DataFrame) -> pd.Series:
     """Suffixes like ", extraction=awr": each run's settings, beyond those its base name says, that
     differ from the most common value among these runs (seeds aside), so unlike runs never share a line."""
     named = {"seed", "decomposition", "normalization", "freeze_mixer", *EXECUTION_FIELDS}
+    named |= {"log_every", "eval_every", "eval_episodes"}  # what is measured, not what is trained
     suffix = pd.Series("", index=df.index)
     for column in (c for c in RunConfig.model_fields if c in df and c not in named):
         values = df[column].astype(str)
@@ -248,7 +251,7 @@ def svn_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: str = "") -> Fig
     lines = named.drop_duplicates("variant").assign(order=lambda d: d["base"].map(list(VARIANT_COLOURS).index))
     lines = lines.sort_values(["order", "other"])
     others = [o for o in dict.fromkeys(lines["other"]) if o]
-    fig = Figure(figsize=(4.2 * len(SVN_PANELS), 3.6), layout="constrained")
+    fig = Figure(figsize=(4.2 * len(SVN_PANELS), 3.6 + 0.18 * math.ceil(len(lines) / 4)), layout="constrained")
     axes = fig.subplots(1, len(SVN_PANELS))
     for ax, (column, label, scale) in zip(axes, SVN_PANELS, strict=True):
         for line in lines.itertuples():
@@ -262,7 +265,8 @@ def svn_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: str = "") -> Fig
         ax.set_yscale(scale)
         ax.set_xlabel("gradient step")
         ax.set_title(label)
-    axes[0].legend(fontsize=7)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4), fontsize=7, frameon=False)
     fig.suptitle(title or "Value-scale diagnostics: mean over seeds, band = min-max")
     return fig
 

@@ -250,5 +250,5 @@ def test_value_scale_variants_keep_unlike_runs_apart():
     diagnostics = dict.fromkeys(["q_tot_abs_max", "td_loss_raw", "actor_loss", "grad_norm"], 1.0)
     curves = pd.DataFrame([{"run_id": r, "step": s, **diagnostics} for r in "abcde" for s in (1, 2)])
     fig = figures.svn_figure(runs, curves)
-    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert labels == ["mix + SVN", "mix + SVN, batch_sequences=32", "mix + SVN, extraction=awr", "cen"]
