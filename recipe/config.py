@@ -114,8 +114,8 @@ class RunConfig(BaseModel):
     numbers). Slower than fp32 on a CPU without bf16 units (this project's: 3.5x)."""
     compile: bool = False
     """torch.compile the loss computation (forward and backward); falls back to eager if compiling fails.
-    On this project's 2-core CPU: 1.3x a paper-size eager update, 2.4x a 2 x 64 one, after 11-19 s
-    of compilation (about a second for later runs in the same process): it pays for long runs."""
+    On this project's 2-core CPU: 1.2-1.3x a paper-size eager update, 1.7-2.4x a 2 x 64 one, after
+    3-19 s of compilation (less with a warm compile cache): it pays for long runs."""
     cuda_graphs: bool = False
     """On a CUDA device, capture the whole update (losses, backward, Adam, Polyak) as one CUDA graph
     and replay it; ignored on the CPU."""
