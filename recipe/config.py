@@ -31,6 +31,19 @@ DEFAULT_NORMALIZATION: dict[str, str] = {"mix": "svn", "cen": "actor", "vdn": "a
 # Fields that say how a run is executed, not what it computes: left out of run_id.
 EXECUTION_FIELDS = frozenset({"device", "checkpoint_dir", "policy_every", "policy_dir", "compile", "cuda_graphs"})
 ONLINE_FIELDS = ("env_steps_per_update", "learning_starts", "exploration_noise", "buffer_capacity")
+# The fields run_id always hashes (every field as of 2026-12-14). A field added since enters the
+# hash only when set away from its default, so adding an option keeps every run_id, and every
+# results store, valid; a run that uses the new option gets a new id. Never edit this set.
+RUN_ID_FIELDS = frozenset(
+    {
+        "alpha", "awr_max_weight", "batch_sequences", "buffer_capacity", "checkpoint_dir", "checkpoint_every", "compile",
+        "critic_heads", "critic_layernorm", "cuda_graphs", "dataset", "decomposition", "device", "discount",
+        "divergence_bound", "env_steps_per_update", "eval_episodes", "eval_every", "expectile", "exploration_noise",
+        "extraction", "freeze_mixer", "hidden_dim", "hidden_layers", "hypernet_hidden_dim", "learning_starts",
+        "log_every", "lr", "mixer_embed_dim", "mode", "normalization", "num_updates", "online_updates", "policy_dir",
+        "policy_every", "polyak", "precision", "seed", "sequence_length", "task", "value_learning",
+    }
+)  # fmt: skip
 
 
 class RunConfig(BaseModel):
@@ -195,6 +208,9 @@ class RunConfig(BaseModel):
             values.pop("dataset")
         for key in EXECUTION_FIELDS:
             values.pop(key)
+        for key in [k for k in values if k not in RUN_ID_FIELDS]:  # newer options, at their default
+            if values[key] == type(self).model_fields[key].default:
+                values.pop(key)
         return values
 
     def run_id(self) -> str:

@@ -70,3 +70,18 @@ def test_run_id_ignores_mixer_and_awr_sizes_where_they_do_not_apply():
     assert RunConfig(decomposition="mix", mixer_embed_dim=8).run_id() != RunConfig(decomposition="mix").run_id()
     assert RunConfig(extraction="brac", awr_max_weight=5).run_id() == RunConfig(extraction="brac").run_id()
     assert RunConfig(extraction="awr", awr_max_weight=5).run_id() != RunConfig(extraction="awr").run_id()
+
+
+def test_an_option_added_later_keeps_every_run_id_until_it_is_used():
+    from pydantic import create_model
+
+    later = create_model("LaterRunConfig", __base__=RunConfig, new_option=(int, 0))
+    for base in (RunConfig(), RunConfig(task="2ant", dataset="medium", decomposition="mix")):
+        assert later(**base.model_dump()).run_id() == base.run_id()
+        assert later(**base.model_dump(), new_option=1).run_id() != base.run_id()
+
+
+def test_run_ids_are_pinned():
+    # Every results store keys its runs by these ids: a change here orphans every stored run.
+    assert RunConfig().run_id() == "699f31c6a29a26ca"
+    assert RunConfig(task="2ant", dataset="medium").run_id() == "ddbca2b0c383166a"

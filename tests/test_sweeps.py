@@ -85,3 +85,21 @@ def test_sweep_plan_command_json_and_exit_status(tmp_path):
         [*_recipe(), "sweep", "plan", str(_write(tmp_path, "name: t\ngrid: {alpah: [1]}\n"))], capture_output=True, text=True, timeout=120
     )
     assert bad.returncode == 2 and "grid.alpah" in bad.stderr and "did you mean 'alpha'" in bad.stderr
+
+
+@pytest.mark.parametrize(
+    "store, spec",
+    [
+        ("quick", "sweeps/quick.yaml"),
+        ("didactic", "sweeps/didactic.yaml"),
+        *[(s, f"sweeps/small/{s}.yaml") for s in ("svn_ablation", "svn_long", "design_space", "mix_longer")],
+        *[(s, f"sweeps/small/{s}.yaml") for s in ("offline_to_online", "discrete")],
+    ],
+)
+def test_committed_stores_hold_every_run_of_their_spec(store, spec):
+    """The committed results are still the runs their specs name (a change to run_id would orphan them)."""
+    import pyarrow.dataset as ds
+
+    root = Path(__file__).resolve().parents[1]
+    stored = set(ds.dataset(root / "results" / store / "runs", format="parquet").to_table(columns=["run_id"])["run_id"].to_pylist())
+    assert {cfg.run_id() for cfg in expand(load_spec(root / spec))} <= stored
