@@ -387,8 +387,9 @@ def _jsonable(value: Any) -> Any:
 def cli(args: argparse.Namespace) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
-    if os.getloadavg()[0] > 0.5:  # today a busy minute before the run cut its CPU figures by 30%
-        _log(f"note: load average {os.getloadavg()[0]:.2f} before the run; CPU figures from a busy machine read low")
+    load = os.getloadavg()[0]
+    if load > 0.5:  # today a busy minute before the run cut its CPU figures by 30%
+        _log(f"note: load average {load:.2f} before the run; CPU figures from a busy machine read low")
     out = run(args.quick, args.device, k=args.pack)
     summary = {k: v for k, v in out.items() if k not in ("results", "sampling")}
     if args.json:

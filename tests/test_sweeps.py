@@ -98,8 +98,8 @@ def test_sweep_plan_command_json_and_exit_status(tmp_path):
 )
 def test_committed_stores_hold_every_run_of_their_spec(store, spec):
     """The committed results are still the runs their specs name (a change to run_id would orphan them)."""
-    import pyarrow.dataset as ds
+    from analysis import load
 
     root = Path(__file__).resolve().parents[1]
-    stored = set(ds.dataset(root / "results" / store / "runs", format="parquet").to_table(columns=["run_id"])["run_id"].to_pylist())
+    stored = set(load(root / "results" / store).runs["run_id"])
     assert {cfg.run_id() for cfg in expand(load_spec(root / spec))} <= stored
