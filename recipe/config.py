@@ -56,6 +56,9 @@ class RunConfig(BaseModel):
     """Dataset of the task; empty = the task's default dataset."""
     seed: int = Field(0, ge=0)
     """Seed of network initialisation, batch sampling, exploration and evaluation."""
+    layout: str = "auto"
+    """Environment layout: auto (the one the dataset was recorded in: `recipe env info TASK` lists
+    a task's layouts), or a layout's name, e.g. omiga for the paper's MA-MuJoCo data."""
     mode: Mode = "offline"
     """offline (dataset only); online (environment interaction into a replay buffer);
     offline_to_online (num_updates offline, then online_updates on purely online rollouts)."""
@@ -183,6 +186,8 @@ class RunConfig(BaseModel):
             raise ValueError(
                 f"dataset: '{merged['dataset']}' is not a dataset of task '{task.name}'{hint}; allowed: {', '.join(task.datasets)}"
             )
+        if merged.get("layout", "auto") != "auto":
+            task.in_layout(str(merged["layout"]))  # refuses an unknown layout, naming the task's
         decomposition = merged.get("decomposition", cls.model_fields["decomposition"].default)
         if "normalization" not in merged and decomposition in DEFAULT_NORMALIZATION:
             merged["normalization"] = DEFAULT_NORMALIZATION[decomposition]

@@ -13,7 +13,7 @@ from recipe.scores import normalized_score
 
 
 @torch.no_grad()
-def evaluate(env: MultiAgentEnv, actor: Actor, episodes: int, seed: int, device: torch.device, task: str = "") -> dict[str, float]:
+def evaluate(env: MultiAgentEnv, actor: Actor, episodes: int, seed: int, device: torch.device, task: str | None = None) -> dict[str, float]:
     returns = []
     for episode in range(episodes):
         ts = env.reset(seed=seed + episode)
@@ -34,7 +34,7 @@ def evaluate(env: MultiAgentEnv, actor: Actor, episodes: int, seed: int, device:
         "eval_return_min": float(r.min()),
         "eval_return_max": float(r.max()),
     }
-    score = normalized_score(task, out["eval_return_mean"])
+    score = normalized_score(task, out["eval_return_mean"]) if task else None
     if score is not None:
         out["eval_normalized_mean"] = score
     return out

@@ -28,8 +28,7 @@ from recipe.config import EXECUTION_FIELDS, RunConfig
 from recipe.data.offline import OfflineData
 from recipe.nets import polyak_update
 from recipe.provenance import provenance
-from recipe.tasks import get_task
-from recipe.train import RunResult, _diverged, check_dataset_matches, evaluate_run, train
+from recipe.train import RunResult, _diverged, evaluate_run, open_run, score_key, train
 
 # What may differ between the members of one pack: per-member tensors (alpha, expectile) or state.
 MEMBER_FIELDS = ("seed", "alpha", "expectile")
@@ -184,10 +183,8 @@ def train_packed(configs: list[RunConfig], progress: bool = False, *, data: Offl
     started = time.perf_counter()
     cfg0 = configs[0]
     device = resolve_device(cfg0.device)
-    task = get_task(cfg0.task)
-    if data is None:
-        data = task.dataset(cfg0.dataset)
-    check_dataset_matches(data, task)
+    task, data = open_run(cfg0, data)
+    reference = score_key(task, data)
     data = data.to(device)
     members = []
     for cfg in configs:
@@ -198,7 +195,7 @@ def train_packed(configs: list[RunConfig], progress: bool = False, *, data: Offl
     env = task.make_env()  # evaluations reset it by seed, so members can share it
     bar = tqdm(total=cfg0.num_updates, disable=not progress, leave=False, unit="upd", desc=f"{cfg0.task} pack of {len(configs)}")
     try:
-        _loop(packed, members, data, env, bar)
+        _loop(packed, members, data, env, reference, bar)
     except Exception as exc:  # a crash fails the members still training; finished ones keep their status
         for m in members:
             if m.status == "ok":
@@ -211,7 +208,7 @@ def train_packed(configs: list[RunConfig], progress: bool = False, *, data: Offl
     return [RunResult(m.cfg, m.status, m.rows, prov, m.error, agent=m.agent, wall_seconds=seconds, pack_size=len(configs)) for m in members]
 
 
-def _loop(packed: PackedAgent, members: list[_Member], data: OfflineData, env, bar: tqdm) -> None:
+def _loop(packed: PackedAgent, members: list[_Member], data: OfflineData, env, reference: str | None, bar: tqdm) -> None:
     cfg = members[0].cfg
     active = list(members)  # members[i] of the pack is packed.agents[i]
     window_start, window_steps = time.perf_counter(), 0
@@ -239,7 +236,7 @@ def _loop(packed: PackedAgent, members: list[_Member], data: OfflineData, env, b
             else:
                 going.append(i)
                 if do_eval:
-                    row.update(evaluate_run(env, m.agent.actor, m.cfg, data, data.obs.device))
+                    row.update(evaluate_run(env, m.agent.actor, m.cfg, reference, data.obs.device))
             m.rows.append(row)
         if len(going) < len(active):
             if not going:

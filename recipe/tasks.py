@@ -9,6 +9,7 @@ Names: two_step_game; the paper's MA-MuJoCo tasks 2ant, 3hopper, 6halfcheetah an
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import functools
 from collections.abc import Callable
@@ -16,18 +17,42 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from recipe.data.offline import OfflineData
-from recipe.data.store import is_dataset, load_dataset
-from recipe.data.vault import in_vault, read_vault
+from recipe.data.store import is_dataset, load_dataset, load_meta
+from recipe.data.vault import TimeLimitEnds, in_vault, read_vault, vault_header
 from recipe.envs.base import EnvSpec, MultiAgentEnv
+
+AUTO = "auto"
+
+
+@dataclass(frozen=True)
+class Layout:
+    """One way a task's environment is presented (observations, state, actions, reward, ends), as
+    one family of datasets recorded it. A run trains and is evaluated in its dataset's layout."""
+
+    name: str
+    make_env: Callable[[], MultiAgentEnv]
+    about: str
+    families: tuple[str, ...] = ()  # OG-MARL `<source>/<env>` recorded in it: published names and cache paths
+    reference: str | None = None  # recipe.scores key its returns are scored against (None: not scored)
+    time_limit: TimeLimitEnds | None = None  # its recorded data stores time-limit ends as terminals
 
 
 @dataclass(frozen=True)
 class Task:
     name: str
-    make_env: Callable[[], MultiAgentEnv]
+    layouts: tuple[Layout, ...]  # the first is the default, and the one built tiers are recorded in
     load_dataset: Callable[[str], OfflineData] | None = None
     datasets: tuple[str, ...] = ()
     defaults: dict = field(default_factory=dict)
+    layout: str = ""  # the layout this Task object presents ("" = the first)
+
+    @property
+    def current(self) -> Layout:
+        return next((lay for lay in self.layouts if lay.name == self.layout), self.layouts[0])
+
+    @property
+    def make_env(self) -> Callable[[], MultiAgentEnv]:
+        return self.current.make_env
 
     @property
     def default_dataset(self) -> str:
@@ -41,6 +66,33 @@ class Task:
         finally:
             env.close()
 
+    def in_layout(self, name: str) -> Task:
+        return get_task(self.name, layout=name)
+
+    def layout_of(self, dataset: str, data: OfflineData | None = None) -> str:
+        """The layout a dataset was recorded in: what its metadata says (our writers record it), else
+        its OG-MARL family (a published name, or a cache path .../<source>/<env>/<scenario>.vlt), else
+        the one layout whose sizes match its own; built tiers and anything else: the default."""
+        names = {lay.name for lay in self.layouts}
+        if len(names) == 1 or _quality(self.name, dataset) in self.datasets:
+            return self.layouts[0].name
+        header = _header(self.name, dataset) if data is None else {**data.metadata, **_sizes_of(data)}
+        if header.get("layout") in names:
+            return header["layout"]
+        family = header.get("family")
+        for lay in self.layouts:
+            if family and family in lay.families:
+                return lay.name
+        if "obs_dim" in header:
+            fits = [lay.name for lay in self.layouts if _fits(self.in_layout(lay.name).spec, header)]
+            if len(fits) == 1:
+                return fits[0]
+        return self.layouts[0].name
+
+    def resolve(self, layout: str = AUTO, dataset: str = "", data: OfflineData | None = None) -> Task:
+        """This task in the layout a run uses: `layout` by name, or (auto) its dataset's."""
+        return self.in_layout(self.layout_of(dataset, data) if layout == AUTO else layout)
+
     def accepts_dataset(self, name: str) -> bool:
         """A quality of this task, `<task>/<quality>`, a published OG-MARL name
         (`omiga/mamujoco/2ant/Expert`, resolved in the cache: plans need no data present), or a
@@ -48,23 +100,105 @@ class Task:
         return _quality(self.name, name) in self.datasets or _published(name) is not None or is_dataset(name) or in_vault(name)
 
     def dataset(self, name: str) -> OfflineData:
+        """The dataset, read under this layout's rules (time-limit ends), checked against its sizes."""
         quality = _quality(self.name, name)
         if quality in self.datasets and self.load_dataset is not None:
-            return self.load_dataset(quality)
-        published = _published(name)
-        if published is not None:
-            download_name, folder = published
-            if not folder.is_dir():
-                raise FileNotFoundError(f"dataset: {folder} is not in the cache; run `recipe data download {download_name}`")
-            name = str(folder)
-        if is_dataset(name):
-            steps, meta = load_dataset(name)
-        elif in_vault(name):
-            steps, meta = read_vault(name)
+            if self.current is not self.layouts[0]:
+                raise ValueError(
+                    f"dataset: the built tier '{quality}' of task '{self.name}' is recorded in layout '{self.layouts[0].name}', "
+                    f"not '{self.current.name}'; drop layout= or give a dataset recorded in '{self.current.name}'"
+                )
+            data = self.load_dataset(quality)
         else:
-            allowed = ", ".join(self.datasets) or "none yet"
-            raise ValueError(f"dataset: task '{self.name}' has no dataset '{name}'; allowed: {allowed}, a published name or a dataset path")
-        return OfflineData.from_steps(steps, meta)
+            data = OfflineData.from_steps(*_read(self.name, name, self.current.time_limit))
+        self.check(data)
+        return data
+
+    def check(self, data: OfflineData) -> None:
+        """A dataset from another environment configuration would train and evaluate nonsense."""
+        sizes = _sizes_of(data)
+        wrong = [f"{k} {sizes[k]} (dataset) vs {e} (environment)" for k, e in _spec_sizes(self.spec).items() if sizes[k] != e]
+        if wrong:
+            others = [
+                f"{lay.name} ({', '.join(f'{k} {v}' for k, v in _spec_sizes(self.in_layout(lay.name).spec).items())})"
+                for lay in self.layouts
+                if lay is not self.current
+            ]
+            hint = f"; its other layouts: {'; '.join(others)} (pick one with layout=NAME)" if others else ""
+            source = " ".join(str(data.metadata.get(k, "")) for k in ("source", "quality")).strip()
+            raise ValueError(
+                f"dataset {source or '(given)'} does not match task '{self.name}' in layout '{self.current.name}': {'; '.join(wrong)}{hint}"
+            )
+
+
+def _spec_sizes(spec: EnvSpec) -> dict[str, int]:
+    return {"agents": spec.n_agents, "obs_dim": spec.obs_dim, "state_dim": spec.state_dim, "action_dim": spec.action_dim}
+
+
+def _sizes_of(data: OfflineData) -> dict[str, int]:
+    return {
+        "agents": data.obs.shape[1],
+        "obs_dim": data.obs.shape[2],
+        "state_dim": data.state.shape[1],
+        "action_dim": data.actions.shape[2],
+    }
+
+
+def _fits(spec: EnvSpec, header: dict) -> bool:
+    return all(header.get(k) == v for k, v in _spec_sizes(spec).items())
+
+
+def _folder(task: str, name: str) -> Path:
+    """A published name's cache folder (it must be there), or the path itself."""
+    published = _published(name)
+    if published is None:
+        return Path(name)
+    download_name, folder = published
+    if not folder.is_dir():
+        raise FileNotFoundError(f"dataset: {folder} is not in the cache; run `recipe data download {download_name}`")
+    return folder
+
+
+def _family(path: Path) -> str | None:
+    """`<source>/<env>` of a vault quality folder at `.../<source>/<env>/<scenario>.vlt/<quality>`."""
+    parts = path.absolute().parts
+    return "/".join(parts[-4:-2]) if len(parts) >= 4 and parts[-2].endswith(".vlt") else None
+
+
+def _header(task: str, name: str) -> dict:
+    """Sizes, recorded layout and family of a dataset, reading no arrays (empty if it is not there)."""
+    published = _published(name)
+    if published is not None:
+        from recipe.data.download import DATASETS
+
+        ds = DATASETS[published[0]]
+        header = {"family": f"{ds.source}/{ds.env}"}
+        if published[1].is_dir():
+            header.update(vault_header(published[1]))
+        return header
+    path = Path(name)
+    if is_dataset(path):
+        meta = load_meta(path)
+        shapes = meta["shapes"]
+        sizes = {
+            "agents": shapes["obs"][1],
+            "obs_dim": shapes["obs"][2],
+            "state_dim": shapes["state"][1],
+            "action_dim": shapes["actions"][2],
+        }
+        return {**sizes, **{k: meta[k] for k in ("layout",) if k in meta}}
+    if in_vault(path) and path.is_dir():
+        return {"family": _family(path), **vault_header(path)}
+    return {}
+
+
+def _read(task: str, name: str, time_limit: TimeLimitEnds | None) -> tuple[dict, dict]:
+    folder = _folder(task, name)
+    if is_dataset(folder):
+        return load_dataset(folder)
+    if in_vault(folder):
+        return read_vault(folder, time_limit=time_limit)
+    raise ValueError(f"dataset: task '{task}' has no dataset '{name}'; give a built tier, a published name or a dataset path")
 
 
 def _published(name: str) -> tuple[str, Path] | None:
@@ -101,10 +235,10 @@ def _built(name: str, make_env: Callable[[], MultiAgentEnv]) -> Callable[[str], 
     return load
 
 
-def _env_task(name: str, make_env: Callable[[], MultiAgentEnv]) -> Task:
+def _env_task(name: str, *layouts: Layout) -> Task:
     from recipe.data.build import qualities
 
-    return Task(name=name, make_env=make_env, load_dataset=_built(name, make_env), datasets=qualities(name))
+    return Task(name=name, layouts=layouts, load_dataset=_built(name, layouts[0].make_env), datasets=qualities(name))
 
 
 def _two_step_game(name: str) -> Task:
@@ -115,7 +249,7 @@ def _two_step_game(name: str) -> Task:
 
     return Task(
         name=name,
-        make_env=two_step.TwoStepGame,
+        layouts=(Layout("matrix", two_step.TwoStepGame, "the paper's two-step matrix game"),),
         load_dataset=load,
         datasets=("uniform",),
         # One run takes about five seconds on 2 CPU cores. The whole dataset is 32 transitions, so a
@@ -139,6 +273,9 @@ def _two_step_game(name: str) -> Task:
     )
 
 
+MAMUJOCO_V1 = "gymnasium-robotics mamujoco_v1, v5 bodies, agent_obsk 1: each agent sees its own joints and their neighbours'"
+
+
 def _mamujoco(name: str) -> Task:
     from recipe.envs.mamujoco import PAPER_TASKS, MaMuJoCo
 
@@ -149,19 +286,50 @@ def _mamujoco(name: str) -> Task:
         if len(parts) != 3 or not all(parts[1:]):
             raise ValueError(f"task: '{name}' should look like mamujoco:<Scenario>:<agent_conf>, e.g. mamujoco:Walker2d:2x3")
         scenario, agent_conf = parts[1], parts[2]
-    return _env_task(name, functools.partial(MaMuJoCo, scenario, agent_conf))
+    layouts = [Layout("mamujoco_v1", functools.partial(MaMuJoCo, scenario, agent_conf), MAMUJOCO_V1)]
+    if name in PAPER_TASKS:
+        from recipe.envs.omiga import EPISODE_LIMIT, OmigaMuJoCo
+
+        omiga = Layout(
+            "omiga",
+            functools.partial(OmigaMuJoCo, name),
+            "OMIGA's recording (the paper's data), on gymnasium v4 bodies: every agent sees the whole body's observation "
+            "and its one-hot id, standardised; shared reward; time-limit ends stored as terminals",
+            families=("omiga/mamujoco",),
+            reference=name,
+            time_limit=TimeLimitEnds(EPISODE_LIMIT, final_observation_rows=True),
+        )
+        layouts.append(omiga)
+    return _env_task(name, *layouts)
 
 
 def _simple_spread(name: str) -> Task:
     from recipe.envs.mpe import SimpleSpread
 
-    return _env_task(name, functools.partial(SimpleSpread, continuous=name == "simple_spread"))
+    continuous = name == "simple_spread"
+    mpe2 = Layout(
+        "mpe2", functools.partial(SimpleSpread, continuous=continuous), "mpe2 simple_spread_v3, local_ratio 0.5 (negative distance reward)"
+    )
+    if not continuous:
+        return _env_task(name, mpe2)
+    from recipe.envs.omar import OmarSpread
+
+    omar = Layout(
+        "omar",
+        OmarSpread,
+        "OMAR's recording (the paper's MPE data) on mpe2's world: 2-D force actions, OMAR's positive "
+        "inverse-distance reward; time-limit ends stored as terminals",
+        families=("omar/mpe",),
+        reference=name,
+        time_limit=TimeLimitEnds(25, final_observation_rows=False),
+    )
+    return _env_task(name, mpe2, omar)
 
 
 def _smax(name: str) -> Task:
     from recipe.envs.smax import SMAX
 
-    return _env_task(name, functools.partial(SMAX, name))
+    return _env_task(name, Layout("smax", functools.partial(SMAX, name), "jaxmarl SMAX, SMAC-style unit lists with legal-action masks"))
 
 
 _FACTORIES: dict[str, Callable[[str], Task]] = {
@@ -171,19 +339,28 @@ _FACTORIES: dict[str, Callable[[str], Task]] = {
     "simple_spread_discrete": _simple_spread,
     **{n: _smax for n in ("3m", "2s3z", "terran_5_vs_5", "zerg_5_vs_5")},
 }
-_CACHE: dict[str, Task] = {}
+_CACHE: dict[tuple[str, str], Task] = {}
 
 
 def task_names() -> list[str]:
     return sorted(_FACTORIES) + ["mamujoco:<Scenario>:<agent_conf>"]
 
 
-def get_task(name: str) -> Task:
+def get_task(name: str, layout: str = "") -> Task:
+    """The task `name`, in its default layout or the one named."""
     factory = _mamujoco if str(name).startswith("mamujoco:") else _FACTORIES.get(name)
     if factory is None:
         close = difflib.get_close_matches(str(name), _FACTORIES, n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
         raise ValueError(f"task: unknown task '{name}'{hint}; allowed: {', '.join(task_names())}")
-    if name not in _CACHE:
-        _CACHE[name] = factory(name)
-    return _CACHE[name]
+    if (name, "") not in _CACHE:
+        _CACHE[name, ""] = factory(name)
+    base = _CACHE[name, ""]
+    if layout and layout != base.layouts[0].name:
+        if (name, layout) not in _CACHE:
+            names = [lay.name for lay in base.layouts]
+            if layout not in names:
+                raise ValueError(f"layout: task '{name}' has no layout '{layout}'; it has: {AUTO}, {', '.join(names)}")
+            _CACHE[name, layout] = dataclasses.replace(base, layout=layout)
+        return _CACHE[name, layout]
+    return base

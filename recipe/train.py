@@ -86,23 +86,6 @@ def phases(cfg: RunConfig) -> list[tuple[str, int]]:
     raise ValueError(f"mode: '{cfg.mode}'")
 
 
-def check_dataset_matches(data: OfflineData, task: Task) -> None:
-    """A dataset from another environment configuration would train and evaluate nonsense."""
-    spec = task.spec
-    sizes = {
-        "agents": (data.obs.shape[1], spec.n_agents),
-        "obs_dim": (data.obs.shape[2], spec.obs_dim),
-        "state_dim": (data.state.shape[1], spec.state_dim),
-        "action_dim": (data.actions.shape[2], spec.action_dim),
-    }
-    wrong = [f"{k} {d} (dataset) vs {e} (environment)" for k, (d, e) in sizes.items() if d != e]
-    if wrong:
-        raise ValueError(
-            f"dataset {data.metadata.get('source', '')} {data.metadata.get('quality', '')} does not match task "
-            f"'{task.name}': {'; '.join(wrong)}"
-        )
-
-
 def _diverged(row: dict[str, Any], bound: float) -> bool:
     values = (row.get("loss", 0.0), row.get("grad_norm", 0.0), row.get("q_tot_abs_max", 0.0))
     return not all(math.isfinite(v) for v in values) or row.get("q_tot_abs_max", 0.0) > bound
@@ -186,12 +169,8 @@ def train(cfg: RunConfig, *, data: OfflineData | None = None, progress: bool = F
     at the first checkpoint written at or after that update, as a preempted job would."""
     started = time.perf_counter()
     device = resolve_device(cfg.device)
-    task = get_task(cfg.task)
     plan = phases(cfg)
-    if data is None and plan[0][0] == "offline":
-        data = task.dataset(cfg.dataset)
-    if data is not None:
-        check_dataset_matches(data, task)
+    task, data = open_run(cfg, data)
     run = _Run(cfg, task, data.to(device) if data is not None else None, device)
     ckpt = checkpoint_path(cfg)
     resumed_phase = run.restore(torch.load(ckpt, weights_only=True, map_location=device)) if ckpt and ckpt.exists() else None
@@ -232,11 +211,27 @@ def train(cfg: RunConfig, *, data: OfflineData | None = None, progress: bool = F
     )
 
 
-def evaluate_run(env, actor, cfg: RunConfig, data: OfflineData | None, device: torch.device) -> dict[str, float]:
+def open_run(cfg: RunConfig, data: OfflineData | None = None) -> tuple[Task, OfflineData | None]:
+    """The run's task in the layout its dataset was recorded in (or the one it names), and its
+    dataset (read under that layout's rules; none for an online run), checked to match."""
+    offline = phases(cfg)[0][0] == "offline"
+    task = get_task(cfg.task).resolve(cfg.layout, cfg.dataset if offline else "", data)
+    if data is None and offline:
+        data = task.dataset(cfg.dataset)
+    elif data is not None:
+        task.check(data)
+    return task, data
+
+
+def score_key(task: Task, data: OfflineData | None) -> str | None:
+    """Built tiers score against their own reference; other data against its layout's (None: unscored)."""
+    return (data.metadata.get("reference_key") if data is not None else None) or task.current.reference
+
+
+def evaluate_run(env, actor, cfg: RunConfig, reference: str | None, device: torch.device) -> dict[str, float]:
     """One evaluation of a run, with its wall time (`eval_seconds`; the summary adds them up)."""
     started = time.perf_counter()
-    score_key = data.metadata.get("reference_key", cfg.task) if data is not None else cfg.task
-    out = evaluate(env, actor, cfg.eval_episodes, seed=cfg.seed * 100_003, device=device, task=score_key)
+    out = evaluate(env, actor, cfg.eval_episodes, seed=cfg.seed * 100_003, device=device, task=reference)
     return {**out, "eval_seconds": time.perf_counter() - started}
 
 
@@ -281,7 +276,7 @@ def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> st
                 run.rows.append(row)
                 return "diverged"
             if do_eval:
-                row.update(evaluate_run(run.eval_env, agent.actor, cfg, run.data, run.device))
+                row.update(evaluate_run(run.eval_env, agent.actor, cfg, score_key(run.task, run.data), run.device))
             run.rows.append(row)
             bar.update(window_steps)
             bar.set_postfix(

@@ -40,15 +40,21 @@ TINY = dict(
 )
 
 
-@pytest.mark.parametrize("task", ["3hopper", "simple_spread", "simple_spread_discrete", "mamujoco:Walker2d:2x3"])
-def test_online_runs_on_real_environments_with_evaluation(task, tmp_path, monkeypatch):
+@pytest.mark.parametrize(
+    "task, layout",
+    [("3hopper", "auto"), ("3hopper", "omiga"), ("simple_spread", "auto"), ("simple_spread", "omar"), ("simple_spread_discrete", "auto")]
+    + [("mamujoco:Walker2d:2x3", "auto")],
+)
+def test_online_runs_on_real_environments_with_evaluation(task, layout, tmp_path, monkeypatch):
+    """Only the paper's layouts score against the paper's references: gymnasium-robotics' v5
+    bodies and mpe2's negative reward are other environments, so their returns stay unscored."""
     monkeypatch.chdir(tmp_path)  # MuJoCo may write MUJOCO_LOG.TXT into the working directory
-    result = train(RunConfig(task=task, mode="online", decomposition="mix", **TINY))
+    result = train(RunConfig(task=task, layout=layout, mode="online", decomposition="mix", **TINY))
     assert result.status == "ok", result.error
     summary = result.summary()
     for key in ("eval_return_mean", "eval_return_std", "eval_return_min", "eval_return_max"):
         assert summary[key] is not None
-    if task in ("3hopper", "simple_spread"):
+    if layout in ("omiga", "omar"):
         assert summary["eval_normalized_mean"] == pytest.approx(normalized_score(task, summary["eval_return_mean"]))
     else:
         assert "eval_normalized_mean" not in summary

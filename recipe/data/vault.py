@@ -24,13 +24,31 @@ shape [1] in the same store. See /work/shared/notes/ogmarl-datasets.md.
 
 Episode statistics (return = mean over agents of their summed rewards; length in steps) are over
 the episodes the Vault itself ended; the pieces cut by a row end are counted separately.
+
+Time-limit ends stored as terminals (OMIGA's data; `TimeLimitEnds`, given by the layout the
+dataset was recorded in, recipe/tasks.py) are read as truncations, so they bootstrap. The rule
+applies only where the Vault's truncations are all zero (a Vault that records truncations is
+trusted). Such data may end every episode with one extra final-observation row, the row that
+carries the terminal flag (OMIGA's own loader never starts a transition on a done row):
+- with final-observation rows, an episode flagged after L + 1 rows (L = the episode limit) ran
+  into the time limit. The extra row is dropped from every episode, and the step before it ends
+  the episode: truncated after L steps, terminated before. A truncated step has no stored next
+  observation, so the last of a time-limit episode's L steps is never sampled (1 in L);
+- without them, an episode flagged after exactly L rows ends truncated, shorter ones terminated.
+Which of the two the data holds is read off the episode lengths: the longest flagged episode
+has L + 1 rows, or L. Where no episode reaches the limit, `TimeLimitEnds.final_observation_rows`
+says; episodes longer than L + 1 rows leave the flags as they are. `metadata["time_limit_rule"]`
+says what was decided and how.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
+import tempfile
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +59,7 @@ INDEX_ARRAY = "vault_index"
 REQUIRED = ("observations", "actions", "rewards", "terminals")
 OPTIONAL = ("truncations", "infos.state", "infos.legals", "infos.mask")
 
-__all__ = ["read_vault", "list_qualities", "vault_info", "episode_stats"]
+__all__ = ["TimeLimitEnds", "read_vault", "write_vault", "list_qualities", "vault_header", "vault_info", "episode_stats"]
 
 
 def _tensorstore():
@@ -199,7 +217,15 @@ class _Vault:
 # --- episodes ---------------------------------------------------------------------------------
 
 
-def _flags(leaves: dict[str, np.ndarray], rows: int, length: int) -> dict[str, Any]:
+@dataclass(frozen=True)
+class TimeLimitEnds:
+    """A dataset family that stores time-limit ends as terminals (see the module docstring)."""
+
+    episode_limit: int
+    final_observation_rows: bool = True  # assumed where no episode reaches the limit
+
+
+def _flags(leaves: dict[str, np.ndarray], rows: int, length: int, time_limit: TimeLimitEnds | None = None) -> dict[str, Any]:
     """terminated/truncated [B*T'] after padding removal, which steps were kept, and counts."""
 
     def per_agent(key: str) -> np.ndarray:
@@ -221,13 +247,54 @@ def _flags(leaves: dict[str, np.ndarray], rows: int, length: int) -> dict[str, A
     row_end[np.flatnonzero(has_steps), last[has_steps]] = True
     cut = row_end & ~(terminated | truncated)
     keep = valid.reshape(-1)
-    return {
+    flags = {
         "terminated": terminated.reshape(-1)[keep],
         "truncated": (truncated | cut).reshape(-1)[keep],
         "cut": cut.reshape(-1)[keep],
         "keep": keep,
         "mixed_end_steps": mixed,
         "padding_steps_dropped": int((~keep).sum()),
+    }
+    if time_limit is not None:
+        flags["time_limit_rule"] = (
+            _time_limit_ends(flags, time_limit) if not trunc.any() else {"applied": False, "why": "the Vault records truncations"}
+        )
+    return flags
+
+
+def _time_limit_ends(flags: dict[str, Any], rule: TimeLimitEnds) -> dict[str, Any]:
+    """Read terminal-flagged time-limit ends as truncations, in place (module docstring)."""
+    term, trunc, cut = flags["terminated"], flags["truncated"], flags["cut"]
+    ends = np.flatnonzero(term | trunc)
+    starts = np.concatenate([[0], ends[:-1] + 1])
+    flagged = term[ends]
+    lengths = ends - starts + 1
+    limit, longest = rule.episode_limit, int(lengths[flagged].max(initial=0))
+    if longest > limit + 1:
+        return {"applied": False, "why": f"an episode runs {longest} rows, more than the limit {limit} + 1"}
+    final_rows, decided_by = (longest == limit + 1, "episode lengths") if longest >= limit else (rule.final_observation_rows, "layout")
+    drop = np.zeros(len(term), bool)
+    if final_rows:
+        drop[ends[flagged]] = True  # the final-observation rows
+        last = ends[flagged] - 1  # the real last steps (-1 where an episode is nothing but that row)
+        steps = lengths[flagged] - 1
+        real = steps > 0
+        term[last[real]] = steps[real] < limit
+        trunc[last[real]] = steps[real] == limit
+    else:
+        full = ends[flagged & (lengths == limit)]
+        term[full], trunc[full] = False, True
+    positions = np.flatnonzero(flags["keep"])
+    flags["keep"][positions[drop]] = False
+    for key in ("terminated", "truncated", "cut"):
+        flags[key] = {"terminated": term, "truncated": trunc, "cut": cut}[key][~drop]
+    return {
+        "applied": True,
+        "episode_limit": limit,
+        "final_observation_rows": bool(final_rows),
+        "decided_by": decided_by,
+        "final_observation_rows_dropped": int(drop.sum()),
+        "time_limit_ends": int(flags["truncated"][~flags["cut"]].sum()),
     }
 
 
@@ -258,12 +325,14 @@ def _summary(rewards: np.ndarray, flags: dict[str, Any]) -> dict[str, Any]:
         "episodes": int(len(returns)),
         "unfinished_episodes": int((~finished).sum()),
         "terminated_episodes": int(flags["terminated"].sum()),
+        "truncated_episodes": int((flags["truncated"] & ~flags["cut"]).sum()),
         "episode_return_mean": float(returns[chosen].mean()),
         "episode_return_min": float(returns[chosen].min()),
         "episode_return_max": float(returns[chosen].max()),
         "episode_length_mean": float(lengths[chosen].mean()),
         "mixed_end_steps": flags["mixed_end_steps"],
         "padding_steps_dropped": flags["padding_steps_dropped"],
+        **({"time_limit_rule": flags["time_limit_rule"]} if "time_limit_rule" in flags else {}),
     }
 
 
@@ -318,6 +387,9 @@ def _actions(vault: _Vault, raw: np.ndarray, legals: np.ndarray | None) -> tuple
 # --- public API ---------------------------------------------------------------------------------
 
 
+RECORDED_KEYS = ("task", "layout")  # what our writer records of where the data came from
+
+
 def _describe(vault: _Vault) -> dict[str, Any]:
     return {
         "source": str(vault.path),
@@ -325,17 +397,19 @@ def _describe(vault: _Vault) -> dict[str, Any]:
         "quality": vault.path.name,
         "vault_version": vault.version,
         "batch_rows": vault.rows,
+        **{k: vault.metadata[k] for k in RECORDED_KEYS if k in vault.metadata},
     }
 
 
-def read_vault(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def read_vault(path: str | os.PathLike, time_limit: TimeLimitEnds | None = None) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """The steps of one Vault quality folder (`.../<scenario>.vlt/<quality>`) and its metadata,
-    ready for `OfflineData.from_steps(steps, metadata)`. See the module docstring for the rules."""
+    ready for `OfflineData.from_steps(steps, metadata)`. See the module docstring for the rules;
+    `time_limit`: the family stores time-limit ends as terminals."""
     vault = _Vault(path)
     keys = [k for k in (*REQUIRED, *OPTIONAL) if vault.has(k)]
     leaves = vault.read(*keys)
     rows, length = vault.rows, vault.length
-    flags = _flags(leaves, rows, length)
+    flags = _flags(leaves, rows, length, time_limit)
     keep = flags["keep"]
 
     def steps_of(key: str) -> np.ndarray:
@@ -377,32 +451,84 @@ def read_vault(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict[str
     return steps, metadata
 
 
-def vault_info(path: str | os.PathLike) -> dict[str, Any]:
-    """Sizes and episode statistics of a Vault quality folder, reading only its rewards and flags
-    (and its actions when a discrete Vault has no legal masks)."""
-    vault = _Vault(path)
-    keys = [k for k in ("rewards", "terminals", "truncations", "infos.mask") if vault.has(k)]
-    discrete = _is_discrete(vault)
-    if discrete and not vault.has("infos.legals"):
-        keys.append("actions")
-    leaves = vault.read(*keys)
-    flags = _flags(leaves, vault.rows, vault.length)
-    rewards = leaves["rewards"].reshape(vault.rows * vault.length, -1)[flags["keep"]]
+def _sizes(vault: _Vault, leaves: dict[str, np.ndarray]) -> dict[str, Any]:
     obs_shape = vault.shape("observations")
     agents, obs_dim = obs_shape[2], obs_shape[3] if len(obs_shape) > 3 else 1
+    discrete = _is_discrete(vault)
     if discrete:
         action_dim = vault.shape("infos.legals")[-1] if vault.has("infos.legals") else int(leaves["actions"].max()) + 1
     else:
         action_shape = vault.shape("actions")
         action_dim = action_shape[3] if len(action_shape) > 3 else 1
     state_dim = int(np.prod(vault.shape("infos.state")[2:])) if vault.has("infos.state") else agents * obs_dim
-    return {
-        **_describe(vault),
-        "agents": agents,
-        "obs_dim": obs_dim,
-        "action_dim": action_dim,
-        "state_dim": state_dim,
-        "discrete": discrete,
-        "leaves": sorted(vault.names),
-        **_summary(rewards, flags),
-    }
+    return {"agents": agents, "obs_dim": obs_dim, "action_dim": action_dim, "state_dim": state_dim, "discrete": discrete}
+
+
+def _size_leaves(vault: _Vault) -> list[str]:
+    """What must be read to know the sizes: a discrete Vault without legal masks, its actions."""
+    return ["actions"] if _is_discrete(vault) and not vault.has("infos.legals") else []
+
+
+def vault_header(path: str | os.PathLike) -> dict[str, Any]:
+    """Where a Vault quality folder is and its sizes (agents, obs_dim, action_dim, state_dim,
+    discrete), from its metadata: no arrays are read but a discrete Vault's actions without legal masks."""
+    vault = _Vault(path)
+    return {**_describe(vault), **_sizes(vault, vault.read(*_size_leaves(vault)))}
+
+
+def vault_info(path: str | os.PathLike, time_limit: TimeLimitEnds | None = None) -> dict[str, Any]:
+    """Sizes and episode statistics of a Vault quality folder, reading only its rewards and flags
+    (and its actions when a discrete Vault has no legal masks)."""
+    vault = _Vault(path)
+    keys = [k for k in ("rewards", "terminals", "truncations", "infos.mask") if vault.has(k)] + _size_leaves(vault)
+    leaves = vault.read(*keys)
+    flags = _flags(leaves, vault.rows, vault.length, time_limit)
+    rewards = leaves["rewards"].reshape(vault.rows * vault.length, -1)[flags["keep"]]
+    return {**_describe(vault), **_sizes(vault, leaves), "leaves": sorted(vault.names), **_summary(rewards, flags)}
+
+
+CAPACITY = 10**13  # flashbax's declared time axis
+
+
+def write_vault(quality: str | os.PathLike, leaves: dict[str, np.ndarray], length: int | None = None, **metadata: Any) -> Path:
+    """Write a Vault quality folder in flashbax's layout (what `read_vault` reads): `leaves` maps
+    dotted leaf names ('observations', 'infos.state', ...) to arrays (B, T, ...), valid on
+    [:, :length] (default T); extra `metadata` (e.g. task=, layout=) goes into metadata.json.
+    Written into a hidden folder beside it and renamed, so a crash leaves no half Vault."""
+    ts = _tensorstore()
+    quality = Path(quality).expanduser().absolute()
+    if quality.exists():
+        raise FileExistsError(f"{quality} exists; remove it first")
+    quality.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=quality.parent, prefix=f".{quality.name}."))
+    try:
+        shapes: dict = {}
+        dtypes: dict = {}
+        for key, array in leaves.items():
+            *parents, last = key.split(".")
+            node_s, node_d = shapes, dtypes
+            for p in parents:
+                node_s, node_d = node_s.setdefault(p, {}), node_d.setdefault(p, {})
+            node_s[last] = str((array.shape[0], array.shape[1], *array.shape[2:]))
+            node_d[last] = array.dtype.name
+        meta = {"version": float(metadata.pop("version", 1.2)), "structure_shape": shapes, "structure_dtype": dtypes, **metadata}
+        (tmp / METADATA_FILE).write_text(json.dumps(meta))
+        context, base = ts.Context(), f"file://{tmp}"
+        chunk_t = metadata.get("chunk_t")
+        for key, array in leaves.items():
+            spec = {"driver": "zarr", "kvstore": {"driver": "ocdbt", "base": base, "path": f"{key}."}}
+            spec["metadata"] = {"compressor": {"id": "gzip", "level": 5}}
+            if chunk_t:
+                spec["metadata"]["chunks"] = [array.shape[0], int(chunk_t), *array.shape[2:]]
+            store = ts.open(spec, create=True, shape=(array.shape[0], CAPACITY, *array.shape[2:]), dtype=array.dtype.name, context=context)
+            store.result()[:, : array.shape[1]].write(array).result()  # one large write per leaf
+        index_spec = {"driver": "zarr", "kvstore": {"driver": "ocdbt", "base": base, "path": INDEX_ARRAY}, "metadata": {}}
+        index = ts.open(index_spec, create=True, shape=(1,), dtype="int32", context=context).result()
+        steps = next(iter(leaves.values())).shape[1]
+        index.write(np.array([steps if length is None else length], np.int32)).result()
+        del context, index
+        os.replace(tmp, quality)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return quality
