@@ -73,6 +73,12 @@ def main_section(results: Results) -> list[Section]:
             ("Chosen hyperparameters per task, dataset and combination", _table(picked)),
         ],
     )
+    left_out = scores.unscored(runs)
+    if len(left_out):
+        columns = [c for c in ("task", "dataset", "env_layout") if c in left_out]
+        counts = left_out.groupby(columns, dropna=False).size().reset_index(name="runs")
+        section.caption += f" {len(left_out)} evaluated runs are left out: not scored (their dataset's layout has no reference)."
+        section.tables.append(("Runs left out: no normalized score", _table(counts)))
     held = _held_out(runs)
     return [section] + ([held] if held else [])
 

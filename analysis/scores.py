@@ -61,11 +61,22 @@ PAPER = Selection()
 def with_score(runs: pd.DataFrame, metric: str = "best") -> pd.DataFrame:
     """`runs` without failed runs, plus `score` (normalized, else raw return) and `score_kind` per task."""
     prefix = "best_eval" if metric == "best" else "eval"
-    df = runs[runs["status"] != "failed"].copy()
+    df = runs[runs["status"] != "failed"]
+    df = df[~df.index.isin(unscored(df, metric).index)].copy()  # never a raw return among normalized ones
     df["score"] = df[f"{prefix}_normalized_mean"].fillna(df[f"{prefix}_return_mean"])
     normalized = df.groupby("task")[f"{prefix}_normalized_mean"].transform(lambda s: s.notna().any())
     df["score_kind"] = np.where(normalized, "normalized return", "return")
     return df
+
+
+def unscored(runs: pd.DataFrame, metric: str = "best") -> pd.DataFrame:
+    """Evaluated runs without a normalized score on a task whose other runs have one: their
+    dataset's layout has no reference (`env_layout`, `score_reference` in the store). They are
+    left out of every bar, and the report lists them."""
+    prefix = "best_eval" if metric == "best" else "eval"
+    normalized, returns = runs[f"{prefix}_normalized_mean"], runs[f"{prefix}_return_mean"]
+    scored_task = normalized.notna().groupby(runs["task"]).transform("any")
+    return runs[scored_task & normalized.isna() & returns.notna()]
 
 
 def recipe_runs(runs: pd.DataFrame) -> pd.DataFrame:

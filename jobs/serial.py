@@ -17,8 +17,16 @@ def _failed(cfg: RunConfig) -> RunResult:
     return RunResult(config=cfg, status="failed", rows=[], provenance={"code_version": "", "dataset_checksum": ""})
 
 
+USER_ERRORS = (ValueError, FileNotFoundError, ImportError)  # a missing or mismatched dataset: said in one line
+
+
+def _error(exc: BaseException) -> str:
+    """A user's error in one line (it names the field, file or value); anything else, its traceback."""
+    return f"{type(exc).__name__}: {exc}" if isinstance(exc, USER_ERRORS) else traceback.format_exc()
+
+
 def execute(configs: list[RunConfig]) -> list[Finished]:
-    """Train the pack; a crash is a failed run with its traceback (setup errors such as a missing
+    """Train the pack; a crash is a failed run with its error (setup errors such as a missing
     dataset are results of the study too, and are never retried)."""
     start = time.perf_counter()
     if len(configs) > 1:  # the seam for packed training (one task, K runs sharing one graph)
@@ -26,16 +34,16 @@ def execute(configs: list[RunConfig]) -> list[Finished]:
 
         try:
             results = train_packed(configs)
-        except Exception:
-            error = traceback.format_exc()
+        except Exception as exc:
+            error = _error(exc)
             return [finished(_failed(cfg), time.perf_counter() - start, error) for cfg in configs]
         seconds = (time.perf_counter() - start) / len(configs)
         return [finished(result, seconds) for result in results]
     (cfg,) = configs
     try:
         result, error = train(cfg), ""
-    except Exception:
-        result, error = _failed(cfg), traceback.format_exc()
+    except Exception as exc:
+        result, error = _failed(cfg), _error(exc)
     return [finished(result, time.perf_counter() - start, error)]
 
 

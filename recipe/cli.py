@@ -30,15 +30,22 @@ def _jsonable(value):
 def cmd_train(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
-    from recipe.config import RunConfig, parse_overrides
+    from recipe.config import RunConfig, config_error, parse_overrides
     from recipe.train import train
 
     try:
         cfg = RunConfig(**parse_overrides(args.overrides))
-    except (ValidationError, ValueError) as exc:
+    except ValidationError as exc:
+        print(f"recipe train: invalid config: {config_error(exc)}", file=sys.stderr)
+        return 2
+    except ValueError as exc:
         print(f"recipe train: invalid config: {exc}", file=sys.stderr)
         return 2
-    result = train(cfg, progress=not args.no_progress)
+    try:
+        result = train(cfg, progress=not args.no_progress)
+    except (ValueError, FileNotFoundError, ImportError) as exc:  # the dataset: missing, mismatched, unreadable
+        print(f"recipe train: {exc}", file=sys.stderr)
+        return 2
     summary = {**result.summary(), "provenance": result.provenance}
     if cfg.task == "two_step_game" and result.agent is not None:
         from recipe.didactic import format_matrices, q_tot_matrices
@@ -79,6 +86,27 @@ def cmd_didactic(args: argparse.Namespace) -> int:
     return 0
 
 
+def _layouts(task) -> list[dict]:
+    from recipe.scores import REFERENCES
+
+    out = []
+    for layout in task.layouts:
+        spec = task.in_layout(layout.name).spec
+        ref = REFERENCES.get(layout.reference) if layout.reference else None
+        out.append(
+            {
+                "name": layout.name,
+                "about": layout.about,
+                "obs_dim": spec.obs_dim,
+                "state_dim": spec.state_dim,
+                "action_dim": spec.action_dim,
+                "datasets": list(layout.families) + (list(task.datasets) if layout is task.layouts[0] else []),
+                "reference": ref.__dict__ if ref else None,
+            }
+        )
+    return out
+
+
 def cmd_env_info(args: argparse.Namespace) -> int:
     import time
 
@@ -87,7 +115,7 @@ def cmd_env_info(args: argparse.Namespace) -> int:
     from recipe.tasks import get_task
 
     try:
-        task = get_task(args.task)
+        task = get_task(args.task, layout=args.layout)
         env = task.make_env()
     except (ValueError, ImportError) as exc:
         print(f"recipe env info: {exc}", file=sys.stderr)
@@ -96,8 +124,10 @@ def cmd_env_info(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     random_return = random_episode_return(env, seed=args.seed)
     env.close()
+    reference = task.current.reference
     info = {
         "task": task.name,
+        "layout": task.current.name,
         "agents": spec.n_agents,
         "obs_dims": list(spec.obs_dims),
         "obs_dim": spec.obs_dim,
@@ -108,26 +138,58 @@ def cmd_env_info(args: argparse.Namespace) -> int:
         "random_return": random_return,
         "random_episode_seconds": time.perf_counter() - start,
         "datasets": list(task.datasets),
-        "reference": REFERENCES[task.name].__dict__ if task.name in REFERENCES else None,
+        "reference": REFERENCES[reference].__dict__ if reference in REFERENCES else None,
+        "layouts": _layouts(task),
     }
     if args.json:
         print(json.dumps(info))
     else:
         for key, value in info.items():
-            print(f"{key:>22}: {value}")
+            if key != "layouts":
+                print(f"{key:>22}: {value}")
+        print(f"{'layouts':>22}: (layout=NAME; auto picks the dataset's own)")
+        for lay in info["layouts"]:
+            ref = lay["reference"]
+            scored = f"scored {ref['min']} / {ref['max']}" if ref else "not scored against the paper"
+            sizes = f"obs {lay['obs_dim']}, state {lay['state_dim']}, action {lay['action_dim']}"
+            print(f"{'':>24}{lay['name']}: {sizes}; {scored}; {lay['about']}")
     return 0
 
 
-def _dataset_info(target: str) -> dict:
-    """Statistics of a built name TASK/QUALITY, one of our dataset folders, or a vault quality folder."""
+def _recorded_task(target: str, task_name: str | None):
+    """The task a dataset belongs to: as named, as its Vault's metadata records, or its Vault's scenario."""
     from pathlib import Path
+
+    from recipe.data.vault import in_vault, vault_header
+    from recipe.tasks import _FACTORIES, get_task
+
+    if task_name:
+        return get_task(task_name)
+    if in_vault(target) and Path(target).is_dir():
+        header = vault_header(target)
+        for name in (header.get("task"), header.get("scenario")):
+            if name in _FACTORIES:
+                return get_task(name)
+    return None
+
+
+def _dataset_info(target: str, task_name: str | None = None, layout: str | None = None) -> dict:
+    """Statistics of a built name TASK/QUALITY, one of our dataset folders, or a vault quality folder;
+    a vault is read in its task's layout (time-limit ends), where the task is known."""
+    from pathlib import Path
+
+    import numpy as np
 
     from recipe.data.store import is_dataset, load_meta
     from recipe.data.vault import in_vault, vault_info
 
     path = Path(target)
     if in_vault(target):
-        return vault_info(target)
+        task = _recorded_task(target, task_name)
+        if task is None:
+            return {**vault_info(target), "layout": None, "scored": "unknown task: give --task to read it in its layout"}
+        task = task.resolve(layout or "auto", target)
+        return {**vault_info(target, task.current.time_limit), "task": task.name, **_scoring(task)}
     if not is_dataset(path):
         from recipe.data.build import build
         from recipe.tasks import get_task
@@ -138,6 +200,7 @@ def _dataset_info(target: str) -> dict:
         path = build(task_name, quality, get_task(task_name).make_env)
     meta = load_meta(path)
     shapes = meta["shapes"]
+    terminated, truncated = (np.load(path / f"{k}.npy", mmap_mode="r") for k in ("terminated", "truncated"))
     return {
         "path": str(path),
         "agents": shapes["obs"][1],
@@ -145,6 +208,8 @@ def _dataset_info(target: str) -> dict:
         "action_dim": shapes["actions"][2],
         "state_dim": shapes["state"][1],
         "discrete": meta.get("environment", {}).get("discrete"),
+        "terminated_episodes": int(np.sum(terminated)),
+        "truncated_episodes": int(np.sum(truncated)),
         **{
             k: meta[k]
             for k in (
@@ -158,10 +223,39 @@ def _dataset_info(target: str) -> dict:
                 "task",
                 "quality",
                 "source",
+                "layout",
             )
             if k in meta
         },
     }
+
+
+def _scoring(task) -> dict:
+    from recipe.scores import REFERENCES
+
+    ref = REFERENCES.get(task.current.reference) if task.current.reference else None
+    scored = f"against {ref.source}: min {ref.min}, max {ref.max}" if ref else f"not scored (layout '{task.current.name}' has no reference)"
+    return {"layout": task.current.name, "scored": scored}
+
+
+def cmd_data_check(args: argparse.Namespace) -> int:
+    from recipe.checks import check_dataset
+
+    task = _recorded_task(args.dataset, args.task)
+    if task is None:
+        raise ValueError(f"--task: which task is {args.dataset} for? (e.g. --task 2ant)")
+    task = task.resolve(args.layout or "auto", args.dataset)
+    rows = check_dataset(task, task.read(args.dataset))
+    failed = [r["check"] for r in rows if r["status"] == "FAIL"]
+    if args.json:
+        print(json.dumps({"task": task.name, "layout": task.current.name, "dataset": args.dataset, "ok": not failed, "checks": rows}))
+    else:
+        print(f"{args.dataset} against task '{task.name}' in layout '{task.current.name}':")
+        width = max(len(r["check"]) for r in rows)
+        for r in rows:
+            print(f"  {r['status']:<5} {r['check']:<{width}}  {r['detail']}")
+        print(f"{'FAILED: ' + ', '.join(failed) if failed else 'all checks passed'}")
+    return 1 if failed else 0
 
 
 def cmd_data(args: argparse.Namespace) -> int:
@@ -212,8 +306,10 @@ def cmd_data(args: argparse.Namespace) -> int:
             spec = select_tiers(args.task, Path(args.snapshots), returns, random_return, type(env).__name__ == "SMAX", args.episodes)
             env.close()
             print(json.dumps({k: v["policies"] for k, v in spec["tiers"].items()} | {"random_return": random_return}))
+        elif args.data_command == "check":
+            return cmd_data_check(args)
         elif args.data_command == "info":
-            info = _dataset_info(args.target)
+            info = _dataset_info(args.target, args.task, args.layout)
             print(json.dumps(info) if args.json else "\n".join(f"{k:>20}: {v}" for k, v in info.items()))
     except (ValueError, FileNotFoundError, ImportError, OSError) as exc:
         print(f"recipe data {args.data_command}: {exc}", file=sys.stderr)
@@ -420,13 +516,14 @@ def main(argv: list[str] | None = None) -> int:
 
     p = sub.add_parser("env", help="environments: `recipe env info TASK`")
     env_sub = p.add_subparsers(dest="env_command", required=True)
-    p = env_sub.add_parser("info", help="agents, observation/state/action sizes, episode limit, one random episode's return")
+    p = env_sub.add_parser("info", help="agents, observation/state/action sizes, episode limit, one random episode's return, layouts")
     p.add_argument("task")
+    p.add_argument("--layout", default="", help="one of the task's layouts (default: its first)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_env_info)
 
-    p = sub.add_parser("data", help="datasets: list, build, download, info")
+    p = sub.add_parser("data", help="datasets: list, build, download, info, check")
     data_sub = p.add_subparsers(dest="data_command", required=True)
     data_sub.add_parser("list", help="built tiers per task and the published OG-MARL datasets")
     p = data_sub.add_parser("build", help="build TASK QUALITY from its committed behaviour policies into the cache")
@@ -443,7 +540,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, required=True, help="episodes per tier")
     p = data_sub.add_parser("info", help="statistics of TASK/QUALITY, a dataset folder or a vault folder .../<scenario>.vlt/<quality>")
     p.add_argument("target", metavar="PATH_OR_NAME")
+    p.add_argument("--task", help="the task a vault is for (default: its metadata's, or its scenario's name)")
+    p.add_argument("--layout", help="read it in this layout (default: the one it was recorded in)")
     p.add_argument("--json", action="store_true")
+    p = data_sub.add_parser("check", help="does DATASET agree with TASK's environment? sizes, signature, resets, rewards; exit 1 if not")
+    p.add_argument("dataset", metavar="DATASET", help="TASK/QUALITY, a published name, a dataset folder or a vault quality folder")
+    p.add_argument("--task", help="the task (default: a vault's metadata's, or its scenario's name)")
+    p.add_argument("--layout", help="check against this layout (default: the one it was recorded in)")
+    p.add_argument("--json", action="store_true", help="last line of stdout: the table as one JSON object")
     for p in data_sub.choices.values():
         p.set_defaults(func=cmd_data)
 

@@ -14,7 +14,7 @@ import hashlib
 import json
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 Decomposition = Literal["cen", "mix", "vdn", "dec"]
 ValueLearning = Literal["td", "sarsa", "iql"]
@@ -167,7 +167,7 @@ class RunConfig(BaseModel):
             for key in unknown:
                 close = difflib.get_close_matches(key, list(cls.model_fields), n=1)
                 msgs.append(f"unknown config key '{key}'" + (f" (did you mean '{close[0]}'?)" if close else ""))
-            raise ValueError("; ".join(msgs) + f". Known keys: {', '.join(cls.model_fields)}")
+            raise ValueError("; ".join(msgs) + "; `recipe train --help` lists the keys")
         from recipe.tasks import get_task  # late: tasks import envs, which import nothing of ours back
 
         task = get_task(data.get("task", cls.model_fields["task"].default))
@@ -225,6 +225,17 @@ class RunConfig(BaseModel):
     @property
     def batch_size(self) -> int:
         return self.batch_sequences * self.sequence_length
+
+
+def config_error(exc: ValidationError) -> str:
+    """pydantic's errors in one line, `field: message (got value)`, without its dump and URL."""
+    parts = []
+    for error in exc.errors():
+        where = ".".join(str(x) for x in error["loc"])
+        message = error["msg"].removeprefix("Value error, ")
+        got = f" (got {error['input']!r})" if where and not isinstance(error.get("input"), dict) else ""
+        parts.append(f"{where}: {message}{got}" if where else message)
+    return "; ".join(parts)
 
 
 def parse_overrides(pairs: list[str]) -> dict[str, str]:

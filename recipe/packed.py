@@ -27,8 +27,7 @@ from recipe.build import resolve_device
 from recipe.config import EXECUTION_FIELDS, RunConfig
 from recipe.data.offline import OfflineData
 from recipe.nets import polyak_update
-from recipe.provenance import provenance
-from recipe.train import RunResult, _diverged, evaluate_run, open_run, score_key, train
+from recipe.train import RunResult, _diverged, evaluate_run, open_run, run_provenance, score_key, train
 
 # What may differ between the members of one pack: per-member tensors (alpha, expectile) or state.
 MEMBER_FIELDS = ("seed", "alpha", "expectile")
@@ -203,7 +202,7 @@ def train_packed(configs: list[RunConfig], progress: bool = False, *, data: Offl
     finally:
         bar.close()
         env.close()
-    prov = provenance(data.checksum)
+    prov = run_provenance(task, data)
     seconds = time.perf_counter() - started
     return [RunResult(m.cfg, m.status, m.rows, prov, m.error, agent=m.agent, wall_seconds=seconds, pack_size=len(configs)) for m in members]
 

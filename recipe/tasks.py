@@ -99,8 +99,8 @@ class Task:
         dataset folder (ours or a vault's quality)."""
         return _quality(self.name, name) in self.datasets or _published(name) is not None or is_dataset(name) or in_vault(name)
 
-    def dataset(self, name: str) -> OfflineData:
-        """The dataset, read under this layout's rules (time-limit ends), checked against its sizes."""
+    def read(self, name: str) -> OfflineData:
+        """The dataset, read under this layout's rules (its time-limit ends), not yet checked."""
         quality = _quality(self.name, name)
         if quality in self.datasets and self.load_dataset is not None:
             if self.current is not self.layouts[0]:
@@ -108,9 +108,13 @@ class Task:
                     f"dataset: the built tier '{quality}' of task '{self.name}' is recorded in layout '{self.layouts[0].name}', "
                     f"not '{self.current.name}'; drop layout= or give a dataset recorded in '{self.current.name}'"
                 )
-            data = self.load_dataset(quality)
-        else:
-            data = OfflineData.from_steps(*_read(self.name, name, self.current.time_limit))
+            return self.load_dataset(quality)
+        steps, meta = _read(self.name, name, self.current.time_limit)
+        return OfflineData.from_steps(steps, {**meta, "layout": self.current.name})
+
+    def dataset(self, name: str) -> OfflineData:
+        """The dataset, read under this layout's rules, refused if its sizes are not this layout's."""
+        data = self.read(name)
         self.check(data)
         return data
 

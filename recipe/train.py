@@ -204,7 +204,7 @@ def train(cfg: RunConfig, *, data: OfflineData | None = None, progress: bool = F
         config=cfg,
         status=status,
         rows=run.rows,
-        provenance=provenance(data.checksum if data is not None else "online"),
+        provenance=run_provenance(task, data),
         error=error,
         agent=run.agent,
         wall_seconds=time.perf_counter() - started,
@@ -226,6 +226,12 @@ def open_run(cfg: RunConfig, data: OfflineData | None = None) -> tuple[Task, Off
 def score_key(task: Task, data: OfflineData | None) -> str | None:
     """Built tiers score against their own reference; other data against its layout's (None: unscored)."""
     return (data.metadata.get("reference_key") if data is not None else None) or task.current.reference
+
+
+def run_provenance(task: Task, data: OfflineData | None) -> dict[str, str]:
+    """Code, libraries and dataset checksum, plus the layout the run used and what scored it."""
+    base = provenance(data.checksum if data is not None else "online")
+    return {**base, "env_layout": task.current.name, "score_reference": score_key(task, data) or ""}
 
 
 def evaluate_run(env, actor, cfg: RunConfig, reference: str | None, device: torch.device) -> dict[str, float]:

@@ -12,13 +12,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import tensorstore as ts  # noqa: E402  (in the test extra: a missing install must fail, not skip)
+import tensorstore  # noqa: E402,F401  (in the test extra: a missing install must fail, not skip)
 import torch
 
 from recipe.data.offline import OfflineData  # noqa: E402
 from recipe.data.vault import episode_stats, list_qualities, read_vault, vault_info  # noqa: E402
+from recipe.data.vault import write_vault as recipe_write_vault  # noqa: E402
 
-CAPACITY = 10**13  # flashbax's declared time axis
 EXTRA = 3  # steps written past vault_index
 
 
@@ -29,45 +29,21 @@ def write_vault(
     version: float = 1.2,
     chunk_t: int | None = None,
     skip_store: tuple[str, ...] = (),
-    buffer_t: int = 1000,
 ) -> Path:
-    """A Vault quality folder holding `leaves` ({'infos.state': (B, T, ...)}), valid on [:, :length]."""
-    quality.mkdir(parents=True)
-    shapes: dict = {}
-    dtypes: dict = {}
-    for key, array in leaves.items():
-        *parents, last = key.split(".")
-        node_s, node_d = shapes, dtypes
-        for p in parents:
-            node_s, node_d = node_s.setdefault(p, {}), node_d.setdefault(p, {})
-        node_s[last] = str((array.shape[0], buffer_t, *array.shape[2:]))  # the recording buffer's shape
-        node_d[last] = array.dtype.name
-    meta = {"version": version, "structure_shape": shapes, "structure_dtype": dtypes, "env": "fixture"}
-    (quality / "metadata.json").write_text(json.dumps(meta))
-    context = ts.Context()
-    base = f"file://{quality}"
-    for key, array in leaves.items():
-        if key in skip_store:
-            continue
-        spec = {
-            "driver": "zarr",
-            "kvstore": {"driver": "ocdbt", "base": base, "path": f"{key}."},
-            "metadata": {"compressor": {"id": "gzip", "level": 5}},
-        }
-        if chunk_t:
-            spec["metadata"]["chunks"] = [array.shape[0], chunk_t, *array.shape[2:]]
-        shape = (array.shape[0], CAPACITY, *array.shape[2:])
-        store = ts.open(spec, create=True, shape=shape, dtype=array.dtype.name, context=context).result()
-        store[:, : array.shape[1]].write(array).result()  # one large write, as the notes advise
-    index = ts.open(
-        {"driver": "zarr", "kvstore": {"driver": "ocdbt", "base": base, "path": "vault_index"}, "metadata": {}},
-        create=True,
-        shape=(1,),
-        dtype="int32",
-        context=context,
-    ).result()
-    index.write(np.array([length], np.int32)).result()
-    return quality
+    """The project's writer (recipe.data.vault.write_vault); `skip_store` leaves are listed in
+    metadata.json but absent from the store, as a damaged Vault's would be."""
+    stored = {k: v for k, v in leaves.items() if k not in skip_store}
+    path = recipe_write_vault(quality, stored, length, version=version, chunk_t=chunk_t, env="fixture")
+    if skip_store:
+        meta = json.loads((path / "metadata.json").read_text())
+        for key in skip_store:
+            *parents, last = key.split(".")
+            node = meta["structure_shape"]
+            for p in parents:
+                node = node.setdefault(p, {})
+            node[last] = str(leaves[key].shape)
+        (path / "metadata.json").write_text(json.dumps(meta))
+    return path
 
 
 class Recorder:

@@ -490,11 +490,20 @@ def vault_info(path: str | os.PathLike, time_limit: TimeLimitEnds | None = None)
 CAPACITY = 10**13  # flashbax's declared time axis
 
 
-def write_vault(quality: str | os.PathLike, leaves: dict[str, np.ndarray], length: int | None = None, **metadata: Any) -> Path:
+def write_vault(
+    quality: str | os.PathLike,
+    leaves: dict[str, np.ndarray],
+    length: int | None = None,
+    *,
+    version: float = 1.2,
+    chunk_t: int | None = None,
+    **metadata: Any,
+) -> Path:
     """Write a Vault quality folder in flashbax's layout (what `read_vault` reads): `leaves` maps
     dotted leaf names ('observations', 'infos.state', ...) to arrays (B, T, ...), valid on
-    [:, :length] (default T); extra `metadata` (e.g. task=, layout=) goes into metadata.json.
-    Written into a hidden folder beside it and renamed, so a crash leaves no half Vault."""
+    [:, :length] (default T), each a gzip zarr array chunked along T (`chunk_t`, default zarr's);
+    extra `metadata` (e.g. task=, layout=) goes into metadata.json. Written into a hidden folder
+    beside it and renamed, so a crash leaves no half Vault."""
     ts = _tensorstore()
     quality = Path(quality).expanduser().absolute()
     if quality.exists():
@@ -511,10 +520,9 @@ def write_vault(quality: str | os.PathLike, leaves: dict[str, np.ndarray], lengt
                 node_s, node_d = node_s.setdefault(p, {}), node_d.setdefault(p, {})
             node_s[last] = str((array.shape[0], array.shape[1], *array.shape[2:]))
             node_d[last] = array.dtype.name
-        meta = {"version": float(metadata.pop("version", 1.2)), "structure_shape": shapes, "structure_dtype": dtypes, **metadata}
+        meta = {"version": version, "structure_shape": shapes, "structure_dtype": dtypes, **metadata}
         (tmp / METADATA_FILE).write_text(json.dumps(meta))
         context, base = ts.Context(), f"file://{tmp}"
-        chunk_t = metadata.get("chunk_t")
         for key, array in leaves.items():
             spec = {"driver": "zarr", "kvstore": {"driver": "ocdbt", "base": base, "path": f"{key}."}}
             spec["metadata"] = {"compressor": {"id": "gzip", "level": 5}}

@@ -80,3 +80,18 @@ class SimpleSpread(ParallelEnvAdapter):
             terminated=bool(terminated),
             truncated=bool(truncated),
         )
+
+    def signature(self, obs: np.ndarray, state: np.ndarray) -> list[tuple[str, bool, str]]:
+        """What data recorded in this layout must show: silent agents (zero message slots), one world
+        seen by every agent (the landmarks' absolute positions agree), the state = the observations
+        concatenated. obs [T, N, O], state [T, N * O]; O = 2 + 2 + 2N landmarks + 4(N - 1) others."""
+        obs, state, n = np.asarray(obs, np.float64), np.asarray(state, np.float64), self.spec.n_agents
+        messages = np.abs(obs[..., 4 + 2 * n + 2 * (n - 1) :]).max(initial=0.0)
+        landmarks = obs[..., 4 : 4 + 2 * n] + np.tile(obs[..., 2:4], n)  # [T, N, 2N] absolute
+        spread = np.abs(landmarks - landmarks[:, :1]).max()
+        concat = np.abs(state - obs.reshape(len(obs), -1)).max()
+        return [
+            ("silent agents", messages < 1e-6, f"max |message| {messages:.2g}"),
+            ("one world seen by all agents", spread < 1e-3, f"max spread of landmark positions {spread:.2g}"),
+            ("state = observations concatenated", concat < 1e-4, f"max |state - concat(obs)| {concat:.2g}"),
+        ]

@@ -126,6 +126,31 @@ class OmigaMuJoCo(MultiAgentEnv):
         self._running = not (terminated or truncated)
         return self._timestep(gym_obs, float(reward), terminated, truncated and not terminated)
 
+    def signature(self, obs: np.ndarray, state: np.ndarray) -> list[tuple[str, bool, str]]:
+        """What data recorded in this layout must show: (check, passed, detail) for obs [T, N, O]
+        and state [T, S]. Standardised rows, the one-hot id after the features, one body seen by
+        every agent, the state = agent 0's observation, and (Ant) zero contact forces."""
+        n, g = self.n_agents, self.gym_dim
+        obs, state = np.asarray(obs, np.float64), np.asarray(state, np.float64)
+        mean, std = np.abs(obs.mean(-1)).max(), np.abs(obs.std(-1) - 1).max()
+        slots = obs[..., g:]
+        own = np.take_along_axis(slots, np.arange(n)[None, :, None], -1)[..., 0]  # [T, N]
+        others = np.where(np.eye(n, dtype=bool), -np.inf, slots).max(-1)
+        id_ok = float((own > others).mean()) if n > 1 else 1.0
+        x = unstandardise(obs, n)
+        spread = np.abs(x[..., :g] - x[:, :1, :g]).max()
+        off_state = np.abs(state - obs[:, 0]).max()
+        checks = [
+            ("standardised", mean < 1e-3 and std < 1e-3, f"max |row mean| {mean:.2g}, max |row std - 1| {std:.2g}"),
+            ("one-hot id after the features", id_ok == 1.0, f"{id_ok:.1%} of agent-steps have their own id slot largest"),
+            ("one body seen by all agents", spread < 1e-3 * (1 + np.abs(x[..., :g]).max()), f"max spread across agents {spread:.2g}"),
+            ("state = agent 0's observation", off_state < 1e-4, f"max |state - obs[0]| {off_state:.2g}"),
+        ]
+        if self.zero_dims:
+            contact = np.abs(x[..., g - self.zero_dims : g]).max()
+            checks.append((f"{self.zero_dims} contact-force dims zero", contact < 1e-3, f"max |contact force| {contact:.2g}"))
+        return checks
+
     def replay_rewards(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """The reward this environment gives for recorded steps: each step's body state is rebuilt
         from its observations (the position on the ground, which the observation leaves out, is
