@@ -129,7 +129,8 @@ class Task:
                 if lay is not self.current
             ]
             hint = f"; its other layouts: {'; '.join(others)} (pick one with layout=NAME)" if others else ""
-            source = " ".join(str(data.metadata.get(k, "")) for k in ("source", "quality")).strip()
+            source, quality = str(data.metadata.get("source", "")), str(data.metadata.get("quality", ""))
+            source = source if source.endswith(quality) else f"{source} {quality}".strip()
             raise ValueError(
                 f"dataset {source or '(given)'} does not match task '{self.name}' in layout '{self.current.name}': {'; '.join(wrong)}{hint}"
             )

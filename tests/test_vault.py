@@ -420,3 +420,69 @@ def test_training_and_info_from_a_vault_path(tmp_path):
         device="cpu",
     )
     assert train(cfg).status == "ok"
+
+
+def _flagged_rows(tmp_path: Path, name: str, rows: list[list[int]], truncations: bool = False) -> Path:
+    """B rows of episodes given by their row counts, a terminal on each episode's last row; a row's
+    last episode given as a negative count is cut (left unflagged). obs[..., 0] = global row index."""
+    b, t = len(rows), max(sum(abs(n) for n in r) for r in rows)
+    terminals = np.zeros((b, t, 2), np.float32)
+    for i, r in enumerate(rows):
+        end = 0
+        for n in r:
+            end += abs(n)
+            if n > 0:
+                terminals[i, end - 1] = 1
+    obs = np.broadcast_to(np.arange(b * t, dtype=np.float32).reshape(b, t, 1, 1), (b, t, 2, 3)).copy()
+    trunc = np.zeros_like(terminals)
+    if truncations:
+        trunc[0, 0] = 1
+    leaves = {"observations": obs, "actions": np.zeros((b, t, 2, 1), np.float32), "rewards": np.ones((b, t, 2), np.float32)}
+    leaves |= {"terminals": terminals, "truncations": trunc}
+    return write_vault(tmp_path / "t.vlt" / name, leaves, t)
+
+
+def _ends(steps) -> list[tuple[int, str]]:
+    """(length, how) of every episode the reader returns."""
+    ends = np.flatnonzero(steps["terminated"] | steps["truncated"])
+    lengths = np.diff(np.concatenate([[-1], ends]))
+    return [(int(n), "terminated" if steps["terminated"][e] else "truncated") for n, e in zip(lengths, ends, strict=True)]
+
+
+def test_time_limit_terminals_with_final_observation_rows(tmp_path):
+    from recipe.data.vault import TimeLimitEnds
+
+    path = _flagged_rows(tmp_path, "final", [[11, 5, 11]])
+    steps, meta = read_vault(path, time_limit=TimeLimitEnds(10))
+    assert _ends(steps) == [(10, "truncated"), (4, "terminated"), (10, "truncated")]
+    rule = meta["time_limit_rule"]
+    assert rule["final_observation_rows"] and rule["decided_by"] == "episode lengths" and rule["final_observation_rows_dropped"] == 3
+    assert (meta["terminated_episodes"], meta["truncated_episodes"], meta["transitions"]) == (1, 2, 24)
+    kept = steps["obs"][:, 0, 0].astype(int)
+    assert 10 not in kept and 15 not in kept and 26 not in kept  # the final-observation rows are gone
+    untouched, _ = read_vault(path)  # without the family's rule: three terminations
+    assert _ends(untouched) == [(11, "terminated"), (5, "terminated"), (11, "terminated")]
+
+
+def test_time_limit_terminals_without_final_rows_decided_by_lengths_or_the_layout(tmp_path):
+    from recipe.data.vault import TimeLimitEnds
+
+    steps, meta = read_vault(_flagged_rows(tmp_path, "plain", [[10, 4], [10, -4]]), time_limit=TimeLimitEnds(10))
+    assert _ends(steps) == [(10, "truncated"), (4, "terminated"), (10, "truncated"), (4, "truncated")]  # the last: cut by its row
+    assert not meta["time_limit_rule"]["final_observation_rows"] and meta["unfinished_episodes"] == 1
+    assert (meta["terminated_episodes"], meta["truncated_episodes"]) == (1, 2)
+
+    short = _flagged_rows(tmp_path, "short", [[5, 6]])  # no episode reaches the limit: the layout says
+    steps, meta = read_vault(short, time_limit=TimeLimitEnds(10, final_observation_rows=True))
+    assert _ends(steps) == [(4, "terminated"), (5, "terminated")] and meta["time_limit_rule"]["decided_by"] == "layout"
+    steps, _ = read_vault(short, time_limit=TimeLimitEnds(10, final_observation_rows=False))
+    assert _ends(steps) == [(5, "terminated"), (6, "terminated")]
+
+
+def test_time_limit_rule_leaves_data_it_does_not_fit_alone(tmp_path):
+    from recipe.data.vault import TimeLimitEnds
+
+    steps, meta = read_vault(_flagged_rows(tmp_path, "long", [[15, 4]]), time_limit=TimeLimitEnds(10))
+    assert _ends(steps) == [(15, "terminated"), (4, "terminated")] and not meta["time_limit_rule"]["applied"]
+    steps, meta = read_vault(_flagged_rows(tmp_path, "recorded", [[10, 4]], truncations=True), time_limit=TimeLimitEnds(10))
+    assert meta["time_limit_rule"] == {"applied": False, "why": "the Vault records truncations"}

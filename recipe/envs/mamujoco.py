@@ -66,8 +66,22 @@ def _mujoco_warnings_to_logger():
         mujoco.set_mju_user_warning(previous)
 
 
+def _import_gymnasium_robotics() -> None:
+    """gymnasium-robotics prints Farama's notice about its Adroit environments (none used here) to
+    stderr when first imported; it goes to this module's logger, so a user's error stays one line."""
+    import io
+    import sys
+
+    if "gymnasium_robotics" not in sys.modules:
+        with contextlib.redirect_stderr(io.StringIO()) as notice:
+            import gymnasium_robotics  # noqa: F401
+        if notice.getvalue().strip():
+            logger.debug("gymnasium-robotics: %s", notice.getvalue().strip())
+
+
 def _check_names(scenario: str, agent_conf: str) -> None:
     """Refuse an unknown scenario or factorization before a MuJoCo model is built."""
+    _import_gymnasium_robotics()
     from gymnasium_robotics.envs.multiagent_mujoco.obsk import get_parts_and_edges
 
     if not isinstance(scenario, str) or not scenario:
@@ -90,9 +104,9 @@ class MaMuJoCo(ParallelEnvAdapter):
     `gym_env=gymnasium.make("Ant-v4")`, `local_categories=...` for v4 bodies)."""
 
     def __init__(self, scenario: str, agent_conf: str, agent_obsk: int = 1, **env_kwargs) -> None:
+        _check_names(scenario, agent_conf)
         from gymnasium_robotics import mamujoco_v1
 
-        _check_names(scenario, agent_conf)
         if not isinstance(agent_obsk, (int, np.integer)) or isinstance(agent_obsk, bool) or agent_obsk < 0:
             raise ValueError(f"MaMuJoCo: agent_obsk must be an int >= 0, got {agent_obsk!r}")
         self.scenario, self.agent_conf, self.agent_obsk = scenario, agent_conf, int(agent_obsk)
