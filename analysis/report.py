@@ -358,7 +358,11 @@ def _page(results: Results, sections: list[Section], skipped, state, per_axis, c
     )
     parts.append(_table(provenance(results)))
     if "dataset_checksum" in results.runs:
-        checksums = results.runs.groupby(["task", "dataset"])["dataset_checksum"].unique().map(", ".join).reset_index()
-        parts.append(f"<details><summary>Dataset checksums</summary>{_table(checksums)}</details>")
+        runs = results.runs.copy()
+        for column in ("env_layout", "score_reference"):
+            runs[column] = runs[column].fillna("") if column in runs else ""
+        checksums = runs.groupby(["task", "dataset", "env_layout", "score_reference"])["dataset_checksum"].unique().map(", ".join)
+        heading = "Datasets: checksum, the layout runs used and the reference that scored them (blank: recorded before layouts)"
+        parts.append(f"<details><summary>{heading}</summary>{_table(checksums.reset_index())}</details>")
     parts.append("</body></html>")
     return "\n".join(parts)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import difflib
 import hashlib
 import json
+from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -181,6 +182,8 @@ class RunConfig(BaseModel):
                 "build one (`recipe data build`), give a dataset path, or use mode=online"
             )
         if needs_data and not task.accepts_dataset(str(merged["dataset"])):
+            if str(merged["dataset"]).startswith(("/", ".", "~")) and not Path(str(merged["dataset"])).expanduser().exists():
+                raise ValueError(f"dataset: '{merged['dataset']}' is neither a published name nor an existing dataset folder")
             close = difflib.get_close_matches(str(merged["dataset"]), task.datasets, n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
             raise ValueError(

@@ -2,6 +2,8 @@
 # 4 decompositions x 2 extractions x 4 alphas x 4 tasks x 4 datasets x 8 seeds = 4,096 for each of
 # TD and SARSA; IQL the same x 2 expectiles = 8,192. Datasets: OG-MARL's OMIGA MaMuJoCo tiers and
 # OMAR's simple_spread tiers (`recipe data download omiga/mamujoco/2ant` etc.; planning needs no data).
+# Each run trains, evaluates and is scored in the layout its data was recorded in (layout: auto):
+# omiga for MA-MuJoCo, omar for simple_spread (README "Layouts"). `recipe data check NAME` first.
 # The paper does not list its alpha and expectile values: these are ours.
 name: figure_main
 fixed:

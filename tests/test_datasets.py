@@ -91,7 +91,8 @@ def test_training_from_a_dataset_path_and_the_match_check(policy_root):
     )
     result = train(RunConfig(task="simple_spread", dataset=path, **tiny))
     assert result.status == "ok" and result.provenance["dataset_checksum"] == load_meta(path)["checksum"]
-    with pytest.raises(ValueError, match=r"does not match task '3hopper': obs_dim 18 \(dataset\) vs 9 \(environment\); state_dim 54"):
+    mismatch = r"does not match task '3hopper' in layout 'mamujoco_v1': obs_dim 18 \(dataset\) vs 9 \(environment\); state_dim 54"
+    with pytest.raises(ValueError, match=mismatch):
         train(RunConfig(task="3hopper", dataset=path, **tiny))
 
 
