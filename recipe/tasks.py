@@ -1,6 +1,11 @@
 """Tasks: what a `task=` name means. Each knows how to make its environment (and so its spec),
 its datasets, and the defaults that make one of its runs sensible (the config layers them in).
 
+A task has one or more layouts: the environment as one family of datasets recorded it (the
+paper's MA-MuJoCo data in OMIGA's layout, its simple_spread data in OMAR's; the built tiers in the
+first, default layout). A run trains, evaluates and is scored in its dataset's layout
+(`Task.resolve`), and a dataset is read under its layout's rules (time-limit ends).
+
 Names: two_step_game; the paper's MA-MuJoCo tasks 2ant, 3hopper, 6halfcheetah and any
 `mamujoco:<Scenario>:<agent_conf>` (e.g. mamujoco:Walker2d:2x3); MPE simple_spread
 (continuous) and simple_spread_discrete; SMAX maps 3m, 2s3z, terran_5_vs_5, zerg_5_vs_5

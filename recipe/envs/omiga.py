@@ -1,6 +1,8 @@
 """The OMIGA layout of the paper's MA-MuJoCo tasks: the environment its datasets were recorded in
 (OMIGA on gym 0.17.2 / MuJoCo 2.0, republished by OG-MARL as `omiga/mamujoco/<task>`), rebuilt
-on gymnasium's v4 bodies. Facts and sources: /work/shared/notes/omiga-layout.md.
+on gymnasium's v4 bodies. Sources: ZhengYinan-AIR/OMIGA (envs/ma_mujoco/multiagent_mujoco/
+mujoco_multi.py: get_obs, get_state, step; datasets/offline_dataset.py), gym 0.17.2's ant.py,
+hopper.py and half_cheetah.py, gymnasium's *_v4.py; OG-MARL's dataset card for the sizes.
 
 - Agent i observes x_i = concat(the whole single-agent gym observation, one_hot_N(i)),
   standardised over that one vector: o_i = (x_i - mean(x_i)) / std(x_i) (population std).
