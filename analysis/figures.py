@@ -13,13 +13,13 @@ import pandas as pd
 from matplotlib.figure import Figure  # Figure, not pyplot: no global state, no window, files only (Agg)
 from matplotlib.patches import Rectangle
 
-from analysis.scores import COMBINATION, DECOMPOSITIONS, EXTRACTIONS, VALUE_LEARNING
+from analysis.scores import COMBINATION
 from recipe.config import EXECUTION_FIELDS, RunConfig
+from recipe.options import AXES, DECOMPOSITIONS
 
 BEST, RUNNER_UP, OTHER, MISSING_EDGE = "#BF5700", "#FFD7B8", "#CFCFC4", "#9A9A9A"
 DARK_BLUE, DARK_GREY = "#005F86", "#333F48"
 RANK_COLOURS = {1: BEST, 2: RUNNER_UP}
-DECOMPOSITION_COLOURS = {"cen": DARK_GREY, "mix": BEST, "vdn": DARK_BLUE, "dec": "#7A9A5A"}
 LINE_STYLES = ["-", "--", ":", "-.", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1))]
 
 
@@ -69,38 +69,35 @@ def _draw_bars(ax, positions, rows: pd.DataFrame, horizontal: bool = False, widt
             )
 
 
-def _main_positions() -> tuple[list[float], list[float]]:
-    """x of each of the 24 bars (decomposition-major, extraction innermost) and of the 12
-    (decomposition, value learning) pairs above them, so the top panel lines up."""
-    group = len(VALUE_LEARNING) * len(EXTRACTIONS) + 1
-    bars = [
-        d * group + v * len(EXTRACTIONS) + e
-        for d in range(len(DECOMPOSITIONS))
-        for v in range(len(VALUE_LEARNING))
-        for e in range(len(EXTRACTIONS))
-    ]
-    pairs = [
-        d * group + v * len(EXTRACTIONS) + (len(EXTRACTIONS) - 1) / 2
-        for d in range(len(DECOMPOSITIONS))
-        for v in range(len(VALUE_LEARNING))
-    ]
+def decomposition_colour(name: str, i: int = 0) -> str:
+    return DECOMPOSITIONS[name].colour if name in DECOMPOSITIONS else f"C{i % 10}"
+
+
+def _main_positions(n_dec: int, n_value: int, n_ext: int) -> tuple[list[float], list[float]]:
+    """x of each bar (decomposition-major, extraction innermost) and of the (decomposition, value
+    learning) pairs above them, so the top panel lines up."""
+    group = n_value * n_ext + 1
+    bars = [d * group + v * n_ext + e for d in range(n_dec) for v in range(n_value) for e in range(n_ext)]
+    pairs = [d * group + v * n_ext + (n_ext - 1) / 2 for d in range(n_dec) for v in range(n_value)]
     return bars, pairs
 
 
 def _ordered(df: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
-    order = {"decomposition": DECOMPOSITIONS, "value_learning": VALUE_LEARNING, "extraction": EXTRACTIONS}
-    return df.sort_values(keys, key=lambda s: s.map({v: i for i, v in enumerate(order[s.name])})).reset_index(drop=True)
+    """Rows in figure order: each axis's registered order, then unregistered names."""
+    return df.sort_values(keys, key=lambda s: s.map(AXES[s.name].sort_key)).reset_index(drop=True)
 
 
 def main_figure(bars: pd.DataFrame, top: pd.DataFrame, right: pd.DataFrame, title: str = "") -> Figure:
-    """(a) Per task: the 24 combinations' bars (scores.main_bars), the top panel marginalized over
-    extraction and the right panel over value learning (scores.marginal)."""
+    """(a) Per task: a bar per combination of the options the runs hold (scores.main_bars), the top
+    panel marginalized over extraction and the right panel over value learning (scores.marginal)."""
     tasks = list(dict.fromkeys(bars["task"]))
     cols = min(2, len(tasks))
     rows_n = -(-len(tasks) // cols)
     fig = Figure(figsize=(8.5 * cols, 5.2 * rows_n), layout="constrained")
     subfigs = fig.subfigures(rows_n, cols, squeeze=False).ravel()
-    xs, pairs = _main_positions()
+    decompositions, n_value, n_ext = (sorted(bars[a].unique(), key=AXES[a].sort_key) for a in COMBINATION)
+    n_value, n_ext = len(n_value), len(n_ext)
+    xs, pairs = _main_positions(len(decompositions), n_value, n_ext)
     for subfig, task in zip(subfigs, tasks, strict=False):
         b = _ordered(bars[bars["task"] == task], COMBINATION)
         t = _ordered(top[top["task"] == task], ["decomposition", "value_learning"])
@@ -109,12 +106,12 @@ def main_figure(bars: pd.DataFrame, top: pd.DataFrame, right: pd.DataFrame, titl
         ax_main, ax_top, ax_right = subfig.add_subplot(grid[1, 0]), subfig.add_subplot(grid[0, 0]), subfig.add_subplot(grid[1, 1])
         _draw_bars(ax_main, xs, b)
         ax_main.set_xticks(xs, [f"{v}·{e}" for v, e in zip(b["value_learning"], b["extraction"], strict=True)], rotation=90, fontsize=7)
-        per_group = len(VALUE_LEARNING) * len(EXTRACTIONS)
-        for d, name in enumerate(DECOMPOSITIONS):  # group labels under the bars
+        per_group = n_value * n_ext
+        for d, name in enumerate(decompositions):  # group labels under the bars
             ax_main.text(
                 np.mean(xs[d * per_group : (d + 1) * per_group]),
                 -0.32,
-                name,
+                DECOMPOSITIONS.label(name),
                 transform=ax_main.get_xaxis_transform(),
                 ha="center",
                 fontsize=9,
@@ -153,8 +150,8 @@ def didactic_matrices(runs: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndar
     for decomposition, group in runs.dropna(subset=cols).groupby("decomposition"):
         q = group[cols].to_numpy(float).reshape(-1, 3, 2, 2)
         out[decomposition] = (q.mean(0), 2 * q.std(0), len(q))
-    order = ("vdn", "mix", "cen", "dec")  # the paper's rows: VDN above Mix
-    return dict(sorted(out.items(), key=lambda kv: order.index(kv[0])))
+    first = {"vdn": 0, "mix": 1}  # the paper's rows: VDN above Mix, then the others
+    return dict(sorted(out.items(), key=lambda kv: (first.get(kv[0], 2), DECOMPOSITIONS.sort_key(kv[0]))))
 
 
 def didactic_figure(runs: pd.DataFrame, title: str = "") -> Figure:
@@ -277,10 +274,11 @@ def discrete_figure(table: pd.DataFrame, title: str = "") -> Figure:
     groups = list(dict.fromkeys(zip(table["task"], table["dataset"], strict=True)))
     fig = Figure(figsize=(max(6.5, 1.8 * len(groups)), 3.8), layout="constrained")
     ax = fig.subplots()
-    width = 0.8 / len(DECOMPOSITIONS)
-    for i, decomposition in enumerate(DECOMPOSITIONS):
+    decompositions = sorted(table["decomposition"].unique(), key=DECOMPOSITIONS.sort_key)
+    width = 0.8 / len(decompositions)
+    for i, decomposition in enumerate(decompositions):
         rows = table[table["decomposition"] == decomposition].set_index(["task", "dataset"]).reindex(groups)
-        x = np.arange(len(groups)) + (i - (len(DECOMPOSITIONS) - 1) / 2) * width
+        x = np.arange(len(groups)) + (i - (len(decompositions) - 1) / 2) * width
         err = np.vstack([rows["score"] - rows["score_min"], rows["score_max"] - rows["score"]])
         ax.bar(
             x,
@@ -288,8 +286,8 @@ def discrete_figure(table: pd.DataFrame, title: str = "") -> Figure:
             width,
             yerr=err,
             capsize=2,
-            color=DECOMPOSITION_COLOURS[decomposition],
-            label=decomposition,
+            color=decomposition_colour(decomposition, i),
+            label=DECOMPOSITIONS.label(decomposition),
             edgecolor=DARK_GREY,
             linewidth=0.4,
         )
@@ -297,7 +295,7 @@ def discrete_figure(table: pd.DataFrame, title: str = "") -> Figure:
             ax.text(xi, 0, "n/a", rotation=90, ha="center", va="bottom", fontsize=6, color=MISSING_EDGE)
     ax.set_xticks(range(len(groups)), [f"{t}\n{d.rsplit('/', 1)[-1]}" for t, d in groups], fontsize=8)
     ax.set_ylabel(table["score_kind"].iloc[0] if "score_kind" in table else "score")
-    ax.legend(fontsize=8, ncols=len(DECOMPOSITIONS))
+    ax.legend(fontsize=8, ncols=len(decompositions))
     ax.set_title(title or "Discrete control (error bars: min-max over seeds)")
     return fig
 
@@ -333,9 +331,10 @@ def offline_to_online_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: st
     fig, axes = _facets(len(panels))
     for ax, (name, panel, y, label) in zip(axes, panels, strict=False):
         panel = panel.assign(progress=panel["step"] / panel["run_id"].map(total))
-        for (decomposition, extraction), g in panel.groupby(["decomposition", "extraction"]):
-            style = LINE_STYLES[EXTRACTIONS.index(extraction)]
-            _mean_band(ax, g, "progress", y, f"{decomposition} + {extraction}", DECOMPOSITION_COLOURS[decomposition], style)
+        extractions = sorted(panel["extraction"].unique(), key=AXES["extraction"].sort_key)
+        for i, ((decomposition, extraction), g) in enumerate(panel.groupby(["decomposition", "extraction"])):
+            style = LINE_STYLES[extractions.index(extraction) % len(LINE_STYLES)]
+            _mean_band(ax, g, "progress", y, f"{decomposition} + {extraction}", decomposition_colour(decomposition, i), style)
         at = switch[switch.index.isin(panel["run_id"])].mean()
         ax.axvline(at, color="black", linestyle="--", linewidth=1)
         ax.text(at, 1.0, " online", transform=ax.get_xaxis_transform(), va="top", fontsize=8)
@@ -358,7 +357,7 @@ def learning_curves_figure(runs: pd.DataFrame, curves: pd.DataFrame, by: list[st
     fig, axes = _facets(len(panels))
     for ax, (name, panel, y, label) in zip(axes, panels, strict=False):
         for i, (key, g) in enumerate(panel.groupby(by)):
-            colour = DECOMPOSITION_COLOURS.get(key[0], f"C{i % 10}") if by[0] == "decomposition" else f"C{i % 10}"
+            colour = decomposition_colour(key[0], i) if by[0] == "decomposition" else f"C{i % 10}"
             style = LINE_STYLES[styles.setdefault(key[1:], len(styles)) % len(LINE_STYLES)]
             _mean_band(ax, g, "step", y, " · ".join(map(str, key)), colour, style, band)
         ax.set_title(name, fontsize=9)

@@ -15,7 +15,7 @@ are. `Selection(choose_seeds=(0, 1, 2, 3))` is the held-out variant: those seeds
 hyperparameters and only the other seeds report at the chosen values. `per="task"` chooses one
 value for all of a task's datasets instead of one per dataset.
 The bars use the paper's recipe normalization of each decomposition (SVN for mix, the actor-side
-remedy otherwise; `recipe.config.DEFAULT_NORMALIZATION`); other normalizations are the SVN
+remedy otherwise: each decomposition's `default_normalization`); other normalizations are the SVN
 ablation's and are kept apart (normalization is a design axis here, never selected over).
 Failed runs are errors, not results: they are left out. A diverged run counts with the best
 (or last) evaluation it reached; one that diverged before any evaluation has no score.
@@ -24,16 +24,14 @@ Failed runs are errors, not results: they are left out. A diverged run counts wi
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, get_args
+from typing import Literal
 
 import numpy as np
 import pandas as pd
 
-from recipe.config import DEFAULT_NORMALIZATION, Decomposition, Extraction, ValueLearning
+from recipe.config import default_normalization
+from recipe.options import AXES
 
-DECOMPOSITIONS: tuple[str, ...] = get_args(Decomposition)
-VALUE_LEARNING: tuple[str, ...] = get_args(ValueLearning)
-EXTRACTIONS: tuple[str, ...] = get_args(Extraction)
 COMBINATION = ["decomposition", "value_learning", "extraction"]
 DESIGN = [*COMBINATION, "normalization"]  # what a cell is; hyperparameters are chosen within it
 HYPERPARAMETERS = ["alpha", "expectile"]  # expectile is constant (the default) for TD and SARSA runs
@@ -79,9 +77,14 @@ def unscored(runs: pd.DataFrame, metric: str = "best") -> pd.DataFrame:
     return runs[scored_task & normalized.isna() & returns.notna()]
 
 
+def present(runs: pd.DataFrame, axis: str) -> list[str]:
+    """The values of a design axis that `runs` hold, in figure order (the registry's, then the rest)."""
+    return sorted(runs[axis].dropna().unique(), key=AXES[axis].sort_key)
+
+
 def recipe_runs(runs: pd.DataFrame) -> pd.DataFrame:
     """The runs at the paper's normalization for their decomposition (the main figure's)."""
-    return runs[runs["normalization"] == runs["decomposition"].map(DEFAULT_NORMALIZATION)]
+    return runs[runs["normalization"] == runs["decomposition"].map(default_normalization)]
 
 
 def select(runs: pd.DataFrame, rule: Selection = PAPER) -> pd.DataFrame:
@@ -113,21 +116,22 @@ def cells(chosen: pd.DataFrame) -> pd.DataFrame:
 
 def _rank(df: pd.DataFrame, by: list[str]) -> pd.Series:
     """1 = best, 2 = runner-up, ... among complete entries within each group of `by`; 0 = unranked.
-    Ties go to the entry that comes first (the figure's order: cen, mix, vdn, dec; td, sarsa, iql; brac, awr)."""
+    Ties go to the entry that comes first (the figure's order: each option's `order`)."""
     ranked = df["score"].where(df["complete"]).groupby([df[c] for c in by]).rank(ascending=False, method="first")
     return ranked.fillna(0).astype(int)
 
 
 def main_bars(runs: pd.DataFrame, rule: Selection = PAPER, tasks: list[str] | None = None) -> pd.DataFrame:
-    """One row per task and each of the 4 x 3 x 2 combinations (missing ones included, score NaN),
-    from the runs at the recipe's normalization:
+    """One row per task and each combination of the design options the runs hold (missing ones
+    included, score NaN), from the runs at the recipe's normalization:
     `score` (mean over datasets), `datasets` (how many had data), `complete` (all of the task's
     datasets present), `rank` (1 best, 2 runner-up among complete bars), `score_kind`."""
-    chosen = select(recipe_runs(runs), rule)
+    recipe = recipe_runs(runs)
+    chosen = select(recipe, rule)
     per_cell = cells(chosen)
     bars = per_cell.groupby(["task", *COMBINATION])["score"].agg(score="mean", datasets="count")
     tasks = tasks or sorted(runs["task"].unique())
-    full = pd.MultiIndex.from_product([tasks, DECOMPOSITIONS, VALUE_LEARNING, EXTRACTIONS], names=["task", *COMBINATION])
+    full = pd.MultiIndex.from_product([tasks, *(present(recipe, axis) for axis in COMBINATION)], names=["task", *COMBINATION])
     bars = bars.reindex(full).reset_index()
     bars["datasets"] = bars["datasets"].fillna(0).astype(int)
     expected = runs.groupby("task")["dataset"].nunique()

@@ -16,13 +16,11 @@ import torch
 from torch import nn
 
 from recipe.batch import Batch
-from recipe.build import build_decomposition, build_value_learning, normalization_flags
 from recipe.config import RunConfig
 from recipe.envs.base import EnvSpec
-from recipe.extract.awr import awr_loss
-from recipe.extract.brac import brac_loss
 from recipe.nets import Actor, polyak_update
-from recipe.normalize import td_loss
+from recipe.normalize.scale import td_loss
+from recipe.options import DECOMPOSITIONS, EXTRACTIONS, NORMALIZATIONS, VALUE_LEARNING
 from recipe.value.base import bellman_target
 
 Metrics = dict[str, torch.Tensor]
@@ -32,11 +30,13 @@ class Agent(nn.Module):
     def __init__(self, cfg: RunConfig, spec: EnvSpec):
         super().__init__()
         self.cfg, self.spec = cfg, spec
-        self.critic = build_decomposition(cfg, spec)
+        self.critic = DECOMPOSITIONS[cfg.decomposition].build(cfg, spec)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor = Actor(spec.obs_dim, spec.n_agents, spec.action_dim, spec.discrete, cfg.hidden_dim, cfg.hidden_layers)
-        self.value = build_value_learning(cfg, self.critic)
-        self.svn, self.normalize_actor = normalization_flags(cfg)
+        self.value = VALUE_LEARNING[cfg.value_learning].build(cfg, self.critic)
+        self.extraction = EXTRACTIONS[cfg.extraction]()
+        normalization = NORMALIZATIONS[cfg.normalization]
+        self.svn, self.normalize_actor = normalization.svn, normalization.actor
         # A tensor, not a Python float: a compiled update need not be rebuilt per alpha value.
         self.register_buffer("alpha", torch.tensor(float(cfg.alpha)))
         # Parameter lists built once (module.to() keeps the Parameter objects, so they stay valid).
@@ -56,17 +56,14 @@ class Agent(nn.Module):
             next_value = self.value.next_value(batch, self.target_critic, self.actor)  # [B, K]
             target = bellman_target(reward, batch.done, next_value, cfg.discount)
             # Target Q of the dataset actions: IQL's V and AWR's advantage both need it; computed once.
-            uses_data_q = self.value.uses_data_q or cfg.extraction == "awr"
+            uses_data_q = self.value.uses_data_q or self.extraction.uses_data_q
             data_q = self.target_critic(batch.obs, batch.state, batch.actions).min(0).values if uses_data_q else None  # [B, K]
         q = self.critic(batch.obs, batch.state, batch.actions)  # [H, B, K]
-        out = {"critic": td_loss(q, target, self.svn), "value": self.value.loss(batch, data_q)}
-        if cfg.extraction == "brac":
-            out["actor"] = brac_loss(batch, self.actor, self.critic, self.alpha, self.normalize_actor)
-        else:
-            out["actor"] = awr_loss(
-                batch, self.actor, self.target_critic, self.value, data_q, self.alpha, self.normalize_actor, cfg.awr_max_weight
-            )
-        return out
+        return {
+            "critic": td_loss(q, target, self.svn),
+            "value": self.value.loss(batch, data_q),
+            "actor": self.extraction.loss(self, batch, data_q),
+        }
 
     def forward(self, batch: Batch) -> tuple[torch.Tensor, Metrics]:
         """The summed loss [] and the metrics of one update (nothing is stepped)."""

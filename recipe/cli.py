@@ -11,11 +11,13 @@ import sys
 
 def _config_help() -> str:
     from recipe.config import RunConfig
+    from recipe.options import AXES
 
     lines = ["config keys (key=value):"]
     for name, f in RunConfig.model_fields.items():
         doc = " ".join((f.description or "").split())
-        lines.append(f"  {name} (default {f.default!r}): {doc}")
+        registered = f" Registered: {', '.join(AXES[name].names())}." if name in AXES else ""
+        lines.append(f"  {name} (default {f.default!r}): {doc}{registered}")
     return "\n".join(lines)
 
 

@@ -1,10 +1,12 @@
 """RunConfig: one run of the study, frozen, flat and typed.
 
-Every option is a Literal, so a wrong value is refused with the field name and the allowed values.
-Defaults are layered: the global defaults below, then the task's own (`recipe.tasks`), then the
-paper's normalization default for the chosen decomposition, then what the user passed.
-`run_id()` hashes only the options that apply, so an expectile given to a TD run cannot make a
-second copy of the same run.
+Every option is checked when the config is built: a design axis against its registry
+(recipe/options.py: the option files of recipe/decompose/, value/, extract/, normalize/), the rest
+as Literals, so a wrong value is refused with the field name and the allowed values. Defaults are
+layered: the global defaults below, then the task's own (`recipe.tasks`), then the chosen
+decomposition's normalization (the paper's recipe), then what the user passed. `run_id()` hashes
+only the options that apply (an option declares the fields only it reads), so an expectile given
+to a TD run cannot make a second copy of the same run.
 """
 
 from __future__ import annotations
@@ -13,21 +15,19 @@ import difflib
 import hashlib
 import json
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-Decomposition = Literal["cen", "mix", "vdn", "dec"]
-ValueLearning = Literal["td", "sarsa", "iql"]
-Extraction = Literal["brac", "awr"]
-Normalization = Literal["none", "actor", "svn"]
+from recipe.options import AXES, DECOMPOSITIONS, EXTRACTIONS, NORMALIZATIONS, VALUE_LEARNING
+
+Decomposition = Annotated[str, AfterValidator(DECOMPOSITIONS.check)]
+ValueLearning = Annotated[str, AfterValidator(VALUE_LEARNING.check)]
+Extraction = Annotated[str, AfterValidator(EXTRACTIONS.check)]
+Normalization = Annotated[str, AfterValidator(NORMALIZATIONS.check)]
 Device = Literal["cpu", "cuda", "auto"]
 Mode = Literal["offline", "online", "offline_to_online"]
 Precision = Literal["fp32", "bf16"]
-
-# The paper's defaults: SVN keeps the non-linear mixer stable; the other decompositions use the
-# actor-side remedy (paper, footnote of "Policy extraction").
-DEFAULT_NORMALIZATION: dict[str, str] = {"mix": "svn", "cen": "actor", "vdn": "actor", "dec": "actor"}
 
 # Fields that say how a run is executed, not what it computes: left out of run_id.
 EXECUTION_FIELDS = frozenset({"device", "checkpoint_dir", "policy_every", "policy_dir", "compile", "cuda_graphs"})
@@ -66,18 +66,18 @@ class RunConfig(BaseModel):
 
     # --- the three design axes (plus normalization)
     decomposition: Decomposition = "mix"
-    """Value decomposition: cen (centralized critic), mix (QMIX hypernetwork mixer), vdn, dec."""
+    """Value decomposition (recipe/decompose/): cen (centralized critic), mix (QMIX hypernetwork mixer), vdn, dec, ..."""
     value_learning: ValueLearning = "td"
-    """Bellman target: td (policy action at s'), sarsa (dataset action at s'), iql (expectile V)."""
+    """Bellman target (recipe/value/): td (policy action at s'), sarsa (dataset action at s'), iql (expectile V), ..."""
     expectile: float = Field(0.7, gt=0.0, lt=1.0)
     """IQL expectile tau (applies only to value_learning=iql)."""
     extraction: Extraction = "brac"
-    """Policy extraction: brac (Q + alpha * behaviour cloning) or awr (exp(alpha * A) weighted BC)."""
+    """Policy extraction (recipe/extract/): brac (Q + alpha * behaviour cloning), awr (exp(alpha * A) weighted BC), ..."""
     alpha: float = Field(1.0, ge=0.0)
     """BRAC: weight of the behaviour-cloning term. AWR: inverse temperature on the advantage."""
     normalization: Normalization = "svn"
-    """none; actor (actor-side remedy); svn (SVN on the critic plus the actor-side remedy).
-    Default: svn for mix, actor otherwise."""
+    """Value-scale remedy (recipe/normalize/): none; actor (actor-side remedy); svn (SVN on the critic
+    plus the actor-side remedy), ... Default: the decomposition's own (svn for mix, actor otherwise)."""
 
     # --- optimisation
     num_updates: int = Field(500_000, ge=1)
@@ -192,21 +192,18 @@ class RunConfig(BaseModel):
         if merged.get("layout", "auto") != "auto":
             task.in_layout(str(merged["layout"]))  # refuses an unknown layout, naming the task's
         decomposition = merged.get("decomposition", cls.model_fields["decomposition"].default)
-        if "normalization" not in merged and decomposition in DEFAULT_NORMALIZATION:
-            merged["normalization"] = DEFAULT_NORMALIZATION[decomposition]
+        if "normalization" not in merged and decomposition in DECOMPOSITIONS:
+            merged["normalization"] = DECOMPOSITIONS[decomposition].default_normalization
         return merged
 
     def active(self) -> dict[str, Any]:
         """The options that change what the run computes (inapplicable ones dropped)."""
         values = self.model_dump()
-        if self.value_learning != "iql":
-            values.pop("expectile")
-        if self.extraction != "awr":
-            values.pop("awr_max_weight")
-        if self.decomposition != "mix":
-            values.pop("mixer_embed_dim")
-            values.pop("hypernet_hidden_dim")
-            values.pop("freeze_mixer")
+        for axis, registry in AXES.items():  # an option's own fields apply only when it is chosen
+            own = set(registry[getattr(self, axis)].fields)
+            for option in registry.options():
+                for key in set(option.fields) - own:
+                    values.pop(key, None)
         if self.mode == "offline":
             for key in ONLINE_FIELDS:
                 values.pop(key)
@@ -228,6 +225,11 @@ class RunConfig(BaseModel):
     @property
     def batch_size(self) -> int:
         return self.batch_sequences * self.sequence_length
+
+
+def default_normalization(decomposition: str) -> str | None:
+    """The paper's recipe normalization of a decomposition (None for an unregistered name)."""
+    return DECOMPOSITIONS[decomposition].default_normalization if decomposition in DECOMPOSITIONS else None
 
 
 def config_error(exc: ValidationError) -> str:

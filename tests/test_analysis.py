@@ -181,7 +181,8 @@ def test_main_figure_colours_best_and_runner_up(store):
     assert np.allclose(colours["rank1"], to_rgb(figures.BEST)) and np.allclose(colours["rank2"], to_rgb(figures.RUNNER_UP))
     labels = [t.get_text() for t in main.get_xticklabels()]
     heights = [p.get_height() for p in main.patches]
-    assert labels[int(np.argmax(heights))] == "iql·awr" and int(np.argmax(heights)) // 6 == scores.DECOMPOSITIONS.index("mix")
+    best = int(np.argmax(heights))
+    assert labels[best] == "iql·awr" and best // 6 == scores.present(load(store).runs, "decomposition").index("mix")
 
 
 def test_didactic_matrices_mean_and_two_std(tmp_path):

@@ -2,6 +2,7 @@ import pytest
 from pydantic import ValidationError
 
 from recipe.config import RunConfig, parse_overrides
+from recipe.options import AXES, DECOMPOSITIONS
 
 
 def test_unknown_key_is_refused_with_a_suggestion():
@@ -14,8 +15,7 @@ def test_bad_value_names_the_field_and_the_allowed_values():
         RunConfig(decomposition="qmix")
     text = str(info.value)
     assert "decomposition" in text
-    for allowed in ("'cen'", "'mix'", "'vdn'", "'dec'"):
-        assert allowed in text
+    assert "allowed: cen, mix, vdn, dec" in text
 
 
 def test_numeric_bounds_are_checked():
@@ -34,7 +34,15 @@ def test_paper_normalization_defaults_and_explicit_override():
     assert RunConfig(decomposition="mix").normalization == "svn"
     for d in ("cen", "vdn", "dec"):
         assert RunConfig(decomposition=d).normalization == "actor"
+    for d in DECOMPOSITIONS.names():  # every registered decomposition declares its own
+        assert RunConfig(decomposition=d).normalization == DECOMPOSITIONS[d].default_normalization
     assert RunConfig(decomposition="mix", normalization="none").normalization == "none"
+
+
+@pytest.mark.parametrize("axis", ["decomposition", "value_learning", "extraction", "normalization"])
+def test_an_unregistered_option_is_refused_naming_the_registered_ones(axis):
+    with pytest.raises(ValidationError, match=f"{axis}: unknown option 'qmix'; allowed: {', '.join(AXES[axis].names())}"):
+        RunConfig(**{axis: "qmix"})
 
 
 def test_config_is_frozen():

@@ -7,9 +7,11 @@ import pytest
 import torch
 
 from recipe.agent import Agent
+from recipe.options import AXES
 from tests.conftest import random_data, tiny_config
 
-COMBOS = list(itertools.product(("cen", "mix", "vdn", "dec"), ("td", "sarsa", "iql"), ("brac", "awr"), ("none", "actor", "svn")))
+# Every registered option of every axis (an option added to the package is tested with no edit here).
+COMBOS = list(itertools.product(*(AXES[a].names() for a in ("decomposition", "value_learning", "extraction", "normalization"))))
 
 
 def _grads_after(agent: Agent, loss: torch.Tensor) -> dict[str, bool]:

@@ -60,7 +60,7 @@ seeds: [3, 5]
     [
         ("name: t\ngird: {alpha: [1]}\n", "unknown key 'gird' (did you mean 'grid'?)"),
         ("name: t\ngrid: {decompostion: [mix]}\n", "grid.decompostion: unknown config key 'decompostion' (did you mean 'decomposition'?)"),
-        ("name: t\ngrid: {decomposition: [mix, qmix]}\n", "grid.decomposition[1]: Input should be 'cen', 'mix', 'vdn' or 'dec'"),
+        ("name: t\ngrid: {decomposition: [mix, qmix]}\n", "grid.decomposition[1]: Value error, decomposition: unknown option 'qmix'"),
         ("name: t\ngrid: {alpha: [fast]}\n", "grid.alpha[0]: Input should be a valid number"),
         ("name: t\nfixed: {num_updates: many}\n", "fixed.num_updates: Input should be a valid integer"),
         ("name: t\ngrid: {alpha: []}\n", "grid.alpha: an empty axis leaves no runs"),

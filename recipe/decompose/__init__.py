@@ -1,1 +1,3 @@
-"""Value decomposition: one file per option behind `base.Decomposition`."""
+"""Value decomposition: one file per option behind `base.Decomposition`; each line below registers one."""
+
+from recipe.decompose import centralized, decentralized, mix, vdn  # noqa: F401

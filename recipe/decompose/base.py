@@ -7,19 +7,28 @@ its agent's own reward.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import torch
 from torch import nn
 
 from recipe.envs.base import EnvSpec
 from recipe.nets import EnsembleMLP, with_agent_ids
+from recipe.options import Option
 
 
-class Decomposition(nn.Module):
+class Decomposition(Option, nn.Module):
     n_groups: int = 1  # K
+    default_normalization: ClassVar[str] = "actor"  # the paper's recipe: the actor-side remedy (mix: SVN)
 
-    def __init__(self, spec: EnvSpec, heads: int):
+    def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool):
         super().__init__()
         self.spec, self.heads = spec, heads
+
+    @classmethod
+    def build(cls, cfg, spec: EnvSpec) -> Decomposition:
+        """The option for a RunConfig: its critic networks at the run's sizes."""
+        return cls(spec, cfg.hidden_dim, cfg.hidden_layers, cfg.critic_heads, cfg.critic_layernorm)
 
     def forward(self, obs: torch.Tensor, state: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """[B, N, O], [B, S], [B, N, A] -> Q [H, B, K]."""

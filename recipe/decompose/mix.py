@@ -15,6 +15,7 @@ from torch import nn
 from recipe.decompose.base import AgentUtilities, Decomposition
 from recipe.envs.base import EnvSpec
 from recipe.nets import full_precision
+from recipe.options import DECOMPOSITIONS
 
 
 class MonotonicMixer(nn.Module):
@@ -39,7 +40,12 @@ class MonotonicMixer(nn.Module):
         return (hidden * w2).sum(-1, keepdim=True) + b2  # [H, B, 1]
 
 
+@DECOMPOSITIONS.register
 class Mix(Decomposition):
+    name, label, colour, order = "mix", "Mix", "#BF5700", 1
+    fields = ("mixer_embed_dim", "hypernet_hidden_dim", "freeze_mixer")
+    default_normalization = "svn"  # the paper: SVN keeps the non-linear mixer stable
+
     def __init__(
         self,
         spec: EnvSpec,
@@ -51,10 +57,15 @@ class Mix(Decomposition):
         hypernet_hidden_dim: int,
         frozen: bool = False,
     ):
-        super().__init__(spec, heads)
+        super().__init__(spec, hidden_dim, hidden_layers, heads, layernorm)
         self.utilities = AgentUtilities(spec, hidden_dim, hidden_layers, heads, layernorm)
         self.mixer = MonotonicMixer(spec.n_agents, spec.state_dim, embed_dim, hypernet_hidden_dim)
         self.mixer.requires_grad_(not frozen)  # frozen: the optimizer takes only trainable parameters
+
+    @classmethod
+    def build(cls, cfg, spec: EnvSpec) -> Mix:
+        net = (cfg.hidden_dim, cfg.hidden_layers, cfg.critic_heads, cfg.critic_layernorm)
+        return cls(spec, *net, embed_dim=cfg.mixer_embed_dim, hypernet_hidden_dim=cfg.hypernet_hidden_dim, frozen=cfg.freeze_mixer)
 
     def q_values(self, obs, state, actions):
         agent_qs = self.utilities(obs, actions)  # [H, B, N]

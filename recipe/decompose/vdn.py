@@ -4,11 +4,15 @@ from __future__ import annotations
 
 from recipe.decompose.base import AgentUtilities, Decomposition
 from recipe.envs.base import EnvSpec
+from recipe.options import DECOMPOSITIONS
 
 
+@DECOMPOSITIONS.register
 class VDN(Decomposition):
+    name, label, colour, order = "vdn", "VDN", "#005F86", 2
+
     def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool):
-        super().__init__(spec, heads)
+        super().__init__(spec, hidden_dim, hidden_layers, heads, layernorm)
         self.utilities = AgentUtilities(spec, hidden_dim, hidden_layers, heads, layernorm)
 
     def q_values(self, obs, state, actions):

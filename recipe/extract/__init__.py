@@ -1,1 +1,3 @@
-"""Policy extraction: one loss function per option."""
+"""Policy extraction: one file per option behind `base.Extraction`; each line below registers one."""
+
+from recipe.extract import awr, brac  # noqa: F401

@@ -10,8 +10,10 @@ import torch
 
 from recipe.batch import Batch
 from recipe.decompose.base import Decomposition
+from recipe.extract.base import Extraction
 from recipe.nets import Actor
-from recipe.normalize import EPS
+from recipe.normalize.scale import EPS
+from recipe.options import EXTRACTIONS
 from recipe.value.base import ValueLearning
 
 
@@ -43,3 +45,15 @@ def awr_loss(
         "awr_weight_max": weights.max(),
         "awr_weight_clipped": (weights >= max_weight).float().mean(),
     }
+
+
+@EXTRACTIONS.register
+class AWR(Extraction):
+    name, label, order = "awr", "AWR", 1
+    fields = ("awr_max_weight",)
+    uses_data_q = True
+
+    def loss(self, agent, batch, data_q):
+        return awr_loss(
+            batch, agent.actor, agent.target_critic, agent.value, data_q, agent.alpha, agent.normalize_actor, agent.cfg.awr_max_weight
+        )

@@ -7,8 +7,10 @@ import torch
 
 from recipe.batch import Batch
 from recipe.decompose.base import Decomposition
+from recipe.extract.base import Extraction
 from recipe.nets import Actor, frozen_call
-from recipe.normalize import normalized_actor_q
+from recipe.normalize.scale import normalized_actor_q
+from recipe.options import EXTRACTIONS
 
 
 def brac_loss(
@@ -22,3 +24,11 @@ def brac_loss(
     bc = bc_per_agent.mean()
     loss = -q_term.mean() + alpha * bc
     return loss, {"actor_loss": loss.detach(), "actor_q": q.detach().mean(), "bc_loss": bc.detach()}
+
+
+@EXTRACTIONS.register
+class BRAC(Extraction):
+    name, label, order = "brac", "BRAC", 0
+
+    def loss(self, agent, batch, data_q):
+        return brac_loss(batch, agent.actor, agent.critic, agent.alpha, agent.normalize_actor)

@@ -9,6 +9,7 @@ from torch import nn
 from recipe.batch import Batch
 from recipe.decompose.base import Decomposition
 from recipe.nets import Actor
+from recipe.options import Option
 
 
 def bellman_target(reward: torch.Tensor, done: torch.Tensor, next_value: torch.Tensor, discount: float) -> torch.Tensor:
@@ -17,10 +18,15 @@ def bellman_target(reward: torch.Tensor, done: torch.Tensor, next_value: torch.T
     return reward + discount * (1.0 - done).unsqueeze(-1) * next_value
 
 
-class ValueLearning(nn.Module):
+class ValueLearning(Option, nn.Module):
     """Subclasses say which next-state value Q bootstraps from; IQL also learns a V of its own."""
 
     uses_data_q = False  # whether `loss` needs the target Q of the dataset actions
+
+    @classmethod
+    def build(cls, cfg, critic: Decomposition) -> ValueLearning:
+        """The option for a RunConfig (IQL's V is shaped by the critic's value input)."""
+        return cls()
 
     def next_value(self, batch: Batch, target_critic: Decomposition, actor: Actor) -> torch.Tensor:
         """Value of s' [B, K], computed without gradients."""

@@ -8,6 +8,7 @@ import torch
 
 from recipe.decompose.base import Decomposition
 from recipe.nets import EnsembleMLP
+from recipe.options import VALUE_LEARNING
 from recipe.value.base import ValueLearning
 
 
@@ -17,7 +18,15 @@ def expectile_loss(diff: torch.Tensor, expectile: float | torch.Tensor) -> torch
     return weight * diff.pow(2)
 
 
+@VALUE_LEARNING.register
 class IQL(ValueLearning):
+    name, label, order = "iql", "IQL", 2
+    fields = ("expectile",)
+
+    @classmethod
+    def build(cls, cfg, critic: Decomposition) -> IQL:
+        return cls(critic, cfg.expectile, cfg.hidden_dim, cfg.hidden_layers, cfg.critic_layernorm)
+
     def __init__(self, critic: Decomposition, expectile: float, hidden_dim: int, hidden_layers: int, layernorm: bool):
         super().__init__()
         # A tensor, not a Python float: a compiled update need not be rebuilt per expectile value, and

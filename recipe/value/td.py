@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from recipe.options import VALUE_LEARNING
 from recipe.value.base import ValueLearning
 
 
+@VALUE_LEARNING.register
 class TD(ValueLearning):
+    name, label, order = "td", "TD", 0
+
     def next_value(self, batch, target_critic, actor):
         next_actions = actor.mode(batch.next_obs, batch.next_legal)
         return target_critic(batch.next_obs, batch.next_state, next_actions).min(0).values

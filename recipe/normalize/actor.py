@@ -1,0 +1,10 @@
+"""actor: the actor-side remedy only (the paper's default for cen, vdn and dec)."""
+
+from recipe.normalize.base import Normalization
+from recipe.options import NORMALIZATIONS
+
+
+@NORMALIZATIONS.register
+class ActorRemedy(Normalization):
+    name, label, order = "actor", "actor remedy", 1
+    actor = True

@@ -1,0 +1,9 @@
+"""none: neither remedy; the value scale reaches both losses as it is."""
+
+from recipe.normalize.base import Normalization
+from recipe.options import NORMALIZATIONS
+
+
+@NORMALIZATIONS.register
+class NoNormalization(Normalization):
+    name, label, order = "none", "none", 0
