@@ -26,7 +26,45 @@ from recipe.value.base import bellman_target
 Metrics = dict[str, torch.Tensor]
 
 
-class Agent(nn.Module):
+class Updates:
+    """One update, shared by a run alone (Agent) and a packed run (PackedAgent): the summed loss
+    (compiled on first use where asked), one backward, the gradient norm, one optimizer step, the
+    Polyak target update; replayed as a CUDA graph when cuda_graphs is on and the batch is on CUDA.
+    Subclasses give `loss_inputs` (what their `forward` takes), `trainable_parameters` and `grad_norm`."""
+
+    cfg: RunConfig
+    optimizer: torch.optim.Optimizer
+    polyak_pairs: tuple[list[torch.Tensor], list[torch.Tensor]]
+    _loss_fn: Callable | None = None  # forward, or its compiled form
+    _graphed: GraphedUpdate | None = None
+
+    def loss_inputs(self, batch: Batch) -> tuple:
+        return (batch,)
+
+    def grad_norm(self, grads: list[torch.Tensor]) -> torch.Tensor:
+        return torch.nn.utils.get_total_norm(grads)
+
+    def step(self, batch: Batch) -> Metrics:
+        inputs, params = self.loss_inputs(batch), self.trainable_parameters()
+        if self._loss_fn is None:
+            self._loss_fn = compile_with_fallback(self.forward, *inputs, params=params) if self.cfg.compile else self.forward
+        total, metrics = self._loss_fn(*inputs)
+        self.optimizer.zero_grad(set_to_none=True)
+        total.sum().backward()  # packed: members share no parameter, so each slice gets its own member's gradient
+        grad_norm = self.grad_norm([p.grad for p in params if p.grad is not None])
+        self.optimizer.step()
+        polyak_update(*self.polyak_pairs, self.cfg.polyak)
+        return {**metrics, "grad_norm": grad_norm}
+
+    def update(self, batch: Batch) -> Metrics:
+        if self.cfg.cuda_graphs and batch.obs.device.type == "cuda":
+            if self._graphed is None:
+                self._graphed = GraphedUpdate(self.step, self.optimizer)
+            return self._graphed(batch)
+        return self.step(batch)
+
+
+class Agent(Updates, nn.Module):
     def __init__(self, cfg: RunConfig, spec: EnvSpec):
         super().__init__()
         self.cfg, self.spec = cfg, spec
@@ -43,8 +81,6 @@ class Agent(nn.Module):
         self.trainable = [p for p in self.parameters() if p.requires_grad]
         self.polyak_pairs = (list(self.target_critic.parameters()), list(self.critic.parameters()))
         self.optimizer = torch.optim.Adam(self.trainable, lr=cfg.lr, fused=True)  # one kernel per tensor: 3x faster than foreach on the CPU
-        self._loss_fn: Callable[[Batch], tuple[torch.Tensor, Metrics]] | None = None  # forward, or its compiled form
-        self._graphed: GraphedUpdate | None = None
 
     def trainable_parameters(self) -> list[nn.Parameter]:
         return self.trainable
@@ -74,26 +110,6 @@ class Agent(nn.Module):
         for _, m in losses.values():
             metrics.update(m)
         return total, metrics
-
-    def step(self, batch: Batch) -> Metrics:
-        """One update: losses, one backward, one Adam step, the Polyak target update."""
-        if self._loss_fn is None:
-            self._loss_fn = compile_with_fallback(self.forward, batch, params=self.trainable) if self.cfg.compile else self.forward
-        total, metrics = self._loss_fn(batch)
-        self.optimizer.zero_grad(set_to_none=True)
-        total.backward()
-        grad_norm = torch.nn.utils.get_total_norm([p.grad for p in self.trainable if p.grad is not None])
-        self.optimizer.step()
-        polyak_update(*self.polyak_pairs, self.cfg.polyak)
-        return {**metrics, "grad_norm": grad_norm}
-
-    def update(self, batch: Batch) -> Metrics:
-        """`step`, replayed as a CUDA graph when cuda_graphs is on and the batch is on a CUDA device."""
-        if self.cfg.cuda_graphs and batch.obs.device.type == "cuda":
-            if self._graphed is None:
-                self._graphed = GraphedUpdate(self.step, self.optimizer)
-            return self._graphed(batch)
-        return self.step(batch)
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:

@@ -39,6 +39,10 @@ class Registry:
         self._options[cls.name] = cls
         return cls
 
+    def unregister(self, name: str) -> None:
+        """Drop an option (tests that register a toy one)."""
+        self._options.pop(name, None)
+
     def _loaded(self) -> dict[str, type]:
         importlib.import_module(self.package)  # its __init__ imports every option file
         return self._options

@@ -21,12 +21,11 @@ from typing import Any
 import torch
 from tqdm import tqdm
 
-from recipe.agent import Agent, GraphedUpdate, Metrics, compile_with_fallback
+from recipe.agent import Agent, Metrics, Updates
 from recipe.batch import Batch
 from recipe.build import resolve_device
 from recipe.config import EXECUTION_FIELDS, RunConfig
 from recipe.data.offline import OfflineData
-from recipe.nets import polyak_update
 from recipe.train import RunResult, _diverged, evaluate_run, open_run, run_provenance, score_key, train
 
 # What may differ between the members of one pack: per-member tensors (alpha, expectile) or state.
@@ -55,25 +54,23 @@ def auto_pack_size(cfg: RunConfig) -> int:
     return 16 if cfg.hidden_dim <= 64 else 1
 
 
-class PackedAgent:
+class PackedAgent(Updates):
     """K agents of one structure trained as one (see the module docstring). `agents[k]` stays a
     usable Agent whose parameters are views of member k's slice (evaluation, results)."""
 
     def __init__(self, agents: list[Agent]):
         self.agents = agents
         self.template = agents[0]  # the structure functional_call runs; any member would do
-        cfg = self.template.cfg
+        self.cfg = cfg = self.template.cfg
         self.params = {
             name: torch.stack([a.get_parameter(name).detach() for a in agents]).requires_grad_(p.requires_grad)
             for name, p in self.template.named_parameters()
         }
         self.buffers = {name: torch.stack([a.get_buffer(name) for a in agents]) for name, _ in self.template.named_buffers()}
-        self.optimizer = torch.optim.Adam(self._trainable(), lr=cfg.lr, fused=True)
+        self.optimizer = torch.optim.Adam(self.trainable_parameters(), lr=cfg.lr, fused=True)
         self._bind_views()
-        self._loss_fn = None
-        self._graphed: GraphedUpdate | None = None
 
-    def _trainable(self) -> list[torch.Tensor]:
+    def trainable_parameters(self) -> list[torch.Tensor]:
         return [p for p in self.params.values() if p.requires_grad]
 
     def _bind_views(self) -> None:
@@ -92,42 +89,25 @@ class PackedAgent:
         """Every member's summed loss [K] and metrics (each [K]); batch fields are [K, B, ...]."""
         return torch.func.vmap(self._member_forward, randomness="error")(params, buffers, batch)
 
-    def step(self, batch: Batch) -> Metrics:
-        if self._loss_fn is None:
-            inputs = (self.params, self.buffers, batch)
-            self._loss_fn = (
-                compile_with_fallback(self.forward, *inputs, params=self._trainable()) if self.template.cfg.compile else self.forward
-            )
-        total, metrics = self._loss_fn(self.params, self.buffers, batch)
-        self.optimizer.zero_grad(set_to_none=True)
-        total.sum().backward()  # members share no parameter: each slice gets its own member's gradient
-        grads = [p.grad for p in self._trainable() if p.grad is not None]
-        # Per member as torch.nn.utils.get_total_norm does it alone: the norm of the per-tensor norms.
-        grad_norm = torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g.flatten(1), dim=1) for g in grads]), dim=0)
-        self.optimizer.step()
-        polyak_update(*self.polyak_pairs, self.template.cfg.polyak)
-        return {**metrics, "grad_norm": grad_norm}
+    def loss_inputs(self, batch: Batch) -> tuple:
+        return (self.params, self.buffers, batch)
 
-    def update(self, batch: Batch) -> Metrics:
-        cfg = self.template.cfg
-        if cfg.cuda_graphs and batch.obs.device.type == "cuda":
-            if self._graphed is None:
-                self._graphed = GraphedUpdate(self.step, self.optimizer)
-            return self._graphed(batch)
-        return self.step(batch)
+    def grad_norm(self, grads: list[torch.Tensor]) -> torch.Tensor:
+        """Per member as torch.nn.utils.get_total_norm does it alone: the norm of the per-tensor norms."""
+        return torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g.flatten(1), dim=1) for g in grads]), dim=0)
 
     def keep(self, members: list[int]) -> None:
         """Only these members go on (the others diverged): their slices of parameters, buffers and
         Adam state move into new, smaller stacks. The dropped agents keep their last parameters."""
         index = torch.tensor(members, device=next(iter(self.params.values())).device)
-        old_trainable, old_state = self._trainable(), self.optimizer.state
+        old_trainable, old_state = self.trainable_parameters(), self.optimizer.state
         self.params = {n: p.detach()[index].requires_grad_(p.requires_grad) for n, p in self.params.items()}
         self.buffers = {n: b[index] for n, b in self.buffers.items()}
         self.agents = [self.agents[k] for k in members]
         self.template = self.agents[0]
-        cfg = self.template.cfg
-        self.optimizer = torch.optim.Adam(self._trainable(), lr=cfg.lr, fused=True)
-        for old, new in zip(old_trainable, self._trainable(), strict=True):
+        self.cfg = cfg = self.template.cfg
+        self.optimizer = torch.optim.Adam(self.trainable_parameters(), lr=cfg.lr, fused=True)
+        for old, new in zip(old_trainable, self.trainable_parameters(), strict=True):
             if old in old_state:  # Adam's step count is one scalar for all members (they step together)
                 self.optimizer.state[new] = {k: v.clone() if k == "step" else v[index] for k, v in old_state[old].items()}
         self._bind_views()
