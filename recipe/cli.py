@@ -276,8 +276,9 @@ def cmd_data(args: argparse.Namespace) -> int:
                 if names:
                     print(f"  {task:<24} {' '.join(names)}")
             print("published OG-MARL datasets (recipe data download NAME):")
-            for name in sorted(DATASETS):
-                print(f"  {name}")
+            for name, ds in sorted(DATASETS.items()):
+                size = f"{ds.size_gb:.2f} GB" if ds.size_gb else ""
+                print(f"  {name:<36} {size:>8}  {', '.join(ds.qualities)}")
         elif args.data_command == "build":
             from recipe.data.build import build
             from recipe.tasks import get_task
@@ -289,7 +290,8 @@ def cmd_data(args: argparse.Namespace) -> int:
             from recipe.data.download import DownloadError, download
 
             try:
-                print(download(args.name, args.cache or cache_dir() / "og-marl"))
+                cache = args.cache or cache_dir() / "og-marl"
+                print(download(args.name, cache, base_url=args.base_url, sha256=args.sha256, keep_zip=args.keep_zip))
             except DownloadError as exc:  # checksum, unsafe archive, offline: say it, keep what was fetched
                 print(f"recipe data download: {exc}", file=sys.stderr)
                 return 2
@@ -535,6 +537,9 @@ def main(argv: list[str] | None = None) -> int:
     p = data_sub.add_parser("download", help="download a published OG-MARL dataset, e.g. omiga/mamujoco/2ant")
     p.add_argument("name")
     p.add_argument("--cache", help="cache folder (default: $RECIPE_DATA_DIR/og-marl)")
+    p.add_argument("--base-url", help="a mirror of OG-MARL's Hugging Face dataset (default: $RECIPE_OGMARL_BASE_URL, else theirs)")
+    p.add_argument("--sha256", help="the zip's expected sha256")
+    p.add_argument("--keep-zip", action="store_true", help="keep the verified zip after unpacking")
     p = data_sub.add_parser("policies", help="maintainers: pick tier policies from an online run's snapshots (policy_dir) and rows")
     p.add_argument("task")
     p.add_argument("--snapshots", required=True, help="the run's policy_dir")

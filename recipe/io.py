@@ -1,17 +1,37 @@
-"""Writing rows to Parquet, atomically (a reader never sees a half-written file)."""
+"""Writing files atomically (a reader never sees a half-written file), and rows to Parquet."""
 
 from __future__ import annotations
 
 import json
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from recipe.train import RunResult
+if TYPE_CHECKING:
+    from recipe.train import RunResult
+
+
+def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
+    """`write(tmp)` under a hidden temporary name in the same folder, flushed to disk, then renamed
+    over `path`: a crash or a power loss leaves the old file or the new one, never half of one."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(tmp)
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
 
 
 def rows_table(rows: list[dict[str, Any]]) -> pa.Table:
@@ -22,18 +42,7 @@ def rows_table(rows: list[dict[str, Any]]) -> pa.Table:
 
 
 def write_parquet_atomic(table: pa.Table, path: str | Path) -> Path:
-    """Write under a hidden temporary name in the same folder, then rename over `path`."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        pq.write_table(table, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 
 
 def write_run_parquet(result: RunResult, path: str | Path) -> Path:

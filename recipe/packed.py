@@ -26,7 +26,7 @@ from recipe.batch import Batch
 from recipe.build import resolve_device
 from recipe.config import EXECUTION_FIELDS, RunConfig
 from recipe.data.offline import OfflineData
-from recipe.train import RunResult, _diverged, evaluate_run, open_run, run_provenance, score_key, train
+from recipe.train import RunResult, close_row, due, metric_rows, open_run, run_provenance, score_key, train
 
 # What may differ between the members of one pack: per-member tensors (alpha, expectile) or state.
 MEMBER_FIELDS = ("seed", "alpha", "expectile")
@@ -195,28 +195,17 @@ def _loop(packed: PackedAgent, members: list[_Member], data: OfflineData, env, r
         batch = sample_members(data, [m.generator for m in active], cfg.batch_sequences, cfg.sequence_length)
         metrics = packed.update(batch)
         window_steps += 1
-        last = step == cfg.num_updates
-        log, do_eval = step % cfg.log_every == 0 or last, step % cfg.eval_every == 0 or last
+        log, do_eval = due(cfg, step, cfg.num_updates)
         if not (log or do_eval):
             continue
-        names = list(metrics)
-        values = torch.stack([metrics[k].float() for k in names], dim=1).tolist()  # [K, M]: one host sync
-        speed = window_steps / (time.perf_counter() - window_start)
+        rows = metric_rows(metrics, step, "offline", window_steps / (time.perf_counter() - window_start))
         going = []
-        for i, (m, member_values) in enumerate(zip(active, values, strict=True)):
-            row: dict[str, Any] = {
-                "step": step,
-                "phase": "offline",
-                **dict(zip(names, member_values, strict=True)),
-                "updates_per_second": speed,
-            }
-            if _diverged(row, m.cfg.divergence_bound):
+        for i, (m, row) in enumerate(zip(active, rows, strict=True)):
+            m.rows.append(row)
+            if close_row(row, m.cfg, do_eval, env, m.agent.actor, reference, data.obs.device):
                 m.status = "diverged"
             else:
                 going.append(i)
-                if do_eval:
-                    row.update(evaluate_run(env, m.agent.actor, m.cfg, reference, data.obs.device))
-            m.rows.append(row)
         if len(going) < len(active):
             if not going:
                 return

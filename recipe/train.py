@@ -11,8 +11,6 @@ rollouts with a fresh replay buffer, as the paper does it].
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,12 +19,13 @@ from typing import Any
 import torch
 from tqdm import tqdm
 
-from recipe.agent import Agent
+from recipe.agent import Agent, Metrics
 from recipe.build import resolve_device
 from recipe.config import RunConfig
 from recipe.data.offline import OfflineData
 from recipe.data.replay import ReplayBuffer
 from recipe.evaluate import evaluate
+from recipe.io import atomic_write
 from recipe.online import Collector
 from recipe.policy import save_policy
 from recipe.provenance import provenance
@@ -96,15 +95,7 @@ def checkpoint_path(cfg: RunConfig) -> Path | None:
 
 
 def _save(path: Path, payload: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.save(payload, tmp)
-        os.replace(tmp, path)  # atomic: a crash leaves the previous checkpoint intact
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda tmp: torch.save(payload, tmp))  # a crash leaves the previous checkpoint intact
 
 
 class _Run:
@@ -241,6 +232,29 @@ def evaluate_run(env, actor, cfg: RunConfig, reference: str | None, device: torc
     return {**out, "eval_seconds": time.perf_counter() - started}
 
 
+def due(cfg: RunConfig, step: int, end: int) -> tuple[bool, bool]:
+    """(a diagnostics row, an evaluation) due after update `step` of a phase ending at `end`."""
+    last = step == end
+    return step % cfg.log_every == 0 or last, step % cfg.eval_every == 0 or last
+
+
+def metric_rows(metrics: Metrics, step: int, phase: str, speed: float) -> list[dict[str, Any]]:
+    """The update's metrics as rows, in one host synchronisation: one row for a run alone
+    (metrics []), one per member for a packed run (metrics [K])."""
+    names = list(metrics)
+    values = torch.stack([metrics[k].float() for k in names], dim=-1).reshape(-1, len(names)).tolist()
+    return [{"step": step, "phase": phase, **dict(zip(names, v, strict=True)), "updates_per_second": speed} for v in values]
+
+
+def close_row(row: dict[str, Any], cfg: RunConfig, evaluate_now: bool, env, actor, reference: str | None, device) -> bool:
+    """True if the run diverged at this row (it is not evaluated then); else evaluate it when due."""
+    if _diverged(row, cfg.divergence_bound):
+        return True
+    if evaluate_now:
+        row.update(evaluate_run(env, actor, cfg, reference, device))
+    return False
+
+
 def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> str:
     cfg, agent = run.cfg, run.agent
     online = phase == "online"
@@ -257,33 +271,23 @@ def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> st
         run.step += 1
         window_steps += 1
         step, last = run.step, run.step == end
+        log, do_eval = due(cfg, step, end)
         if cfg.policy_dir and cfg.policy_every and step % cfg.policy_every == 0:
             save_policy(
                 Path(cfg.policy_dir) / f"actor_{step:08d}.pt", agent.actor, run.task.spec, cfg.task, cfg.hidden_dim, cfg.hidden_layers, step
             )
         if ckpt and cfg.checkpoint_every and step % cfg.checkpoint_every == 0:
             checkpoint_due = True
-        log, do_eval = step % cfg.log_every == 0 or last, step % cfg.eval_every == 0 or last
         if log or do_eval:
-            names = list(metrics)
-            values = torch.stack([metrics[k].float() for k in names]).tolist()  # one host sync
-            row: dict[str, Any] = {
-                "step": step,
-                "phase": phase,
-                **dict(zip(names, values, strict=True)),
-                "updates_per_second": window_steps / (time.perf_counter() - window_start),
-            }
+            (row,) = metric_rows(metrics, step, phase, window_steps / (time.perf_counter() - window_start))
             if online:
                 finished, run.collector.finished = run.collector.finished, []
                 row["env_steps"] = run.collector.env_steps
                 if finished:
                     row["train_return_mean"] = sum(finished) / len(finished)
-            if _diverged(row, cfg.divergence_bound):
-                run.rows.append(row)
-                return "diverged"
-            if do_eval:
-                row.update(evaluate_run(run.eval_env, agent.actor, cfg, score_key(run.task, run.data), run.device))
             run.rows.append(row)
+            if close_row(row, cfg, do_eval, run.eval_env, agent.actor, score_key(run.task, run.data), run.device):
+                return "diverged"
             bar.update(window_steps)
             bar.set_postfix(
                 {

@@ -124,4 +124,4 @@ def test_data_list_shows_built_tiers_and_published_datasets():
     assert {"expert", "medium", "medium_replay", "medium_expert"} <= {q.rstrip("*") for q in ant.split()[1:]}
     smax = next(line for line in lines if line.split() and line.split()[0] == "3m")
     assert {"good", "medium", "poor", "replay"} <= {q.rstrip("*") for q in smax.split()[1:]}
-    assert any(line.strip() == "omiga/mamujoco/2ant" for line in lines)
+    assert any(line.split() and line.split()[0] == "omiga/mamujoco/2ant" and "Medium-Replay" in line for line in lines)

@@ -19,7 +19,6 @@ from pathlib import Path
 
 import pytest
 
-from recipe.data import download as dl
 from recipe.data.download import (
     DATASETS,
     ChecksumError,
@@ -30,6 +29,7 @@ from recipe.data.download import (
     download,
     vault_path,
 )
+from recipe.data.vault import list_qualities
 
 NAME = "omiga/mamujoco/2ant"
 URL_PATH = "/prior_work/omiga/mamujoco/2ant.zip"
@@ -162,7 +162,7 @@ def test_resume_follows_a_redirect_with_the_range(server, tmp_path):
     path = download(NAME, tmp_path / "cache", base_url=server.base, sha256=hashlib.sha256(body).hexdigest(), progress=False)
     assert [p for p, _ in server.requests] == [URL_PATH, f"/cdn{URL_PATH}?signed=1"] * 2
     assert server.requests[3][1]["Range"] == f"bytes={len(body) // 2}-" and server.sent[-1] == len(body) - len(body) // 2
-    assert len(dl.vault_qualities(path)) == 4
+    assert len(list_qualities(path)) == 4
 
 
 def test_a_server_ignoring_range_restarts_cleanly(server, tmp_path):
@@ -274,7 +274,7 @@ def test_a_zip_placed_by_hand_is_unpacked_offline(tmp_path, monkeypatch):
         download(NAME, tmp_path / "cache", sha256="f" * 64, progress=False)
     os.replace(zip_path.with_name("2ant.zip.bad"), zip_path)
     path = download(NAME, tmp_path / "cache", sha256=hashlib.sha256(body).hexdigest(), progress=False)
-    assert len(dl.vault_qualities(path)) == 4 and not zip_path.exists()
+    assert len(list_qualities(path)) == 4 and not zip_path.exists()
 
 
 def test_a_404_names_the_url(server, tmp_path):
@@ -341,7 +341,9 @@ def test_the_table_and_urls(monkeypatch):
 
 
 def test_the_command_line_lists_the_datasets(capsys):
-    assert dl.main([]) == 0
+    from recipe.cli import main
+
+    assert main(["data", "list"]) == 0
     out = capsys.readouterr().out
     assert "omar/mpe/simple_spread" in out and "4.98 GB" in out and "Medium-Replay" in out
 

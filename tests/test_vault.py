@@ -7,6 +7,7 @@ which must not be read."""
 from __future__ import annotations
 
 import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -259,9 +260,11 @@ def test_list_qualities(mamujoco, tmp_path):
     vlt = mamujoco[0].parent
     (vlt / "Expert").mkdir()
     try:
+        assert list_qualities(vlt) == ["Medium-Replay"]  # a folder without metadata.json is not a quality
+        (vlt / "Expert" / "metadata.json").write_text("{}")
         assert list_qualities(vlt) == ["Expert", "Medium-Replay"]
     finally:
-        (vlt / "Expert").rmdir()
+        shutil.rmtree(vlt / "Expert")
     with pytest.raises(ValueError, match="'.vlt'"):
         list_qualities(tmp_path)
     with pytest.raises(FileNotFoundError, match="does not exist"):

@@ -20,7 +20,6 @@ source `og_marl` for the core datasets. While it downloads, the zip sits at `<sc
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import difflib
 import hashlib
@@ -41,6 +40,8 @@ from dataclasses import dataclass
 from pathlib import Path, PureWindowsPath
 
 from tqdm import tqdm
+
+from recipe.data.vault import list_qualities
 
 try:
     import fcntl
@@ -67,7 +68,6 @@ __all__ = [
     "download",
     "lookup",
     "vault_path",
-    "vault_qualities",
 ]
 
 
@@ -113,7 +113,7 @@ _OMAR = ("Expert", "Medium", "Medium-Replay", "Random")
 _CFCQL = ("Expert", "Medium", "Medium-Replay", "Mixed")
 
 # (source, env, qualities, {scenario: approximate size in GB or None}). Core and omiga/omar MaMuJoCo and MPE
-# from /work/shared/notes/ogmarl-datasets.md; the scenarios and qualities of omiga/smac_v1, cfcql, alberdice
+# from OG-MARL's dataset cards (docs/dataset_cards/, datacard_info.json); the scenarios and qualities of omiga/smac_v1, cfcql, alberdice
 # and omar/mamujoco from OG-MARL's download table and dataset cards (og_marl/vault_utils/download_vault.py,
 # docs/dataset_cards/*.md).
 _TABLE: list[tuple[str, str, tuple[str, ...], dict[str, float | None]]] = [
@@ -172,14 +172,6 @@ def vault_path(name: str, cache_dir: str | os.PathLike) -> Path:
     return Path(cache_dir).expanduser() / ds.source / ds.env / f"{ds.scenario}.vlt"
 
 
-def vault_qualities(vlt: str | os.PathLike) -> list[str]:
-    """The quality folders of a Vault (sub-folders holding a metadata.json)."""
-    vlt = Path(vlt)
-    if not vlt.is_dir():
-        return []
-    return sorted(p.name for p in vlt.iterdir() if p.is_dir() and (p / "metadata.json").is_file())
-
-
 def download(
     name: str,
     cache_dir: str | os.PathLike,
@@ -233,7 +225,7 @@ def _record_path(vlt: Path) -> Path:
 
 def _is_complete(vlt: Path, ds: Dataset) -> bool:
     """Every quality this download recorded (without a record: every quality the table lists) is there."""
-    have = set(vault_qualities(vlt))
+    have = set(list_qualities(vlt)) if vlt.is_dir() else set()
     if not have:
         return False
     expected = set(ds.qualities)
@@ -453,7 +445,7 @@ def _find_vault(root: Path, scenario: str) -> Path:
 
 
 def _report_qualities(vault: Path, ds: Dataset, progress: bool) -> list[str]:
-    arrived = vault_qualities(vault)
+    arrived = list_qualities(vault)
     not_vaults = sorted(p.name for p in vault.iterdir() if p.is_dir() and p.name not in arrived)
     if not arrived:
         raise DownloadError(
@@ -505,32 +497,3 @@ def _extract(zip_path: Path, vlt: Path, ds: Dataset, record: dict, progress: boo
             os.replace(vault, vlt)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
-
-
-# --- command line ---------------------------------------------------------------------------------------------
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m recipe.data.download", description="Download OG-MARL datasets (Vaults).")
-    parser.add_argument("names", nargs="*", help="datasets, e.g. omiga/mamujoco/2ant (none: list them)")
-    parser.add_argument("--cache", default="vaults", help="cache folder (default ./vaults)")
-    parser.add_argument("--base-url", default=None, help=f"mirror of {DEFAULT_BASE_URL} (or ${BASE_URL_ENV})")
-    parser.add_argument("--sha256", default=None, help="expected sha256 of the zip (one name only)")
-    parser.add_argument("--keep-zip", action="store_true")
-    args = parser.parse_args(argv)
-    if not args.names:
-        for ds in DATASETS.values():
-            size = f"{ds.size_gb:.2f} GB" if ds.size_gb else ""
-            print(f"{ds.name:<36} {size:>8}  {', '.join(ds.qualities)}")
-        return 0
-    try:
-        for name in args.names:
-            print(download(name, args.cache, base_url=args.base_url, sha256=args.sha256, keep_zip=args.keep_zip))
-    except (ValueError, DownloadError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -53,6 +53,50 @@ def check_steps(steps: dict[str, np.ndarray]) -> None:
         raise ValueError(f"dataset has {int(illegal.any(-1).sum())} agent-steps whose action is not legal")
 
 
+def episode_stats(rewards: np.ndarray, terminated: np.ndarray, truncated: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per episode of a step dict: team return (mean over agents of summed rewards), length, and
+    whether the episode ended in the data (False for the last one when no flag closes it)."""
+    rewards = np.asarray(rewards, np.float64).reshape(len(terminated), -1)
+    ends = np.asarray(terminated, bool) | np.asarray(truncated, bool)
+    closed = ends[-1]
+    ends = ends.copy()
+    ends[-1] = True
+    end_index = np.flatnonzero(ends)
+    starts = np.concatenate([[0], end_index[:-1] + 1])
+    returns = np.add.reduceat(rewards.mean(-1), starts)
+    lengths = end_index - starts + 1
+    ended = np.ones(len(end_index), bool)
+    ended[-1] = closed
+    return returns, lengths, ended
+
+
+def episode_summary(
+    rewards: np.ndarray, terminated: np.ndarray, truncated: np.ndarray, unfinished: np.ndarray | None = None
+) -> dict[str, float]:
+    """Statistics of a step dict's episodes: counts (terminated, truncated, unfinished: the last one
+    when no flag closes it, and the ends `unfinished` marks, such as a vault's row cuts), and the
+    team return and length over the finished ones (over all of them if none finished)."""
+    terminated, truncated = np.asarray(terminated, bool), np.asarray(truncated, bool)
+    returns, lengths, ended = episode_stats(rewards, terminated, truncated)
+    ends = np.flatnonzero(terminated | truncated)
+    if unfinished is not None:
+        ended[: len(ends)] &= ~np.asarray(unfinished, bool)[ends]
+    chosen = ended if ended.any() else np.ones_like(ended)
+    closed_by_truncation = truncated & ~(np.zeros_like(truncated) if unfinished is None else np.asarray(unfinished, bool))
+    return {
+        "transitions": int(len(terminated)),
+        "episodes": int(len(returns)),
+        "unfinished_episodes": int((~ended).sum()),
+        "terminated_episodes": int(terminated.sum()),
+        "truncated_episodes": int(closed_by_truncation.sum()),
+        "episode_return_mean": float(returns[chosen].mean()),
+        "episode_return_std": float(returns[chosen].std()),
+        "episode_return_min": float(returns[chosen].min()),
+        "episode_return_max": float(returns[chosen].max()),
+        "episode_length_mean": float(lengths[chosen].mean()),
+    }
+
+
 @dataclass
 class OfflineData:
     obs: torch.Tensor  # [T, N, O]

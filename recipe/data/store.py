@@ -13,29 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from recipe.data.offline import STEP_FIELDS, check_steps, steps_checksum
+from recipe.data.offline import STEP_FIELDS, check_steps, episode_summary, steps_checksum
 
 FORMAT = "marl-recipe-dataset/1"
-
-
-def episode_stats(steps: dict[str, np.ndarray]) -> dict[str, float]:
-    """Team return (mean over agents of their rewards, summed over the episode) per episode."""
-    ends = np.flatnonzero(np.asarray(steps["terminated"], bool) | np.asarray(steps["truncated"], bool))
-    team = np.asarray(steps["rewards"], np.float64).mean(-1)
-    bounds = np.concatenate([[0], ends + 1])
-    returns = np.array([team[a:b].sum() for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
-    lengths = np.diff(bounds)
-    if len(returns) == 0:
-        return {"episodes": 0, "transitions": int(len(team))}
-    return {
-        "episodes": int(len(returns)),
-        "transitions": int(len(team)),
-        "episode_return_mean": float(returns.mean()),
-        "episode_return_std": float(returns.std()),
-        "episode_return_min": float(returns.min()),
-        "episode_return_max": float(returns.max()),
-        "episode_length_mean": float(lengths.mean()),
-    }
 
 
 def save_dataset(path: str | Path, steps: dict[str, np.ndarray], metadata: dict) -> dict:
@@ -44,7 +24,7 @@ def save_dataset(path: str | Path, steps: dict[str, np.ndarray], metadata: dict)
     meta = {
         "format": FORMAT,
         **metadata,
-        **episode_stats(steps),
+        **episode_summary(steps["rewards"], steps["terminated"], steps["truncated"]),
         "checksum": steps_checksum(steps),
         "shapes": {k: list(np.shape(steps[k])) for k in STEP_FIELDS},
     }

@@ -4,7 +4,7 @@ A Vault quality folder `.../<scenario>.vlt/<quality>/` holds `metadata.json` and
 OCDBT key-value store. Every leaf of the recorded experience is a zarr v2 array in that store,
 named by its dotted path with a trailing dot (`observations.`, `infos.state.`, ...), declared
 (B, 10**13, ...) and valid only on [:, :vault_index], where `vault_index` is an int32 array of
-shape [1] in the same store. See /work/shared/notes/ogmarl-datasets.md.
+shape [1] in the same store (flashbax's vault.py; OG-MARL's vault_utils read the same layout).
 
 `read_vault` returns the step dict of recipe.data.offline (`OfflineData.from_steps(steps, meta)`):
 
@@ -54,6 +54,8 @@ from typing import Any
 
 import numpy as np
 
+from recipe.data.offline import episode_stats, episode_summary
+
 METADATA_FILE = "metadata.json"
 INDEX_ARRAY = "vault_index"
 REQUIRED = ("observations", "actions", "rewards", "terminals")
@@ -83,13 +85,14 @@ def _is_vault_dir(path: Path) -> bool:
 
 
 def list_qualities(vault_dir: str | os.PathLike) -> list[str]:
-    """The quality folders of a `<scenario>.vlt` folder, sorted (names are case- and hyphen-sensitive)."""
+    """The quality folders of a `<scenario>.vlt` folder: its sub-folders holding a metadata.json,
+    sorted (names are case- and hyphen-sensitive)."""
     vault_dir = Path(vault_dir).expanduser()
     if not _is_vault_dir(vault_dir):
         raise ValueError(f"{vault_dir} is not a Vault folder (its name should end in '.vlt')")
     if not vault_dir.is_dir():
         raise FileNotFoundError(f"Vault folder {vault_dir} does not exist")
-    return sorted(p.name for p in vault_dir.iterdir() if p.is_dir() and not p.name.startswith("."))
+    return sorted(p.name for p in vault_dir.iterdir() if not p.name.startswith(".") and (p / METADATA_FILE).is_file())
 
 
 def _not_in_vault(path: Path) -> ValueError:
@@ -298,38 +301,9 @@ def _time_limit_ends(flags: dict[str, Any], rule: TimeLimitEnds) -> dict[str, An
     }
 
 
-def episode_stats(rewards: np.ndarray, terminated: np.ndarray, truncated: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per episode of a step dict: team return (mean over agents of summed rewards), length, and
-    whether the episode ended in the data (False for the last one when no flag closes it)."""
-    rewards = np.asarray(rewards, np.float64).reshape(len(terminated), -1)
-    ends = np.asarray(terminated, bool) | np.asarray(truncated, bool)
-    closed = ends[-1]
-    ends = ends.copy()
-    ends[-1] = True
-    end_index = np.flatnonzero(ends)
-    starts = np.concatenate([[0], end_index[:-1] + 1])
-    returns = np.add.reduceat(rewards.mean(-1), starts)
-    lengths = end_index - starts + 1
-    ended = np.ones(len(end_index), bool)
-    ended[-1] = closed
-    return returns, lengths, ended
-
-
 def _summary(rewards: np.ndarray, flags: dict[str, Any]) -> dict[str, Any]:
-    returns, lengths, _ = episode_stats(rewards, flags["terminated"], flags["truncated"])
-    ends = np.flatnonzero(flags["terminated"] | flags["truncated"])
-    finished = ~flags["cut"][ends]
-    chosen = finished if finished.any() else np.ones_like(finished)
     return {
-        "transitions": int(len(flags["terminated"])),
-        "episodes": int(len(returns)),
-        "unfinished_episodes": int((~finished).sum()),
-        "terminated_episodes": int(flags["terminated"].sum()),
-        "truncated_episodes": int((flags["truncated"] & ~flags["cut"]).sum()),
-        "episode_return_mean": float(returns[chosen].mean()),
-        "episode_return_min": float(returns[chosen].min()),
-        "episode_return_max": float(returns[chosen].max()),
-        "episode_length_mean": float(lengths[chosen].mean()),
+        **episode_summary(rewards, flags["terminated"], flags["truncated"], unfinished=flags["cut"]),
         "mixed_end_steps": flags["mixed_end_steps"],
         "padding_steps_dropped": flags["padding_steps_dropped"],
         **({"time_limit_rule": flags["time_limit_rule"]} if "time_limit_rule" in flags else {}),
