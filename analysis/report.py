@@ -225,12 +225,14 @@ def completion(results: Results, spec_path: Path | None) -> tuple[str, pd.DataFr
     if getattr(spec, "search", None):  # a search chooses its runs as it goes: no fixed list to compare with
         counts = stored.value_counts().to_dict()
         return f"{spec_path} is a search: missing runs unknown", None, {k: int(v) for k, v in counts.items()}
+    from sweeps.plan import run_states, state_counts
+
     configs = expand(spec)
     axes = [*spec.axes, "seed"]
     expected = pd.DataFrame([{"run_id": c.run_id(), **{k: str(a.get(k, "-")) for k in axes}} for c in configs for a in [c.active()]])
-    expected["state"] = expected["run_id"].map(stored).fillna("missing").replace({"ok": "done"})
-    counts = {k: int((expected["state"] == k).sum()) for k in ("done", "diverged", "failed", "missing")}
-    counts["stale"] = int((~stored.index.isin(expected["run_id"])).sum())
+    states = run_states(configs, stored.to_dict())
+    expected["state"] = expected["run_id"].map(states)
+    counts = state_counts(states, stored.to_dict())
     rows = [
         {"axis": axis, "value": value, "done": int((group["state"] == "done").sum()), "total": len(group)}
         for axis in axes

@@ -345,18 +345,12 @@ def _planned(spec, runs) -> int:
 
 
 def _states(spec, runs, store) -> tuple[dict[str, str], dict[str, int]]:
-    """run_id -> done | failed | diverged | missing, and the counts, with `stale` = runs in the
-    store that the spec no longer has (a removed alpha, say). A run's code version is in its
-    provenance; a new commit does not make finished runs count as undone."""
-    stored = store.statuses()
-    states = {}
-    for r in runs:
-        entry = stored.get(r.run_id())
-        states[r.run_id()] = "missing" if entry is None else ("done" if entry["status"] == "ok" else entry["status"])
-    totals = {k: sum(v == k for v in states.values()) for k in ("done", "failed", "diverged")}
-    totals["missing"] = _planned(spec, runs) - sum(totals.values())
-    totals["stale"] = len(set(stored) - set(states))
-    return states, totals
+    """run_id -> done | failed | diverged | missing, and the counts (sweeps/plan.py)."""
+    from sweeps.plan import run_states, state_counts
+
+    stored = {run_id: entry["status"] for run_id, entry in store.statuses().items()}
+    states = run_states(runs, stored)
+    return states, state_counts(states, stored, _planned(spec, runs))
 
 
 def _axis_values(spec, runs) -> dict[str, list[str]]:
