@@ -18,9 +18,6 @@ from matplotlib.figure import Figure
 from analysis import figures, scores
 from analysis.results import Results, load
 
-# The paper's discrete-control figure (SMACv1/v2 on SMAX) and our discrete MPE variant; the main
-# figure covers the other tasks.
-DISCRETE_TASKS = ("3m", "2s3z", "terran_5_vs_5", "zerg_5_vs_5", "simple_spread_discrete")
 SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"
 
 
@@ -41,8 +38,18 @@ def _table(df: pd.DataFrame) -> str:
     return df.to_html(index=False, na_rep="n/a", float_format=lambda v: f"{v:.3f}", border=0, classes="data")
 
 
+def _discrete_control(task: str) -> bool:
+    """Whether a task's runs belong in the discrete-control figure (the task says: recipe/tasks.py)."""
+    from recipe.tasks import get_task
+
+    try:
+        return get_task(task).discrete_control
+    except ValueError:  # a task this checkout does not know
+        return False
+
+
 def _offline(runs: pd.DataFrame, discrete: bool) -> pd.DataFrame:
-    runs = runs[(runs["mode"] == "offline") & (runs["task"].isin(DISCRETE_TASKS) == discrete)]
+    runs = runs[(runs["mode"] == "offline") & (runs["task"].map(_discrete_control) == discrete)]
     return runs[runs["status"] != "failed"]
 
 
@@ -164,7 +171,7 @@ def _growth(runs: pd.DataFrame, curves: pd.DataFrame) -> pd.DataFrame:
 def discrete_section(results: Results) -> list[Section]:
     runs = _offline(results.runs, discrete=True)
     if runs.empty:
-        raise Skip(f"no finished offline runs on a discrete-control task ({', '.join(DISCRETE_TASKS)})")
+        raise Skip("no finished offline runs on a discrete-control task (SMAX maps, simple_spread_discrete)")
     per_cell = scores.cells(scores.select(scores.recipe_runs(runs))).merge(
         scores.with_score(runs)[["task", "score_kind"]].drop_duplicates(), on="task"
     )

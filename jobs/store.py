@@ -61,15 +61,12 @@ def _number(value: Any) -> float:
     return float("nan") if value is None else float(value)
 
 
-def _q_tot_columns(result: RunResult) -> dict[str, float]:
-    """The two-step game's learned Q_tot: `q_tot_<state>_<u_A><u_B>` (states 0 = s1, 1 = safe,
-    2 = risky), for the didactic figure."""
-    if result.config.task != "two_step_game" or result.agent is None:
-        return {}
-    from recipe.didactic import q_tot_matrices
+def _task_columns(result: RunResult) -> dict[str, float]:
+    """What the run's task adds to its row (the two-step game: its learned Q_tot)."""
+    from recipe.tasks import get_task
 
-    q = q_tot_matrices(result)
-    return {f"q_tot_{s}_{a}{b}": float(q[s, a, b]) for s in range(3) for a in (0, 1) for b in (0, 1)}
+    task = get_task(result.config.task)
+    return task.run_extras(result)[0] if task.run_extras else {}
 
 
 def run_row(result: RunResult, seconds: float, error: str = "") -> dict[str, Any]:
@@ -89,7 +86,7 @@ def run_row(result: RunResult, seconds: float, error: str = "") -> dict[str, Any
         "error": error or result.error,
         "host": socket.gethostname(),
         **result.provenance,
-        **_q_tot_columns(result),
+        **_task_columns(result),
     }
 
 

@@ -48,13 +48,14 @@ def cmd_train(args: argparse.Namespace) -> int:
     except (ValueError, FileNotFoundError, ImportError) as exc:  # the dataset: missing, mismatched, unreadable
         print(f"recipe train: {exc}", file=sys.stderr)
         return 2
-    summary = {**result.summary(), "provenance": result.provenance}
-    if cfg.task == "two_step_game" and result.agent is not None:
-        from recipe.didactic import format_matrices, q_tot_matrices
+    from recipe.tasks import get_task
 
-        matrices = q_tot_matrices(result)
-        print(f"Learned Q_tot ({cfg.decomposition}, {cfg.value_learning}, seed {cfg.seed}):\n{format_matrices(matrices)}")
-        summary["q_tot_matrices"] = matrices.round(4).tolist()
+    summary = {**result.summary(), "provenance": result.provenance}
+    task = get_task(cfg.task)
+    if task.run_extras:
+        columns, text = task.run_extras(result)
+        print(text)
+        summary.update(columns)
     if args.out:
         from recipe.io import write_run_parquet
 
@@ -307,7 +308,8 @@ def cmd_data(args: argparse.Namespace) -> int:
             returns = {int(r["step"]): float(r["eval_return_mean"]) for r in rows if r.get("eval_return_mean") is not None}
             env = get_task(args.task).make_env()
             random_return = float(np.mean([random_episode_return(env, seed) for seed in range(10)]))
-            spec = select_tiers(args.task, Path(args.snapshots), returns, random_return, type(env).__name__ == "SMAX", args.episodes)
+            smac = get_task(args.task).smac_tiers
+            spec = select_tiers(args.task, Path(args.snapshots), returns, random_return, smac, args.episodes)
             env.close()
             print(json.dumps({k: v["policies"] for k, v in spec["tiers"].items()} | {"random_return": random_return}))
         elif args.data_command == "check":

@@ -24,6 +24,17 @@ def q_tot_matrices(result: RunResult) -> np.ndarray:
     return q.reshape(3, 2, 2).cpu().numpy()
 
 
+def run_extras(result: RunResult) -> tuple[dict[str, float], str]:
+    """The two-step game's learned Q_tot: store columns `q_tot_<state>_<u_A><u_B>` (states 0 = s1,
+    1 = safe, 2 = risky; the didactic figure reads them) and the matrices as text."""
+    if result.agent is None:
+        return {}, ""
+    q = q_tot_matrices(result)
+    cfg = result.config
+    columns = {f"q_tot_{s}_{a}{b}": float(q[s, a, b]) for s in range(3) for a in (0, 1) for b in (0, 1)}
+    return columns, f"Learned Q_tot ({cfg.decomposition}, {cfg.value_learning}, seed {cfg.seed}):\n{format_matrices(q)}"
+
+
 def format_matrices(mean: np.ndarray, two_std: np.ndarray | None = None) -> str:
     lines = []
     for s, name in enumerate(STATE_NAMES):

@@ -50,6 +50,9 @@ class Task:
     datasets: tuple[str, ...] = ()
     defaults: dict = field(default_factory=dict)
     layout: str = ""  # the layout this Task object presents ("" = the first)
+    discrete_control: bool = False  # drawn in the report's discrete-control figure (SMAC-style maps, discrete MPE)
+    smac_tiers: bool = False  # built tiers named as OG-MARL's SMAC datasets (good, medium, poor, replay)
+    run_extras: Callable | None = None  # RunResult -> (extra store columns, text for `recipe train`)
 
     @property
     def current(self) -> Layout:
@@ -257,9 +260,15 @@ def _two_step_game(name: str) -> Task:
     def load(quality: str) -> OfflineData:
         return OfflineData.from_steps(two_step.uniform_dataset_arrays(), {"task": name, "quality": quality, "source": "recipe"})
 
+    def extras(result):
+        from recipe.didactic import run_extras
+
+        return run_extras(result)
+
     return Task(
         name=name,
         layouts=(Layout("matrix", two_step.TwoStepGame, "the paper's two-step matrix game"),),
+        run_extras=extras,
         load_dataset=load,
         datasets=("uniform",),
         # One run takes about five seconds on 2 CPU cores. The whole dataset is 32 transitions, so a
@@ -321,7 +330,7 @@ def _simple_spread(name: str) -> Task:
         "mpe2", functools.partial(SimpleSpread, continuous=continuous), "mpe2 simple_spread_v3, local_ratio 0.5 (negative distance reward)"
     )
     if not continuous:
-        return _env_task(name, mpe2)
+        return dataclasses.replace(_env_task(name, mpe2), discrete_control=True)
     from recipe.envs.omar import OmarSpread
 
     omar = Layout(
@@ -339,7 +348,8 @@ def _simple_spread(name: str) -> Task:
 def _smax(name: str) -> Task:
     from recipe.envs.smax import SMAX
 
-    return _env_task(name, Layout("smax", functools.partial(SMAX, name), "jaxmarl SMAX, SMAC-style unit lists with legal-action masks"))
+    layout = Layout("smax", functools.partial(SMAX, name), "jaxmarl SMAX, SMAC-style unit lists with legal-action masks")
+    return dataclasses.replace(_env_task(name, layout), discrete_control=True, smac_tiers=True)
 
 
 _FACTORIES: dict[str, Callable[[str], Task]] = {

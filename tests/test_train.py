@@ -97,7 +97,7 @@ def test_command_line_train_json_and_parquet(tmp_path):
         assert key in summary, key
     assert summary["run_id"] == RunConfig(task="two_step_game", decomposition="mix", seed=0, num_updates=100).run_id()
     assert summary["status"] == "ok" and summary["steps"] == 100
-    assert np.asarray(summary["q_tot_matrices"]).shape == (3, 2, 2)
+    assert all(isinstance(summary[f"q_tot_{s}_{a}{b}"], float) for s in range(3) for a in (0, 1) for b in (0, 1))
     table = pq.read_table(out)
     assert table.num_rows == 1 and table.column("run_id")[0].as_py() == summary["run_id"]
     assert table.column("eval_return_mean")[0].as_py() == summary["eval_return_mean"]
