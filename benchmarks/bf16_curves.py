@@ -25,7 +25,7 @@ CURVE_KEYS = ("td_loss_raw", "q_tot_mean", "actor_loss", "eval_return_mean")
 
 
 def gradient_gap(seed: int = 0) -> dict[str, float]:
-    from benchmarks.bench import SHAPES, config, random_data
+    from recipe.bench import SHAPES, config, random_data
 
     spec = SHAPES["2ant"]
     batch = random_data(spec, 5000).sample(32, 20, torch.Generator().manual_seed(seed))

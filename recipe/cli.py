@@ -482,14 +482,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1]  # benchmarks/ sits beside the package in a checkout; it is not installed
-    if not (root / "benchmarks" / "bench.py").exists():
-        print(f"recipe bench: needs a source checkout (no benchmarks/bench.py under {root})", file=sys.stderr)
-        return 2
-    sys.path.insert(0, str(root))
-    from benchmarks.bench import cli
+    from recipe.bench import cli
 
     return cli(args)
 
