@@ -15,7 +15,7 @@ from matplotlib.patches import Rectangle
 
 from analysis.scores import COMBINATION
 from recipe.config import EXECUTION_FIELDS, RunConfig
-from recipe.options import AXES, DECOMPOSITIONS
+from recipe.options import AXES, DECOMPOSITIONS, NORMALIZATIONS
 
 BEST, RUNNER_UP, OTHER, MISSING_EDGE = "#BF5700", "#FFD7B8", "#CFCFC4", "#9A9A9A"
 DARK_BLUE, DARK_GREY = "#005F86", "#333F48"
@@ -198,10 +198,10 @@ VARIANT_COLOURS = {
 
 def _base_variant(df: pd.DataFrame) -> pd.Series:
     """The VARIANT_COLOURS name of each run: decomposition, mix's normalization, frozen mixer."""
-    names = {"none": "no normalization", "actor": "actor-side remedy", "svn": "SVN"}
+    names = df["normalization"].map(NORMALIZATIONS.label)
     mix = df["decomposition"] == "mix"
     frozen = mix & df.get("freeze_mixer", pd.Series(False, index=df.index)).fillna(False).astype(bool)
-    return df["decomposition"] + np.where(mix, " + " + df["normalization"].map(names), "") + np.where(frozen, ", frozen mixer", "")
+    return df["decomposition"] + np.where(mix, " + " + names, "") + np.where(frozen, ", frozen mixer", "")
 
 
 def _other_settings(df: pd.DataFrame) -> pd.Series:
@@ -245,7 +245,8 @@ def svn_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: str = "") -> Fig
     data = curves.merge(named[["run_id", "variant"]], on="run_id")
     # Legend order: VARIANT_COLOURS', then the other settings; a variant with other settings keeps
     # its base colour, dotted or dash-dotted (a frozen mixer is dashed).
-    lines = named.drop_duplicates("variant").assign(order=lambda d: d["base"].map(list(VARIANT_COLOURS).index))
+    known = {name: i for i, name in enumerate(VARIANT_COLOURS)}  # a variant it does not list comes after, in a colour of its own
+    lines = named.drop_duplicates("variant").assign(order=lambda d: d["base"].map(lambda b: known.get(b, len(known))))
     lines = lines.sort_values(["order", "other"])
     others = [o for o in dict.fromkeys(lines["other"]) if o]
     fig = Figure(figsize=(4.2 * len(SVN_PANELS), 3.6 + 0.18 * math.ceil(len(lines) / 4)), layout="constrained")
@@ -255,7 +256,8 @@ def svn_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: str = "") -> Fig
             style = "--" if line.base.endswith("frozen mixer") else "-"
             if line.other:
                 style = (":", "-.")[others.index(line.other) % 2]
-            _mean_band(ax, data[data["variant"] == line.variant], "step", column, line.variant, VARIANT_COLOURS[line.base], style)
+            colour = VARIANT_COLOURS.get(line.base, f"C{line.Index % 10}")
+            _mean_band(ax, data[data["variant"] == line.variant], "step", column, line.variant, colour, style)
         diverged = data[data["run_id"].isin(runs.loc[runs["status"] == "diverged", "run_id"])]
         ends = diverged.sort_values("step").groupby("run_id").tail(1)
         ax.plot(ends["step"], ends[column], "x", color="black", markersize=6, label="diverged run ends" if len(ends) else None)
