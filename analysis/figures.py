@@ -145,7 +145,7 @@ def main_figure(bars: pd.DataFrame, top: pd.DataFrame, right: pd.DataFrame, titl
 
 def didactic_matrices(runs: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray, int]]:
     """Per decomposition: mean and two standard deviations over seeds of the [3, 2, 2] Q_tot, and the seed count."""
-    cols = [f"q_tot_{s}_{a}{b}" for s in range(3) for a in (0, 1) for b in (0, 1)]
+    from recipe.didactic import Q_TOT_COLUMNS as cols
     out = {}
     for decomposition, group in runs.dropna(subset=cols).groupby("decomposition"):
         q = group[cols].to_numpy(float).reshape(-1, 3, 2, 2)

@@ -107,7 +107,9 @@ def didactic_sections(results: Results) -> list[Section]:
     from recipe.didactic import format_matrices
 
     runs = results.ok[results.ok["task"] == "two_step_game"]
-    if runs.empty or "q_tot_2_11" not in runs or runs["q_tot_2_11"].isna().all():
+    from recipe.didactic import Q_TOT_COLUMNS
+
+    if runs.empty or Q_TOT_COLUMNS[-1] not in runs or runs[Q_TOT_COLUMNS[-1]].isna().all():
         raise Skip("no finished two_step_game runs with learned Q_tot (q_tot_* columns)")
     sections = []
     for (value_learning, extraction), group in runs.groupby(["value_learning", "extraction"]):  # seeds of one setting per matrix

@@ -18,6 +18,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from recipe.config import RunConfig
+from recipe.didactic import Q_TOT_COLUMNS
 from recipe.provenance import provenance
 from recipe.scores import REFERENCES
 
@@ -49,7 +50,7 @@ def _run_row(cfg: RunConfig, best: float, status: str, q_tot: np.ndarray | None,
         **prov,
     }
     if q_tot is not None:
-        row.update({f"q_tot_{s}_{a}{b}": float(q_tot[s, a, b]) for s in range(3) for a in (0, 1) for b in (0, 1)})
+        row.update(dict(zip(Q_TOT_COLUMNS, map(float, q_tot.reshape(-1)), strict=True)))
     return row
 
 

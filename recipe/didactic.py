@@ -10,6 +10,9 @@ from recipe.config import RunConfig
 from recipe.envs.two_step import STATE_NAMES
 from recipe.train import RunResult, train
 
+# The two-step game's learned Q_tot in a results store: q_tot_<state>_<u_A><u_B> (states 0 = s1, 1 = safe, 2 = risky).
+Q_TOT_COLUMNS = [f"q_tot_{s}_{a}{b}" for s in range(3) for a in (0, 1) for b in (0, 1)]
+
 
 @torch.no_grad()
 def q_tot_matrices(result: RunResult) -> np.ndarray:
@@ -31,7 +34,7 @@ def run_extras(result: RunResult) -> tuple[dict[str, float], str]:
         return {}, ""
     q = q_tot_matrices(result)
     cfg = result.config
-    columns = {f"q_tot_{s}_{a}{b}": float(q[s, a, b]) for s in range(3) for a in (0, 1) for b in (0, 1)}
+    columns = dict(zip(Q_TOT_COLUMNS, map(float, q.reshape(-1)), strict=True))
     return columns, f"Learned Q_tot ({cfg.decomposition}, {cfg.value_learning}, seed {cfg.seed}):\n{format_matrices(q)}"
 
 
