@@ -11,8 +11,15 @@ Compaction keeps readers fast: 16,384 one-row files take pandas ~19 s, one file 
 the fresh `<run_id>.parquet` files into one `part-<batch>.parquet`: write the part hidden, move the
 fresh files into `.compacting/<batch>/`, rename the part into place, delete the batch folder. A
 crash at any step is repaired by `recover()` (the batch folder is put back unless its part exists),
-so no run is lost or doubled; a reader in the millisecond between the move and the rename sees
-the batch's runs missing, never twice. Committed rows are never rewritten except by `compact(merge_parts=True)`.
+so no run is lost or doubled. Every read first repairs an interrupted compaction (waiting for one
+in progress: it holds the lock), so no command sees a run missing or twice. Each table is compacted
+on its own: a stop between the runs part and the curves part leaves fresh curves files that the
+next compaction merges (a curves file is a leftover copy only if its rows are in a curves part).
+Committed rows are never rewritten except by `compact(merge_parts=True)`. A run stored twice
+(retried after a failure) reads as its latest row (`finished_at`).
+
+A file no reader can parse (a crash of the disk, a copy cut short) is moved into
+`<results>/quarantine/<table>/` with a warning naming it; its runs count as missing.
 """
 
 from __future__ import annotations
@@ -22,7 +29,9 @@ import json
 import os
 import shutil
 import socket
+import time
 import uuid
+import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -31,10 +40,11 @@ from typing import Any
 
 import pyarrow as pa
 import pyarrow.dataset as ds
+import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
 from recipe.config import RunConfig
-from recipe.io import rows_table, write_parquet_atomic
+from recipe.io import SHARED_MODE, rows_table, write_parquet_atomic
 from recipe.train import RunResult
 
 
@@ -54,6 +64,20 @@ class Finished:
 def _best(rows: list[dict[str, Any]], key: str) -> float:
     values = [r[key] for r in rows if r.get(key) is not None]
     return max(values) if values else float("nan")
+
+
+def latest_rows(table: pa.Table) -> pa.Table:
+    """One row per run_id: the one with the latest `finished_at` (ties and rows without it: the first)."""
+    ids = table.column("run_id").to_pylist()
+    if len(set(ids)) == len(ids):
+        return table
+    times = table.column("finished_at").to_pylist() if "finished_at" in table.column_names else [None] * len(ids)
+    best: dict[str, int] = {}
+    for i, (run_id, t) in enumerate(zip(ids, times, strict=True)):
+        j = best.get(run_id)
+        if j is None or (t is not None and (times[j] is None or t > times[j])):
+            best[run_id] = i
+    return table.take(sorted(best.values()))
 
 
 def _number(value: Any) -> float:
@@ -85,6 +109,7 @@ def run_row(result: RunResult, seconds: float, error: str = "") -> dict[str, Any
         "best_eval_normalized_mean": _best(result.rows, "eval_normalized_mean"),
         "error": error or result.error,
         "host": socket.gethostname(),
+        "finished_at": time.time(),  # a retried run reads as its latest row
         **result.provenance,
         **_task_columns(result),
     }
@@ -113,24 +138,51 @@ class ResultsStore:
     def files(self, folder: Path) -> list[Path]:
         return sorted(p for p in folder.glob("*.parquet") if not p.name.startswith((".", "_"))) if folder.is_dir() else []
 
-    def read_runs(self, columns: list[str] | None = None) -> pa.Table:
-        """Every committed run once (the first row of a run_id wins: a fresh file left over from an
-        interrupted compaction repeats a row already in a part)."""
-        for attempt in range(5):
-            files = self.files(self.runs_dir)
+    def read_table(self, name: str, columns: list[str] | None = None) -> tuple[pa.Table | None, int]:
+        """Every visible file of one table (`runs` or `curves`) as one table with the union of their
+        columns, and how many files; None when there is none. An interrupted compaction is repaired
+        first; an unreadable file is quarantined; a file moved by a compaction between the listing
+        and the read makes it list again."""
+        if self._compacting.exists():
+            self.recover()
+        folder = self.root / name
+        for _attempt in range(5):
+            files = self.files(folder)
             if not files:
-                return pa.table({"run_id": pa.array([], pa.string())})
+                return None, 0
             try:
-                table = ds.dataset(files, format="parquet").to_table(columns=columns)
-                break
-            except FileNotFoundError:  # a compaction moved a file between the listing and the read: list again
-                if attempt == 4:
-                    raise
-        ids = table.column("run_id").to_pylist()
-        if len(set(ids)) == len(ids):
-            return table
-        first = {rid: i for i, rid in reversed(list(enumerate(ids)))}
-        return table.take(sorted(first.values()))
+                factory = ds.FileSystemDatasetFactory(pafs.LocalFileSystem(), [str(f) for f in files], ds.ParquetFileFormat())
+                schema = factory.inspect(promote_options="permissive")  # every file's schema, unified
+                present = [c for c in columns if c in schema.names] if columns else None
+                return factory.finish(schema).to_table(columns=present), len(files)  # rows in file order
+            except FileNotFoundError:
+                continue
+            except (pa.ArrowInvalid, OSError):
+                self._quarantine(files)
+        raise RuntimeError(f"{folder}: its files kept changing while being read")
+
+    def _quarantine(self, files: list[Path]) -> None:
+        """Move every file of `files` that cannot be read whole into quarantine/, naming it."""
+        for f in files:
+            try:
+                pq.read_table(f)
+            except FileNotFoundError:
+                continue
+            except (pa.ArrowInvalid, OSError) as exc:
+                target = self.root / "quarantine" / f.parent.name / f.name
+                target.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(f, target)
+                warnings.warn(f"unreadable results file {f} moved to {target} ({exc}); its runs count as missing", stacklevel=3)
+
+    def read_runs(self, columns: list[str] | None = None) -> pa.Table:
+        """Every committed run once: its latest row (a retried run), else its first (a fresh file left
+        over from an interrupted compaction repeats a row already in a part)."""
+        wanted = None if columns is None else list(dict.fromkeys([*columns, "finished_at"]))
+        table, _ = self.read_table("runs", wanted)
+        if table is None:
+            return pa.table({"run_id": pa.array([], pa.string())})
+        table = latest_rows(table)
+        return table.select([c for c in columns if c in table.column_names]) if columns else table
 
     def statuses(self, extra: tuple[str, ...] = ()) -> dict[str, dict[str, Any]]:
         """run_id -> {status, code_version, *extra} of every committed run."""
@@ -154,6 +206,10 @@ class ResultsStore:
             self._recover()
 
     def _recover(self) -> None:
+        for folder in (self.runs_dir, self.curves_dir):  # a compactor's hidden part left by a crash before its batch folder
+            for orphan in folder.glob(".part-*.tmp") if folder.is_dir() else []:
+                if not (self._compacting / orphan.name[len(".part-") : -len(".tmp")]).exists():
+                    orphan.unlink(missing_ok=True)
         if not self._compacting.is_dir():
             return
         for batch in sorted(self._compacting.iterdir()):
@@ -171,19 +227,20 @@ class ResultsStore:
         returns the number of files merged per table."""
         with self._lock():
             self._recover()
-            runs_in_parts = set() if merge_parts else self._ids(self.files(self.runs_dir), parts=True)
-            folders = (self.runs_dir, self.curves_dir)
-            return {folder.name: self._compact(folder, min_files, merge_parts, runs_in_parts) for folder in folders}
+            return {folder.name: self._compact(folder, min_files, merge_parts) for folder in (self.runs_dir, self.curves_dir)}
 
     def _ids(self, files: list[Path], parts: bool) -> set[str]:
         chosen = [f for f in files if f.name.startswith("part-") == parts]
         return set(ds.dataset(chosen, format="parquet").to_table(columns=["run_id"]).column("run_id").to_pylist()) if chosen else set()
 
-    def _compact(self, folder: Path, min_files: int, merge_parts: bool, runs_in_parts: set[str]) -> int:
+    def _compact(self, folder: Path, min_files: int, merge_parts: bool) -> int:
+        """This table's fresh files (and with `merge_parts` its parts) into one part. A fresh file
+        whose rows are all in this table's parts is a leftover copy (dropped)."""
+        self._quarantine(self.files(folder))
         sources = [f for f in self.files(folder) if merge_parts or not f.name.startswith("part-")]
         if len(sources) < min_files:
             return 0
-        tables, seen = [], set(runs_in_parts)
+        tables, seen = [], set() if merge_parts else self._ids(self.files(folder), parts=True)
         for f in sources:
             table = pq.read_table(f)
             ids = set(table.column("run_id").to_pylist())
@@ -197,7 +254,11 @@ class ResultsStore:
             return len(sources)
         batch = uuid.uuid4().hex[:12]
         hidden = folder / f".part-{batch}.tmp"
-        pq.write_table(pa.concat_tables(tables, promote_options="permissive"), hidden)
+        with open(hidden, "wb") as sink:
+            pq.write_table(pa.concat_tables(tables, promote_options="permissive"), sink)
+            sink.flush()
+            os.fsync(sink.fileno())
+        os.chmod(hidden, SHARED_MODE)
         moved = self._compacting / batch / folder.name
         moved.mkdir(parents=True)
         for f in sources:

@@ -16,6 +16,15 @@ if TYPE_CHECKING:
     from recipe.train import RunResult
 
 
+def _shared_mode() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+SHARED_MODE = _shared_mode()  # what open() would give a new file: collaborators sharing a store can read it (mkstemp gives 0600)
+
+
 def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
     """`write(tmp)` under a hidden temporary name in the same folder, flushed to disk, then renamed
     over `path`: a crash or a power loss leaves the old file or the new one, never half of one."""
@@ -27,6 +36,7 @@ def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
         write(tmp)
         with open(tmp, "rb") as f:
             os.fsync(f.fileno())
+        os.chmod(tmp, SHARED_MODE)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
