@@ -31,6 +31,7 @@ class Driver:
         self.counts = {"ok": 0, "diverged": 0, "failed": 0, "lost": 0}
         self.compact_every, self._fresh = compact_every, 0
         self._running = 0
+        self._lost_before: dict[str, int] | None = None
         self._start = time.perf_counter()
         self._bar = tqdm(total=total, disable=not progress, unit="run", dynamic_ncols=True)
         store.recover()
@@ -43,21 +44,28 @@ class Driver:
         self.pool.submit(pack)
         self._running += len(pack)
 
+    def _attempts(self) -> dict[str, int]:
+        """How often each stored lost run was tried before (read once, when a run is first lost)."""
+        if self._lost_before is None:
+            stored = self.store.statuses(extra=("attempts",))
+            self._lost_before = {k: int(v.get("attempts") or 0) for k, v in stored.items() if v["status"] == "lost"}
+        return self._lost_before
+
     def skip(self, runs: int) -> None:
         """Runs found already committed (a resumed search): counted as progress, not run."""
         self._bar.update(runs)
 
-    def collect(self) -> list[tuple[list[RunConfig], list[Finished] | None]]:
-        """Wait for at least one pack; commit its runs (a lost pack commits nothing: its runs stay missing)."""
+    def collect(self) -> list[tuple[list[RunConfig], list[Finished]]]:
+        """Wait for at least one pack; commit its runs (a lost one too: with its attempts and why)."""
         done = self.pool.wait()
         for pack, runs in done:
             self._running -= len(pack)
-            for run in runs or []:
+            for run in runs:
+                if run.status == "lost":
+                    run.row["attempts"] = self._attempts().get(run.run_id, 0) + 1
                 self.store.commit(run)
                 self.counts[run.status] = self.counts.get(run.status, 0) + 1
-            if runs is None:
-                self.counts["lost"] += len(pack)
-            self._fresh += len(runs or [])
+            self._fresh += len(runs)
             self._bar.update(len(pack))
         if self._fresh >= self.compact_every:
             self.store.compact()

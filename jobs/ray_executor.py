@@ -14,7 +14,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from jobs.store import Finished
+from jobs.store import Finished, lost
 from recipe.config import RunConfig
 
 
@@ -65,7 +65,7 @@ class RayPool:
             ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
         self._remote = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=retries, retry_exceptions=False)(_task)
         self.capacity = max_concurrent or max(1, int(ray.cluster_resources().get("CPU", 1) // cpus))
-        self._cpus, self._running_dir = cpus, str(running_dir)
+        self._cpus, self._running_dir, self._retries = cpus, str(running_dir), retries
         self._refs: dict = {}
 
     @property
@@ -75,17 +75,18 @@ class RayPool:
     def submit(self, pack: list[RunConfig]) -> None:
         self._refs[self._remote.remote([c.model_dump() for c in pack], self._cpus, self._running_dir)] = pack
 
-    def wait(self) -> list[tuple[list[RunConfig], list[Finished] | None]]:
-        """The packs that finished (at least one); None for a pack whose retries ran out: its runs
-        stay missing for the next `sweep run`."""
+    def wait(self) -> list[tuple[list[RunConfig], list[Finished]]]:
+        """The packs that finished (at least one); a pack whose retries ran out comes back as lost
+        runs, with Ray's reason."""
         done, _ = self._ray.wait(list(self._refs), num_returns=1)
         out = []
         for ref in done:
             pack = self._refs.pop(ref)
             try:
                 out.append((pack, self._ray.get(ref)))
-            except self._ray.exceptions.RayError:
-                out.append((pack, None))
+            except self._ray.exceptions.RayError as exc:
+                reason = f"worker lost after {1 + self._retries} attempts: {type(exc).__name__}: {str(exc).strip().splitlines()[0][:300]}"
+                out.append((pack, [lost(cfg, reason) for cfg in pack]))
         return out
 
     def close(self) -> None:

@@ -115,6 +115,13 @@ def run_row(result: RunResult, seconds: float, error: str = "") -> dict[str, Any
     }
 
 
+def lost(cfg: RunConfig, reason: str) -> Finished:
+    """A run whose worker died every time Ray tried it: recorded, with why, so that a resume does not
+    try it blindly again (`recipe sweep run --retry-failed` does)."""
+    row = {**cfg.model_dump(), "run_id": cfg.run_id(), "status": "lost", "error": reason, "host": socket.gethostname()}
+    return Finished(cfg.run_id(), {**row, "finished_at": time.time()}, [])
+
+
 def finished(result: RunResult, seconds: float, error: str = "") -> Finished:
     return Finished(result.run_id, run_row(result, seconds, error), [{"run_id": result.run_id, **r} for r in result.rows])
 

@@ -373,37 +373,76 @@ def _pool(args: argparse.Namespace, spec, store):
     return RayPool(store.running_dir, address=args.address, cpus=r.cpus, gpus=r.gpus, max_concurrent=args.max_concurrent)
 
 
+def _failures(store, states: dict[str, str], most: int = 10) -> list[dict]:
+    """The study's failed and lost runs with the last line of their error (the first `most`)."""
+    bad = [run_id for run_id, state in states.items() if state in ("failed", "lost")]
+    if not bad:
+        return []
+    stored = store.statuses(extra=("error",))
+    return [
+        {"run_id": r, "status": states[r], "error": (str(stored[r].get("error") or "").strip().splitlines() or [""])[-1][:300]}
+        for r in bad[:most]
+    ]
+
+
+def _say_failures(failures: list[dict], total: int) -> None:
+    for f in failures:
+        print(f"  {f['status']:<6} {f['run_id']}: {f['error']}", file=sys.stderr)
+    if total > len(failures):
+        print(f"  ... and {total - len(failures)} more (recipe sweep status SPEC --json lists them)", file=sys.stderr)
+
+
+def _terminate_as_interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt  # SIGTERM (a scheduler's stop) takes Ctrl-C's path: in-flight runs dropped, the store compacted
+
+
 def cmd_sweep_run(args: argparse.Namespace) -> int:
+    """Run what is missing (with --retry-failed, also what failed or was lost); exit 3 if the study
+    has failed or lost runs, 130 if interrupted."""
+    import shlex
+    import signal
+
     from jobs.driver import run_grid
 
     spec, runs, store = _load_study(args)
     states, before = _states(spec, runs, store)
-    todo = [r for r in runs if states[r.run_id()] == "missing"]
+    wanted = ("missing", "failed", "lost") if args.retry_failed else ("missing",)
+    todo = [r for r in runs if states[r.run_id()] in wanted]
     kind = f"search of {spec.search.trials} trials per cell" if spec.search else f"{len(runs)} runs"
-    print(f"{spec.name}: {kind}, {before['done']} done, {before['missing']} to run -> {store.root}", file=sys.stderr)
+    retry = f" (of them {len(todo) - before['missing']} failed or lost, retried)" if args.retry_failed and todo else ""
+    print(f"{spec.name}: {kind}, {before['done']} done, {len(todo)} to run{retry} -> {store.root}", file=sys.stderr)
     counts: dict = {}
-    if before["missing"]:
-        pool = _pool(args, spec, store)
-        try:
-            if spec.search:
-                from jobs.search import run_search
+    pool = _pool(args, spec, store) if todo or (spec.search and before["missing"]) else None
+    signal.signal(signal.SIGTERM, _terminate_as_interrupt)  # after Ray's start, which installs a handler of its own
+    try:
+        if pool is None:
+            store.compact()  # nothing to run: still merge what an earlier, stopped driver left
+        elif spec.search:
+            from jobs.search import run_search
 
-                counts = run_search(spec, pool, store, progress=not args.no_progress)
-            else:
-                counts = run_grid(todo, pool, store, pack=spec.pack, progress=not args.no_progress)
-        except KeyboardInterrupt:
-            print(f"\n{spec.name}: interrupted; committed runs are kept, `recipe sweep run {args.spec}` resumes", file=sys.stderr)
-            return 130
+            counts = run_search(spec, pool, store, progress=not args.no_progress)
+        else:
+            counts = run_grid(todo, pool, store, pack=spec.pack, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        resume = ["recipe", "sweep", "run", args.spec, "--results", str(store.root)]
+        resume += ["--executor", "serial"] if args.executor == "serial" else []
+        print(f"\n{spec.name}: interrupted; committed runs are kept, `{shlex.join(resume)}` resumes", file=sys.stderr)
+        return 130
     runs = _load_study(args)[1] if spec.search else runs
-    _, after = _states(spec, runs, store)
-    ran = sum(counts.get(k, 0) for k in ("ok", "diverged", "failed"))
+    states, after = _states(spec, runs, store)
+    ran = sum(counts.get(k, 0) for k in ("ok", "diverged", "failed", "lost"))
     print(
         f"{spec.name}: ran {ran} ({counts.get('ok', 0)} ok, {counts.get('diverged', 0)} diverged, {counts.get('failed', 0)} failed, "
-        f"{counts.get('lost', 0)} lost) in {counts.get('seconds', 0)} s; store: {after['done']} done, {after['missing']} missing",
+        f"{counts.get('lost', 0)} lost) in {counts.get('seconds', 0)} s; store: {after['done']} done, {after['diverged']} diverged, "
+        f"{after['failed']} failed, {after['lost']} lost, {after['missing']} missing",
         file=sys.stderr,
     )
-    print(json.dumps({"name": spec.name, "ran": ran, **counts, **after}))
-    return 0
+    failures = _failures(store, states)
+    _say_failures(failures, after["failed"] + after["lost"])
+    if failures:
+        print(f"  fix the cause, then `recipe sweep run {args.spec} --results {store.root} --retry-failed`", file=sys.stderr)
+    print(json.dumps({"name": spec.name, "ran": ran, **counts, **after, "failures": failures}))
+    return 3 if failures else 0
 
 
 def cmd_sweep_compact(args: argparse.Namespace) -> int:
@@ -428,13 +467,15 @@ def cmd_sweep_status(args: argparse.Namespace) -> int:
             cell = matrix.setdefault(key, {}).setdefault(value, {"done": 0, "total": 0})
             cell["total"] += 1
             cell["done"] += states[r.run_id()] == "done"
+    failures = _failures(store, states, most=10**9)
     if args.json:
-        print(json.dumps({"name": spec.name, "total": _planned(spec, runs), **totals, "matrix": matrix}))
+        print(json.dumps({"name": spec.name, "total": _planned(spec, runs), **totals, "matrix": matrix, "failures": failures}))
         return 0
     others = ", ".join(f"{k} {v}" for k, v in totals.items() if k != "done")
     print(f"{spec.name}: {totals['done']}/{_planned(spec, runs)} done ({others}) in {store.root}")
     for key, cells in matrix.items():
         print(f"  {key:<16} " + "  ".join(f"{v} {c['done']}/{c['total']}" for v, c in cells.items()))
+    _say_failures(failures[:10], len(failures))
     return 0
 
 
@@ -565,6 +606,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--executor", choices=["ray", "serial"], default="ray")
     p.add_argument("--address", help="an existing Ray cluster (default: RAY_ADDRESS, else an embedded local Ray)")
     p.add_argument("--max-concurrent", type=int, help="runs in flight at once (default: as many as the CPUs allow)")
+    p.add_argument("--retry-failed", action="store_true", help="also rerun the runs that failed or were lost (after fixing the cause)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_sweep_run)
     p = sweep_sub.add_parser("compact", help="merge a results store's small files (sweep run does it as it goes)")

@@ -7,11 +7,11 @@ from collections.abc import Iterable, Mapping
 
 from recipe.config import RunConfig
 
-STATES = ("done", "diverged", "failed", "missing")
+STATES = ("done", "diverged", "failed", "lost", "missing")  # lost: its worker died every time it was tried
 
 
 def run_states(runs: Iterable[RunConfig], stored: Mapping[str, str]) -> dict[str, str]:
-    """run_id -> done | failed | diverged | missing, from the stored status of each run_id (ok is
+    """run_id -> done | failed | diverged | lost | missing, from the stored status of each run_id (ok is
     done). A run's code version is in its provenance: a new commit does not undo finished runs."""
     states = {}
     for run in runs:

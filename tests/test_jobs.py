@@ -59,21 +59,42 @@ def test_run_resume_and_extend(tmp_path):
     assert _sweep(tmp_path, "plan", "1")["stale"] == 2  # the second seed's runs are no longer in the spec
 
 
-def test_a_failed_run_is_stored_with_its_traceback(tmp_path, monkeypatch):
+def test_a_failed_run_is_stored_with_its_error_exits_3_and_retry_failed_reruns_it_once_fixed(tmp_path):
+    """A missing dataset fails the run: stored with the error's line, listed, exit status 3, and a
+    plain resume leaves it alone. Restore the dataset and `--retry-failed` trains it; the store
+    then reads its new row."""
+    from recipe.data.vault import write_vault
+    from recipe.envs.omiga import OmigaMuJoCo
+    from tests.test_paper_layouts import _episodes, omiga_leaves
+
     spec = tmp_path / "bad.yaml"
-    spec.write_text("name: bad\nfixed: {task: 2ant, dataset: omiga/mamujoco/2ant/Expert, num_updates: 5}\n")
-    env = {"RECIPE_DATA_DIR": str(tmp_path / "empty-cache")}
-    proc = subprocess.run(
-        [*_recipe(), "sweep", "run", str(spec), "--results", str(tmp_path / "store"), "--no-progress"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env={**os.environ, **env},
-        check=True,
-    )
-    assert json.loads(proc.stdout.strip().splitlines()[-1])["failed"] == 1
+    settings = "task: 2ant, dataset: omiga/mamujoco/2ant/Expert, num_updates: 5, hidden_dim: 16, hidden_layers: 1, eval_episodes: 1"
+    spec.write_text(f"name: bad\nfixed: {{{settings}}}\n")
+    cache = tmp_path / "cache"
+    env = {**os.environ, "RECIPE_DATA_DIR": str(cache)}
+    cmd = [*_recipe(), "sweep", "run", str(spec), "--results", str(tmp_path / "store"), "--no-progress", "--executor", "serial"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 3, proc.stderr
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert summary["failed"] == 1 and summary["failures"][0]["status"] == "failed"
+    assert "is not in the cache; run `recipe data download omiga/mamujoco/2ant`" in summary["failures"][0]["error"]
+    assert "--retry-failed" in proc.stderr and "Traceback" not in proc.stderr
     (row,) = ds.dataset(tmp_path / "store" / "runs", format="parquet").to_table().to_pylist()
-    assert row["status"] == "failed" and "FileNotFoundError" in row["error"] and "recipe data download" in row["error"]
+    assert row["status"] == "failed" and "FileNotFoundError" in row["error"]
+
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)  # not fixed, not asked: not retried
+    assert again.returncode == 3 and json.loads(again.stdout.strip().splitlines()[-1])["ran"] == 0
+
+    episodes = _episodes(OmigaMuJoCo("2ant"), 1, 0.1, seed=3)
+    write_vault(cache / "og-marl/omiga/mamujoco/2ant.vlt/Expert", omiga_leaves(episodes))
+    fixed = subprocess.run([*cmd, "--retry-failed"], capture_output=True, text=True, timeout=300, env=env)
+    assert fixed.returncode == 0, fixed.stderr
+    summary = json.loads(fixed.stdout.strip().splitlines()[-1])
+    assert summary["ran"] == 1 and summary["ok"] == 1 and summary["failed"] == 0 and summary["done"] == 1
+    status = subprocess.run(
+        [*_recipe(), "sweep", "status", str(spec), "--results", str(tmp_path / "store"), "--json"], capture_output=True, text=True, env=env
+    )
+    assert json.loads(status.stdout.strip().splitlines()[-1])["failures"] == []
 
 
 def test_a_packed_sweep_writes_one_row_per_run_equal_to_the_runs_trained_alone(tmp_path):

@@ -1,0 +1,160 @@
+"""A results store under stops and damage, with real processes: a writer SIGKILLed at a chosen step
+of a compaction (between the runs and the curves parts; with a batch hidden in .compacting), an
+unreadable file, orphaned temporary parts, file modes, a resume with nothing to run, and a driver
+stopped by SIGINT or SIGTERM. Every command must tell the truth about the store afterwards."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import stat
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from analysis.results import load
+from jobs.store import ResultsStore
+from tests.test_train import _recipe
+
+RUNS = 40
+SPEC = f"name: faults\nfixed: {{task: two_step_game, num_updates: 200, log_every: 100, eval_every: 200}}\nseeds: {RUNS}\n"
+
+# Commits a row and two curve rows for every run of the spec (as a driver would), then compacts;
+# KILL_AT names the os.replace after which the process SIGKILLs itself.
+WRITER = textwrap.dedent(
+    """
+    import os, signal, sys
+    from jobs.store import Finished, ResultsStore
+    from sweeps.spec import expand, load_spec
+
+    spec, root, kill_at = sys.argv[1], sys.argv[2], sys.argv[3]
+    store = ResultsStore(root)
+    for cfg in expand(load_spec(spec)):
+        row = {**cfg.model_dump(), "run_id": cfg.run_id(), "status": "ok", "code_version": "test", "finished_at": 1.0}
+        store.commit(Finished(cfg.run_id(), row, [{"run_id": cfg.run_id(), "step": s, "loss": 1.0} for s in (100, 200)]))
+    real = os.replace
+
+    def replace(src, dst):
+        real(src, dst)
+        if kill_at in str(dst):
+            os.kill(os.getpid(), signal.SIGKILL)
+
+    os.replace = replace
+    store.compact(min_files=1)
+    """
+)
+
+
+def _setup(tmp_path):
+    spec = tmp_path / "faults.yaml"
+    spec.write_text(SPEC)
+    return spec, tmp_path / "store"
+
+
+def _write_and_kill(spec, root, kill_at: str) -> int:
+    proc = subprocess.run([sys.executable, "-c", WRITER, str(spec), str(root), kill_at], capture_output=True, text=True, timeout=300)
+    return proc.returncode
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([*_recipe(), *args], capture_output=True, text=True, timeout=600)
+
+
+def _last_json(proc: subprocess.CompletedProcess) -> dict:
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_a_kill_between_the_runs_part_and_the_curves_part_keeps_every_curve(tmp_path):
+    spec, root = _setup(tmp_path)
+    assert _write_and_kill(spec, root, "/runs/part-") == -signal.SIGKILL  # the runs part is in; the curves not yet
+    assert _cli("sweep", "compact", str(root)).returncode == 0  # the next compaction must not take fresh curves for copies
+    results = load(root)
+    assert len(results.runs) == RUNS and results.curves.groupby("run_id").size().eq(2).all() and results.curves["run_id"].nunique() == RUNS
+    assert _last_json(_cli("sweep", "plan", str(spec), "--results", str(root), "--json"))["done"] == RUNS
+
+
+def test_runs_hidden_by_a_killed_compaction_are_seen_by_every_command_and_never_trained_again(tmp_path):
+    spec, root = _setup(tmp_path)
+    assert _write_and_kill(spec, root, "/.compacting/") == -signal.SIGKILL  # the first fresh file moved out of sight
+    assert (root / ".compacting").is_dir()
+    plan = _last_json(_cli("sweep", "plan", str(spec), "--results", str(root), "--json"))
+    assert plan["done"] == RUNS and plan["missing"] == 0
+    assert len(load(root).runs) == RUNS
+    run = _cli("sweep", "run", str(spec), "--results", str(root), "--executor", "serial", "--no-progress")
+    assert run.returncode == 0 and _last_json(run)["ran"] == 0
+    assert len(load(root).curves) == 2 * RUNS
+
+
+def test_an_unreadable_results_file_is_quarantined_named_and_counted_missing(tmp_path):
+    spec, root = _setup(tmp_path)
+    assert _write_and_kill(spec, root, "never") == 0  # all committed and compacted
+    store = ResultsStore(root)
+    victim = root / "runs" / "0123456789abcdef.parquet"
+    victim.write_bytes(b"PAR1 this is not a parquet file")  # a file cut short by a power loss
+    (root / "curves" / "0123456789abcdef.parquet").write_bytes(b"garbage")
+    status = _cli("sweep", "status", str(spec), "--results", str(root), "--json")
+    assert status.returncode == 0, status.stderr
+    assert str(victim) in status.stderr and "quarantine" in status.stderr
+    assert (root / "quarantine" / "runs" / victim.name).is_file() and not victim.exists()
+    assert _last_json(status)["done"] == RUNS  # the junk file held no run of the study
+    assert _cli("sweep", "compact", str(root)).returncode == 0
+    assert len(load(root).runs) == RUNS and len(store.read_runs(["run_id"])) == RUNS
+
+
+def test_orphans_modes_and_a_resume_with_nothing_to_run(tmp_path):
+    spec, root = _setup(tmp_path)
+    old = os.umask(0o022)
+    try:
+        assert _write_and_kill(spec, root, "/runs/part-") == -signal.SIGKILL
+    finally:
+        os.umask(old)
+    fresh = [p for p in (root / "curves").glob("*.parquet") if not p.name.startswith("part-")]
+    assert fresh and all(stat.S_IMODE(p.stat().st_mode) == 0o644 for p in fresh)  # collaborators can read them
+    orphan = root / "runs" / ".part-deadbeef0000.tmp"
+    orphan.write_bytes(b"half a part")
+    run = _cli("sweep", "run", str(spec), "--results", str(root), "--executor", "serial", "--no-progress")
+    assert run.returncode == 0 and _last_json(run)["ran"] == 0
+    assert not orphan.exists()
+    assert [p.name.startswith("part-") for p in ResultsStore(root).files(root / "curves")] == [True]  # merged though nothing ran
+
+
+def _start_sweep(spec, root, executor: str) -> subprocess.Popen:
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [*_recipe(), "sweep", "run", str(spec), "--results", str(root), "--no-progress", "--executor", executor]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+
+
+def _wait_committed(root, n: int, timeout: float = 300) -> None:
+    end = time.time() + timeout
+    while len(ResultsStore(root).files(root / "runs")) < n:
+        assert time.time() < end, "timed out"
+        time.sleep(0.2)
+
+
+def test_sigint_says_how_to_resume_this_store(tmp_path):
+    spec, root = _setup(tmp_path)
+    driver = _start_sweep(spec, root, "serial")
+    _wait_committed(root, 1)
+    driver.send_signal(signal.SIGINT)
+    _, err = driver.communicate(timeout=300)
+    assert driver.returncode == 130
+    assert f"--results {root}" in err and "--executor serial" in err
+
+
+@pytest.mark.slow
+def test_sigterm_stops_a_ray_driver_cleanly(tmp_path):
+    spec, root = _setup(tmp_path)
+    driver = _start_sweep(spec, root, "ray")
+    _wait_committed(root, 1)
+    driver.send_signal(signal.SIGTERM)
+    _, err = driver.communicate(timeout=300)
+    assert driver.returncode == 130, err[-2000:]
+    assert "interrupted; committed runs are kept" in err
+    for crash in ("Stack trace", "Fatal Python error", "terminate called", "Traceback"):
+        assert crash not in err, err[-2000:]
+    done = _last_json(_cli("sweep", "plan", str(spec), "--results", str(root), "--json"))["done"]
+    assert done >= 1 and len(load(root).runs) == done
