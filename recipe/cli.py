@@ -328,7 +328,7 @@ def _load_study(args: argparse.Namespace):
     from jobs.store import ResultsStore
     from sweeps.spec import expand, load_spec
 
-    spec = load_spec(args.spec)
+    spec = load_spec(args.spec, max_runs=args.max_runs)
     store = ResultsStore(args.results or f"results/{spec.name}")
     if spec.search:
         from jobs.search import known_runs
@@ -609,6 +609,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--retry-failed", action="store_true", help="also rerun the runs that failed or were lost (after fixing the cause)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_sweep_run)
+    for name in ("plan", "status", "run"):  # a grid larger than this is refused before it is expanded
+        sweep_sub.choices[name].add_argument("--max-runs", type=int, default=1_000_000, help="refuse a larger spec (default 1,000,000)")
     p = sweep_sub.add_parser("compact", help="merge a results store's small files (sweep run does it as it goes)")
     p.add_argument("results", metavar="RESULTS_DIR")
     p.add_argument("--all", action="store_true", help="also merge the compacted parts into one file per table")

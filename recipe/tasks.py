@@ -105,7 +105,10 @@ class Task:
         """A quality of this task, `<task>/<quality>`, a published OG-MARL name
         (`omiga/mamujoco/2ant/Expert`, resolved in the cache: plans need no data present), or a
         dataset folder (ours or a vault's quality)."""
-        return _quality(self.name, name) in self.datasets or _published(name) is not None or is_dataset(name) or in_vault(name)
+        published = _published(name)
+        if published is not None:  # a published dataset of this task's scenario
+            return published[0].rsplit("/", 1)[-1] == self.name
+        return _quality(self.name, name) in self.datasets or is_dataset(name) or in_vault(name)
 
     def read(self, name: str) -> OfflineData:
         """The dataset, read under this layout's rules (its time-limit ends), not yet checked."""

@@ -18,23 +18,28 @@
       objective: best_eval_normalized_mean           #   a runs column, averaged over the seeds
 
 A value in `when` or `exclude` may be a list: it matches any of its values. Every key is a
-RunConfig field and every value is checked against that field's type before anything runs; an
-error names the file, the key path and the allowed values.
+RunConfig field and every value (in `when`, `exclude` and `zip` too) is checked against that
+field's type before anything runs, tasks and their datasets included; the entries of one `zip`
+group have the same keys; a key given twice in the YAML is refused; a grid larger than
+`max_runs` (default one million) is refused before it is expanded. An error names the file, the
+key path and the allowed values.
 """
 
 from __future__ import annotations
 
 import difflib
 import itertools
+import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, TypeAdapter, ValidationError, field_validator, model_validator
 
 from recipe.config import RunConfig
 
 FIELDS = RunConfig.model_fields
+MAX_RUNS = 1_000_000
 
 
 class SpecError(ValueError):
@@ -50,12 +55,35 @@ def _check_key(key: str, where: str) -> None:
 
 
 def _check_value(key: str, value: Any, where: str) -> None:
+    if key == "task":  # a task name is checked against the tasks, not just as a string
+        from recipe.tasks import get_task
+
+        try:
+            get_task(value)
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
     field = FIELDS[key]
     try:
         tp = Annotated[(field.annotation, *field.metadata)] if field.metadata else field.annotation
         TypeAdapter(tp).validate_python(value)
     except ValidationError as exc:
         raise ValueError(f"{where}: {exc.errors()[0]['msg']} (got {value!r})") from None
+
+
+def _check_match(rule: dict[str, Any], where: str) -> None:
+    """A `when` or `exclude` rule: every key a config key, every value (or each of a list) valid for it."""
+    for key, value in rule.items():
+        _check_key(key, f"{where}.{key}")
+        for i, v in enumerate(value if isinstance(value, list) else [value]):
+            _check_value(key, v, f"{where}.{key}" + (f"[{i}]" if isinstance(value, list) else ""))
+
+
+def _check_dataset(task: Any, dataset: Any, where: str) -> None:
+    """A dataset given with its task (in one zip entry, or both fixed) must be one of the task's."""
+    from recipe.tasks import get_task
+
+    if isinstance(task, str) and isinstance(dataset, str) and dataset and not get_task(task).accepts_dataset(dataset):
+        raise ValueError(f"{where}: '{dataset}' is not a dataset of task '{task}' (a built tier, a published name or a dataset folder)")
 
 
 class Conditional(BaseModel):
@@ -128,6 +156,7 @@ class SweepSpec(BaseModel):
     resources: Resources = Resources()
     pack: int = Field(1, ge=1)
     search: Search | None = None
+    _path: str = PrivateAttr("")  # the file it was read from, for error messages
 
     @model_validator(mode="after")
     def _searched_keys_are_not_also_fixed(self) -> SweepSpec:
@@ -154,8 +183,7 @@ class SweepSpec(BaseModel):
     @classmethod
     def _conditional(cls, v: list[Conditional]) -> list[Conditional]:
         for i, cond in enumerate(v):
-            for key in cond.when:
-                _check_key(key, f"conditional[{i}].when.{key}")
+            _check_match(cond.when, f"conditional[{i}].when")
             _check_grid(cond.grid, f"conditional[{i}].grid")
         return v
 
@@ -166,17 +194,21 @@ class SweepSpec(BaseModel):
             if not group:
                 raise ValueError(f"zip[{i}]: an empty group leaves no runs")
             for j, values in enumerate(group):
+                if set(values) != set(group[0]):
+                    raise ValueError(
+                        f"zip[{i}][{j}]: keys {sorted(values)} differ from zip[{i}][0]'s {sorted(group[0])}; a group varies one set of keys"
+                    )
                 for key, value in values.items():
                     _check_key(key, f"zip[{i}][{j}].{key}")
                     _check_value(key, value, f"zip[{i}][{j}].{key}")
+                _check_dataset(values.get("task"), values.get("dataset"), f"zip[{i}][{j}].dataset")
         return v
 
     @field_validator("exclude")
     @classmethod
     def _exclude(cls, v: list[dict[str, Any]]) -> list[dict[str, Any]]:
         for i, rule in enumerate(v):
-            for key in rule:
-                _check_key(key, f"exclude[{i}].{key}")
+            _check_match(rule, f"exclude[{i}]")
         return v
 
     @field_validator("seeds")
@@ -185,6 +217,19 @@ class SweepSpec(BaseModel):
         if (isinstance(v, int) and v < 1) or (isinstance(v, list) and (not v or min(v) < 0)):
             raise ValueError("seeds: give a count >= 1 or a non-empty list of seeds >= 0")
         return v
+
+    @model_validator(mode="after")
+    def _fixed_dataset_of_fixed_task(self) -> SweepSpec:
+        _check_dataset(self.fixed.get("task"), self.fixed.get("dataset"), "fixed.dataset")
+        return self
+
+    def size_bound(self) -> int:
+        """At least as many runs as the spec can expand to (exclusions not subtracted), computed
+        without expanding it."""
+        n = math.prod(len(v) for v in self.grid.values()) * len(self.seed_list)
+        for cond in self.conditional:
+            n *= max(1, math.prod(len(v) for v in cond.grid.values()))
+        return n * math.prod(len(group) for group in self.zip)
 
     @property
     def axes(self) -> list[str]:
@@ -207,10 +252,27 @@ def _check_grid(grid: dict[str, list[Any]], where: str) -> dict[str, list[Any]]:
     return grid
 
 
-def load_spec(path: str | Path) -> SweepSpec:
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """YAML whose mappings refuse a key given twice (PyYAML would keep the last one silently)."""
+
+
+def _unique_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(None, None, f"key '{key}' is given twice", key_node.start_mark)
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
+
+
+def load_spec(path: str | Path, max_runs: int = MAX_RUNS) -> SweepSpec:
     path = Path(path)
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader
     except FileNotFoundError:
         raise SpecError(f"{path}: no such spec file") from None
     except yaml.YAMLError as exc:
@@ -223,12 +285,18 @@ def load_spec(path: str | Path) -> SweepSpec:
         hint = f" (did you mean '{close[0]}'?)" if close else ""
         raise SpecError(f"{path}: unknown key '{unknown[0]}'{hint}; allowed: {', '.join(SweepSpec.model_fields)}")
     try:
-        return SweepSpec(**raw)
+        spec = SweepSpec(**raw)
     except ValidationError as exc:
         first = exc.errors()[0]
         loc = ".".join(str(p) for p in first["loc"])
         msg = first["msg"].removeprefix("Value error, ")
         raise SpecError(f"{path}: {loc + ': ' if loc and not msg.startswith(loc.split('.')[0]) else ''}{msg}") from None
+    spec._path = str(path)
+    if not spec.search and spec.size_bound() > max_runs:
+        raise SpecError(
+            f"{path}: the grid has up to {spec.size_bound():,} runs, more than --max-runs {max_runs:,}; split the study or raise the limit"
+        )
+    return spec
 
 
 def _matches(combo: dict[str, Any], rule: dict[str, Any]) -> bool:
@@ -257,7 +325,8 @@ def run_config(spec: SweepSpec, values: dict[str, Any]) -> RunConfig:
     try:
         return RunConfig(**values)
     except ValidationError as exc:
-        raise SpecError(f"spec '{spec.name}': the run {values} is invalid: {exc.errors()[0]['msg']}") from None
+        where = spec._path or f"spec '{spec.name}'"
+        raise SpecError(f"{where}: the run {values} is invalid: {exc.errors()[0]['msg'].removeprefix('Value error, ')}") from None
 
 
 def expand(spec: SweepSpec) -> list[RunConfig]:

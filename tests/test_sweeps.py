@@ -65,6 +65,25 @@ seeds: [3, 5]
         ("name: t\nfixed: {num_updates: many}\n", "fixed.num_updates: Input should be a valid integer"),
         ("name: t\ngrid: {alpha: []}\n", "grid.alpha: an empty axis leaves no runs"),
         ("name: t\ngrid: {alpha: [1]}\nexclude: [{alpha: 1}]\n", "the grid is empty"),
+        # values in `when`, `exclude` and `zip` are checked like the grid's
+        ("name: t\nconditional: [{when: {value_learning: iqll}, grid: {expectile: [0.9]}}]\n", "conditional[0].when.value_learning: "),
+        (
+            "name: t\nexclude: [{decomposition: [mix, qmix]}]\n",
+            "exclude[0].decomposition[1]: Value error, decomposition: unknown option 'qmix'",
+        ),
+        ("name: t\nzip: [[{decomposition: mix}, {decomposition: vdn, alpha: 2}]]\n", "zip[0][1]: keys ['alpha', 'decomposition'] differ"),
+        ("name: t\nzip: [[{task: 2antt, dataset: expert}]]\n", "zip[0][0].task: task: unknown task '2antt' (did you mean '2ant'?)"),
+        ("name: t\nzip: [[{task: 2ant, dataset: expret}]]\n", "zip[0][0].dataset: 'expret' is not a dataset of task '2ant'"),
+        (
+            "name: t\nfixed: {task: 3hopper, dataset: omiga/mamujoco/2ant/Expert}\n",
+            "fixed.dataset: 'omiga/mamujoco/2ant/Expert' is not a dataset",
+        ),
+        ("name: t\ngrid: {alpha: [1]}\ngrid: {alpha: [2]}\n", "key 'grid' is given twice"),
+        ("name: t\nfixed: {alpha: 1, alpha: 2}\n", "key 'alpha' is given twice"),
+        (
+            "name: t\ngrid: {alpha: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10], lr: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]}\nseeds: 10001\n",
+            "up to 1,000,100 runs",
+        ),
     ],
 )
 def test_a_malformed_spec_names_the_key(tmp_path, text, message):

@@ -8,13 +8,13 @@ name: mix_longer
 fixed: {mode: offline, task: 6halfcheetah, dataset: medium, value_learning: td, extraction: brac, alpha: 1.0,
         hidden_dim: 64, hidden_layers: 2, batch_sequences: 8, sequence_length: 10, num_updates: 5000,
         log_every: 250, eval_every: 1000, eval_episodes: 3, mixer_embed_dim: 16, hypernet_hidden_dim: 64}
-zip:
-  - - {decomposition: cen}
-    - {decomposition: vdn}
-    - {decomposition: mix}
-    - {decomposition: mix, normalization: none}
-    - {decomposition: mix, normalization: actor}
-    - {decomposition: mix, freeze_mixer: true}
-    - {decomposition: mix, extraction: awr}
-    - {decomposition: mix, batch_sequences: 32, sequence_length: 20}
+zip:  # every entry names the same keys (a spec rule): the others' values are the fixed ones and the recipe's normalization
+  - - {decomposition: cen, normalization: actor, freeze_mixer: false, extraction: brac, batch_sequences: 8, sequence_length: 10}
+    - {decomposition: vdn, normalization: actor, freeze_mixer: false, extraction: brac, batch_sequences: 8, sequence_length: 10}
+    - {decomposition: mix, normalization: svn, freeze_mixer: false, extraction: brac, batch_sequences: 8, sequence_length: 10}
+    - {decomposition: mix, normalization: none, freeze_mixer: false, extraction: brac, batch_sequences: 8, sequence_length: 10}
+    - {decomposition: mix, normalization: actor, freeze_mixer: false, extraction: brac, batch_sequences: 8, sequence_length: 10}
+    - {decomposition: mix, normalization: svn, freeze_mixer: true, extraction: brac, batch_sequences: 8, sequence_length: 10}
+    - {decomposition: mix, normalization: svn, freeze_mixer: false, extraction: awr, batch_sequences: 8, sequence_length: 10}
+    - {decomposition: mix, normalization: svn, freeze_mixer: false, extraction: brac, batch_sequences: 32, sequence_length: 20}
 seeds: 2

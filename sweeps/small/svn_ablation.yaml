@@ -7,12 +7,12 @@
 name: svn_ablation
 fixed: {task: 2ant, dataset: expert, value_learning: td, extraction: brac, alpha: 1.0, hidden_dim: 128, hidden_layers: 2,
         batch_sequences: 8, num_updates: 10000, log_every: 250, eval_every: 2500, eval_episodes: 3}
-zip:
-  - - {decomposition: mix, normalization: none}
-    - {decomposition: mix, normalization: actor}
-    - {decomposition: mix, normalization: svn}
-    - {decomposition: vdn, normalization: actor}
-    - {decomposition: dec, normalization: actor}
+zip:  # every entry names the same keys (a spec rule)
+  - - {decomposition: mix, normalization: none, freeze_mixer: false}
+    - {decomposition: mix, normalization: actor, freeze_mixer: false}
+    - {decomposition: mix, normalization: svn, freeze_mixer: false}
+    - {decomposition: vdn, normalization: actor, freeze_mixer: false}
+    - {decomposition: dec, normalization: actor, freeze_mixer: false}
     - {decomposition: mix, normalization: none, freeze_mixer: true}
     - {decomposition: mix, normalization: svn, freeze_mixer: true}
 seeds: 3
