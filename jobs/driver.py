@@ -9,6 +9,7 @@ from collections import defaultdict
 
 from tqdm import tqdm
 
+from jobs.claims import Claims
 from jobs.store import Finished, ResultsStore
 from recipe.config import RunConfig
 
@@ -35,6 +36,7 @@ class Driver:
         self._start = time.perf_counter()
         self._bar = tqdm(total=total, disable=not progress, unit="run", dynamic_ncols=True)
         store.recover()
+        self.claims = Claims(store.root).start()  # other drivers on this folder leave these runs alone
 
     @property
     def full(self) -> bool:
@@ -64,6 +66,7 @@ class Driver:
                 if run.status == "lost":
                     run.row["attempts"] = self._attempts().get(run.run_id, 0) + 1
                 self.store.commit(run)
+                self.claims.done(run.run_id)
                 self.counts[run.status] = self.counts.get(run.status, 0) + 1
             self._fresh += len(runs)
             self._bar.update(len(pack))
@@ -78,20 +81,30 @@ class Driver:
     def close(self) -> dict[str, float]:
         """Stop (runs still in flight are abandoned: they stay missing), compact, and summarize."""
         self.pool.close()
+        self.claims.stop()  # runs abandoned in flight: given back, a resume takes them at once
         self._bar.close()
         self.store.compact()
         return {**self.counts, "seconds": round(time.perf_counter() - self._start, 2)}
 
 
-def run_grid(configs: list[RunConfig], pool, store: ResultsStore, pack: int = 1, progress: bool = True) -> dict[str, float]:
+def run_grid(
+    configs: list[RunConfig], pool, store: ResultsStore, pack: int = 1, progress: bool = True, retry: frozenset[str] = frozenset()
+) -> dict[str, float]:
+    """Train `configs` (`retry`: run_ids of failed runs trained again on purpose); a run another
+    driver has claimed is left to it (counted as `elsewhere`)."""
     driver = Driver(pool, store, total=len(configs), progress=progress)
+    elsewhere = 0
     try:
         for p in make_packs(configs, pack):
             while driver.full:
                 driver.collect()
-            driver.submit(p)
+            mine = [c for c in p if driver.claims.take(c.run_id(), again=c.run_id() in retry)]
+            elsewhere += len(p) - len(mine)
+            driver.skip(len(p) - len(mine))
+            if mine:
+                driver.submit(mine)
         while driver.pool.in_flight:
             driver.collect()
     finally:
         summary = driver.close()
-    return summary
+    return {**summary, "elsewhere": elsewhere}

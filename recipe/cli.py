@@ -422,7 +422,8 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
 
             counts = run_search(spec, pool, store, progress=not args.no_progress)
         else:
-            counts = run_grid(todo, pool, store, pack=spec.pack, progress=not args.no_progress)
+            retry = frozenset(r.run_id() for r in todo if states[r.run_id()] != "missing")
+            counts = run_grid(todo, pool, store, pack=spec.pack, progress=not args.no_progress, retry=retry)
     except KeyboardInterrupt:
         resume = ["recipe", "sweep", "run", args.spec, "--results", str(store.root)]
         resume += ["--executor", "serial"] if args.executor == "serial" else []

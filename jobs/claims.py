@@ -1,0 +1,129 @@
+"""Claims: which driver trains which run, so that drivers sharing one results folder (on one
+machine, or on several over a shared filesystem) split a study instead of training it twice.
+
+A claim is the file `<results>/.claims/<run_id>`, created exclusively (O_EXCL) by the driver that
+will train the run and holding its owner (host, pid, a random id). While the run is in flight the
+driver's heartbeat thread touches the file every TTL / 4 seconds; once the run is committed the
+claim says `done` and stays, so a second driver whose plan is older never trains it again. A
+`running` claim expires when its heartbeat has stopped for TTL seconds, at once when its owner
+is a process of this host that no longer exists (a driver killed with -9): the next driver takes
+it over by renaming the stale file aside first (only one renamer wins), then creating its own.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import threading
+import time
+import uuid
+from pathlib import Path
+
+TTL = 60.0  # seconds a running claim lives without its heartbeat
+
+
+class Claims:
+    def __init__(self, root: Path, ttl: float = TTL):
+        self.dir = Path(root) / ".claims"
+        self.ttl = ttl
+        self.owner = {"host": socket.gethostname(), "pid": os.getpid(), "id": uuid.uuid4().hex[:12]}
+        self._running: set[str] = set()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    # --- what a claim file says
+    def _read(self, path: Path) -> dict | None:
+        try:
+            return json.loads(path.read_text() or "{}")
+        except (FileNotFoundError, json.JSONDecodeError):
+            return None
+
+    def _stale(self, path: Path, claim: dict) -> bool:
+        if claim.get("state") == "done":
+            return False
+        if claim.get("host") == self.owner["host"] and claim.get("pid") and not _alive(int(claim["pid"])):
+            return True
+        try:
+            return time.time() - path.stat().st_mtime > self.ttl
+        except FileNotFoundError:
+            return True
+
+    def _create(self, path: Path) -> bool:
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666)
+        except FileExistsError:
+            return False
+        with os.fdopen(fd, "w") as f:
+            json.dump({**self.owner, "state": "running"}, f)
+        return True
+
+    # --- what a driver does
+    def take(self, run_id: str, again: bool = False) -> bool:
+        """Claim a run before training it; False if another live driver has it, or it is done
+        (unless `again`: a failed run retried on purpose)."""
+        self.dir.mkdir(parents=True, exist_ok=True)
+        path = self.dir / run_id
+        if not self._create(path):
+            claim = self._read(path)
+            if claim is not None and not (self._stale(path, claim) or (again and claim.get("state") == "done")):
+                return False
+            try:  # take the stale claim over: only one driver's rename of it succeeds
+                os.replace(path, self.dir / f".{run_id}.{self.owner['id']}.expired")
+            except FileNotFoundError:
+                return False
+            (self.dir / f".{run_id}.{self.owner['id']}.expired").unlink(missing_ok=True)
+            if not self._create(path):
+                return False
+        with self._lock:
+            self._running.add(run_id)
+        return True
+
+    def done(self, run_id: str) -> None:
+        """The run is committed: its claim says so for good."""
+        with self._lock:
+            self._running.discard(run_id)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        path = self.dir / run_id
+        tmp = self.dir / f".{run_id}.{self.owner['id']}.done"
+        tmp.write_text(json.dumps({**self.owner, "state": "done"}))
+        os.replace(tmp, path)
+
+    def release(self) -> None:
+        """Give back every run still in flight (a stopped driver): a resume can take them at once."""
+        with self._lock:
+            running, self._running = self._running, set()
+        for run_id in running:
+            claim = self._read(self.dir / run_id)
+            if claim and claim.get("id") == self.owner["id"]:
+                (self.dir / run_id).unlink(missing_ok=True)
+
+    def start(self) -> Claims:
+        self._thread = threading.Thread(target=self._beat, name="claims-heartbeat", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self.release()
+
+    def _beat(self) -> None:
+        while not self._stop.wait(self.ttl / 4):
+            with self._lock:
+                running = list(self._running)
+            for run_id in running:
+                try:
+                    os.utime(self.dir / run_id)
+                except FileNotFoundError:
+                    pass
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

@@ -1,0 +1,59 @@
+"""Claims with real processes: two drivers on one results folder split the study (each run trained
+once), a claim whose driver died is taken over (at once on this host, after the TTL elsewhere),
+and a committed run's claim never expires."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+from jobs.claims import Claims
+from jobs.store import ResultsStore
+from tests.test_train import _recipe
+
+RUNS = 24
+SPEC = f"name: two\nfixed: {{task: two_step_game, num_updates: 150, log_every: 50, eval_every: 150}}\nseeds: {RUNS}\n"
+
+
+def test_two_drivers_on_one_folder_train_each_run_once(tmp_path):
+    spec, root = tmp_path / "two.yaml", tmp_path / "store"
+    spec.write_text(SPEC)
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [*_recipe(), "sweep", "run", str(spec), "--results", str(root), "--executor", "serial", "--no-progress"]
+    drivers = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env) for _ in range(2)]
+    summaries = []
+    for driver in drivers:
+        out, err = driver.communicate(timeout=600)
+        assert driver.returncode == 0, err[-2000:]
+        summaries.append(json.loads(out.strip().splitlines()[-1]))
+    trained = [s["ran"] for s in summaries]
+    assert sum(trained) == RUNS and min(trained) > 0, trained  # split, none twice
+    assert len(ResultsStore(root).read_runs(["run_id"])) == RUNS
+
+
+def _dead_pid() -> int:
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_stale_claims_expire_and_done_ones_do_not(tmp_path):
+    mine, other = Claims(tmp_path, ttl=2.0), Claims(tmp_path, ttl=2.0)
+    assert mine.take("a") and not other.take("a")  # a live driver's claim holds
+    dead = tmp_path / ".claims" / "b"
+    dead.write_text(json.dumps({"host": mine.owner["host"], "pid": _dead_pid(), "id": "x", "state": "running"}))
+    assert other.take("b")  # its driver on this host is gone: taken at once
+    far = tmp_path / ".claims" / "c"
+    far.write_text(json.dumps({"host": "another-node", "pid": 1, "id": "y", "state": "running"}))
+    assert not other.take("c")  # another machine's driver may be alive: wait for its heartbeat to stop
+    old = time.time() - 10
+    os.utime(far, (old, old))
+    assert other.take("c")  # no heartbeat for longer than the TTL
+    mine.done("a")
+    os.utime(tmp_path / ".claims" / "a", (old, old))
+    assert not other.take("a") and other.take("a", again=True)  # done stays done, unless retried on purpose
+    other.stop()
+    assert not (tmp_path / ".claims" / "b").exists()  # given back when the driver stops
