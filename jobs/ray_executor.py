@@ -12,9 +12,10 @@ divergence is a result. A driver killed at any moment loses only the runs in fli
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
-from jobs.store import Finished, lost
+from jobs.store import Finished, lost, timed_out
 from recipe.config import RunConfig
 
 
@@ -53,6 +54,7 @@ class RayPool:
         gpus: float = 0.0,
         max_concurrent: int | None = None,
         retries: int = 2,
+        timeout_s: float | None = None,
     ) -> None:
         import ray
 
@@ -66,22 +68,33 @@ class RayPool:
         self._remote = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=retries, retry_exceptions=False)(_task)
         self.capacity = max_concurrent or max(1, int(ray.cluster_resources().get("CPU", 1) // cpus))
         self._cpus, self._running_dir, self._retries = cpus, str(running_dir), retries
+        self._timeout_s = timeout_s
         self._refs: dict = {}
+        self._started: dict = {}  # ref -> when it was submitted
 
     @property
     def in_flight(self) -> int:
         return len(self._refs)
 
     def submit(self, pack: list[RunConfig]) -> None:
-        self._refs[self._remote.remote([c.model_dump() for c in pack], self._cpus, self._running_dir)] = pack
+        ref = self._remote.remote([c.model_dump() for c in pack], self._cpus, self._running_dir)
+        self._refs[ref], self._started[ref] = pack, time.monotonic()
 
     def wait(self) -> list[tuple[list[RunConfig], list[Finished]]]:
         """The packs that finished (at least one); a pack whose retries ran out comes back as lost
-        runs, with Ray's reason."""
-        done, _ = self._ray.wait(list(self._refs), num_returns=1)
+        runs, with Ray's reason; one past the timeout, as timed-out runs."""
+        while True:
+            expired = self._expired()
+            if expired:
+                return expired
+            timeout = None if self._timeout_s is None else max(0.1, min(self._started.values()) + self._timeout_s - time.monotonic())
+            done, _ = self._ray.wait(list(self._refs), num_returns=1, timeout=timeout)
+            if done:
+                break
         out = []
         for ref in done:
             pack = self._refs.pop(ref)
+            self._started.pop(ref, None)
             try:
                 out.append((pack, self._ray.get(ref)))
             except self._ray.exceptions.RayError as exc:
@@ -89,7 +102,20 @@ class RayPool:
                 out.append((pack, [lost(cfg, reason) for cfg in pack]))
         return out
 
+    def _expired(self) -> list[tuple[list[RunConfig], list[Finished]]]:
+        """Packs past the timeout: their workers are killed and their runs stored as timed out."""
+        if self._timeout_s is None:
+            return []
+        now, out = time.monotonic(), []
+        for ref in [r for r, t in self._started.items() if now - t > self._timeout_s]:
+            self._ray.cancel(ref, force=True)
+            pack = self._refs.pop(ref)
+            self._started.pop(ref)
+            out.append((pack, [timed_out(cfg, self._timeout_s) for cfg in pack]))
+        return out
+
     def close(self) -> None:
         for ref in self._refs:
             self._ray.cancel(ref, force=True)
         self._refs.clear()
+        self._started.clear()

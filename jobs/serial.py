@@ -47,13 +47,20 @@ def execute(configs: list[RunConfig]) -> list[Finished]:
     return [finished(result, time.perf_counter() - start, error)]
 
 
+class RunTimeout(Exception):
+    """Raised in the training thread when a run passes resources.timeout_s (serial pool)."""
+
+
 class SerialPool:
-    """One pack at a time, here: `wait` trains the oldest submitted pack."""
+    """One pack at a time, here: `wait` trains the oldest submitted pack. With `timeout_s`, a pack
+    past it is interrupted by SIGALRM and stored as failed (timeout); a hang inside C code that
+    never returns to Python cannot be interrupted here: the Ray pool kills such a worker."""
 
     capacity = 1
 
-    def __init__(self) -> None:
+    def __init__(self, timeout_s: float | None = None) -> None:
         self._queue: deque[list[RunConfig]] = deque()
+        self.timeout_s = timeout_s
 
     @property
     def in_flight(self) -> int:
@@ -64,7 +71,24 @@ class SerialPool:
 
     def wait(self) -> list[tuple[list[RunConfig], list[Finished] | None]]:
         pack = self._queue.popleft()
-        return [(pack, execute(pack))]
+        if self.timeout_s is None:
+            return [(pack, execute(pack))]
+        import signal
+
+        def expire(signum, frame):
+            raise RunTimeout(f"stopped after resources.timeout_s = {self.timeout_s:g} s")
+
+        previous = signal.signal(signal.SIGALRM, expire)
+        signal.setitimer(signal.ITIMER_REAL, self.timeout_s)
+        try:
+            runs = execute(pack)
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, previous)
+        for run in runs:  # the run's own error handling caught it: say it plainly
+            if "RunTimeout" in str(run.row.get("error", "")):
+                run.row["status"], run.row["error"] = "failed", f"timeout: stopped after resources.timeout_s = {self.timeout_s:g} s"
+        return [(pack, runs)]
 
     def close(self) -> None:
         self._queue.clear()

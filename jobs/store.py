@@ -115,6 +115,12 @@ def run_row(result: RunResult, seconds: float, error: str = "") -> dict[str, Any
     }
 
 
+def timed_out(cfg: RunConfig, timeout_s: float) -> Finished:
+    """A run stopped because it passed the spec's `resources.timeout_s` (hung in env.step, say)."""
+    row = {**cfg.model_dump(), "run_id": cfg.run_id(), "status": "failed", "host": socket.gethostname(), "finished_at": time.time()}
+    return Finished(cfg.run_id(), {**row, "error": f"timeout: stopped after resources.timeout_s = {timeout_s:g} s"}, [])
+
+
 def lost(cfg: RunConfig, reason: str) -> Finished:
     """A run whose worker died every time Ray tried it: recorded, with why, so that a resume does not
     try it blindly again (`recipe sweep run --retry-failed` does)."""

@@ -363,14 +363,15 @@ def _axis_values(spec, runs) -> dict[str, list[str]]:
 
 
 def _pool(args: argparse.Namespace, spec, store):
+    r = spec.resources
     if args.executor == "serial":
         from jobs.serial import SerialPool
 
-        return SerialPool()
+        return SerialPool(timeout_s=r.timeout_s)
     from jobs.ray_executor import RayPool
 
-    r = spec.resources
-    return RayPool(store.running_dir, address=args.address, cpus=r.cpus, gpus=r.gpus, max_concurrent=args.max_concurrent)
+    limits = dict(max_concurrent=args.max_concurrent, timeout_s=r.timeout_s)
+    return RayPool(store.running_dir, address=args.address, cpus=r.cpus, gpus=r.gpus, **limits)
 
 
 def _failures(store, states: dict[str, str], most: int = 10) -> list[dict]:

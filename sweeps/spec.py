@@ -96,6 +96,7 @@ class Resources(BaseModel):
     model_config = ConfigDict(extra="forbid")
     cpus: float = Field(1.0, gt=0)
     gpus: float = Field(0.0, ge=0)
+    timeout_s: float | None = Field(None, gt=0)  # a run (a pack) past it is stopped and stored as failed: timeout
 
 
 OBJECTIVES = ("best_eval_normalized_mean", "eval_normalized_mean", "best_eval_return_mean", "eval_return_mean")

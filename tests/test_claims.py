@@ -57,3 +57,20 @@ def test_stale_claims_expire_and_done_ones_do_not(tmp_path):
     assert not other.take("a") and other.take("a", again=True)  # done stays done, unless retried on purpose
     other.stop()
     assert not (tmp_path / ".claims" / "b").exists()  # given back when the driver stops
+
+
+def test_a_run_past_its_timeout_is_stopped_and_stored_as_failed(tmp_path):
+    """resources.timeout_s: the run (100,000 updates, minutes) is stopped after 3 s, stored as failed
+    with `timeout` as its error, and the driver finishes; serial (SIGALRM) and Ray (the worker killed)."""
+    spec = tmp_path / "slow.yaml"
+    spec.write_text(
+        "name: slow\nfixed: {task: two_step_game, num_updates: 100000, log_every: 1000, eval_every: 100000}\nresources: {timeout_s: 3}\n"
+    )
+    for executor in ("serial", "ray"):
+        root = tmp_path / executor
+        start = time.time()
+        cmd = [*_recipe(), "sweep", "run", str(spec), "--results", str(root), "--executor", executor, "--no-progress"]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env={**os.environ, "OMP_NUM_THREADS": "1"})
+        assert proc.returncode == 3 and time.time() - start < 120, proc.stderr[-2000:]
+        summary = json.loads(proc.stdout.strip().splitlines()[-1])
+        assert summary["failed"] == 1 and summary["failures"][0]["error"].startswith("timeout: stopped after resources.timeout_s = 3 s")
