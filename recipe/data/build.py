@@ -16,13 +16,14 @@ from __future__ import annotations
 import json
 import os
 import platform
+import warnings
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from recipe.data.store import is_dataset, load_dataset, save_dataset
+from recipe.data.store import CorruptDataset, is_dataset, load_dataset, save_dataset
 from recipe.envs.base import MultiAgentEnv
 from recipe.evaluate import random_legal_actions
 from recipe.policy import load_policy
@@ -104,7 +105,11 @@ def build(task_name: str, quality: str, make_env, force: bool = False) -> Path:
     spec = tiers_of(task_name)
     path = dataset_path(task_name, quality)
     if is_dataset(path) and not force:
-        return path
+        try:
+            load_dataset(path)  # verified once per version of its files
+            return path
+        except CorruptDataset as exc:
+            warnings.warn(f"{exc}: rebuilding {task_name}/{quality}", stacklevel=2)
     if quality in spec.get("combined", {}):
         parts = [load_dataset(build(task_name, q, make_env))[0] for q in spec["combined"][quality]]
         steps = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

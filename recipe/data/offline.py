@@ -21,13 +21,24 @@ from recipe.batch import Batch
 STEP_FIELDS = ("obs", "state", "actions", "legal", "rewards", "terminated", "truncated")
 
 
+def _feed(digest, key: str, array: np.ndarray) -> None:
+    array = np.ascontiguousarray(array)
+    digest.update(f"{key}{array.shape}{array.dtype.str}".encode())
+    digest.update(array.tobytes())
+
+
 def steps_checksum(steps: dict[str, np.ndarray]) -> str:
     """sha256 over every step field's name, shape, dtype and bytes."""
     digest = hashlib.sha256()
     for key in STEP_FIELDS:
-        array = np.ascontiguousarray(steps[key])
-        digest.update(f"{key}{array.shape}{array.dtype.str}".encode())
-        digest.update(array.tobytes())
+        _feed(digest, key, steps[key])
+    return digest.hexdigest()
+
+
+def field_checksum(key: str, array: np.ndarray) -> str:
+    """sha256 of one step field, as steps_checksum sees it: a corrupt file can then be named."""
+    digest = hashlib.sha256()
+    _feed(digest, key, array)
     return digest.hexdigest()
 
 

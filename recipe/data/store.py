@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from recipe.data.offline import STEP_FIELDS, check_steps, episode_summary, steps_checksum
+from recipe.data.offline import STEP_FIELDS, check_steps, episode_summary, field_checksum, steps_checksum
 
 FORMAT = "marl-recipe-dataset/1"
 
@@ -26,6 +26,7 @@ def save_dataset(path: str | Path, steps: dict[str, np.ndarray], metadata: dict)
         **metadata,
         **episode_summary(steps["rewards"], steps["terminated"], steps["truncated"]),
         "checksum": steps_checksum(steps),
+        "field_checksums": {k: field_checksum(k, steps[k]) for k in STEP_FIELDS},
         "shapes": {k: list(np.shape(steps[k])) for k in STEP_FIELDS},
     }
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -63,7 +64,49 @@ def load_meta(path: str | Path) -> dict:
     return json.loads(meta_file.read_text())
 
 
-def load_dataset(path: str | Path, mmap: bool = True) -> tuple[dict[str, np.ndarray], dict]:
+class CorruptDataset(ValueError):
+    """A dataset folder whose files do not agree with its meta.json (the message names the file)."""
+
+
+VERIFIED = ".verified"  # the sizes and mtimes of the files whose checksum was last verified
+
+
+def load_dataset(path: str | Path, mmap: bool = True, verify: bool = True) -> tuple[dict[str, np.ndarray], dict]:
+    """The arrays (memory-mapped) and meta.json of a dataset folder. Each file must load with the
+    shape meta.json says; with `verify`, their checksums must match meta.json's, checked once per
+    version of the files (their sizes and mtimes, kept in `.verified`). CorruptDataset otherwise."""
+    path = Path(path)
     meta = load_meta(path)
-    steps = {k: np.load(Path(path) / f"{k}.npy", mmap_mode="r" if mmap else None) for k in STEP_FIELDS}
+    steps = {}
+    for key in STEP_FIELDS:
+        file = path / f"{key}.npy"
+        try:
+            steps[key] = np.load(file, mmap_mode="r" if mmap else None)
+        except (ValueError, OSError, EOFError) as exc:
+            raise CorruptDataset(f"dataset file {file} cannot be read ({exc})") from None
+        if "shapes" in meta and list(steps[key].shape) != list(meta["shapes"][key]):
+            raise CorruptDataset(f"dataset file {file} has shape {list(steps[key].shape)}, meta.json says {meta['shapes'][key]}")
+    if verify:
+        _verify(path, steps, meta)
     return steps, meta
+
+
+def _verify(path: Path, steps: dict[str, np.ndarray], meta: dict) -> None:
+    stamp = {k: [(path / f"{k}.npy").stat().st_size, (path / f"{k}.npy").stat().st_mtime_ns] for k in STEP_FIELDS}
+    record = {"checksum": meta.get("checksum"), "files": stamp}
+    try:
+        if json.loads((path / VERIFIED).read_text()) == record:
+            return
+    except (FileNotFoundError, json.JSONDecodeError):
+        pass
+    fields = meta.get("field_checksums")
+    if fields:
+        for key in STEP_FIELDS:
+            if field_checksum(key, steps[key]) != fields[key]:
+                raise CorruptDataset(f"dataset file {path / f'{key}.npy'} does not match the checksum in {path / 'meta.json'}")
+    elif meta.get("checksum") and steps_checksum(steps) != meta["checksum"]:
+        raise CorruptDataset(f"dataset {path}: its .npy files do not match the checksum in meta.json (one of them changed)")
+    try:
+        (path / VERIFIED).write_text(json.dumps(record))
+    except OSError:  # a read-only cache: verified again next time
+        pass

@@ -214,7 +214,16 @@ class _Vault:
                 rows = self.shape(key)[0]
                 raise ValueError(f"Vault {self.path}: leaf '{self.names[key]}' has {rows} batch rows, 'observations.' has {self.rows}")
         futures = {key: self.store(key)[:, : self.length].read() for key in keys}
-        return {key: np.asarray(future.result()) for key, future in futures.items()}
+        out = {}
+        for key, future in futures.items():
+            try:
+                out[key] = np.asarray(future.result())
+            except Exception as exc:  # tensorstore raises ValueError or its own errors for damaged chunks
+                raise ValueError(
+                    f"Vault {self.path}: leaf '{self.names[key]}' cannot be read ({str(exc).splitlines()[0][:200]}); "
+                    f"the vault is damaged: remove {self.path.parent} and download it again"
+                ) from None
+        return out
 
 
 # --- episodes ---------------------------------------------------------------------------------
