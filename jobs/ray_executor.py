@@ -115,7 +115,10 @@ class RayPool:
         return out
 
     def close(self) -> None:
-        for ref in self._refs:
-            self._ray.cancel(ref, force=True)
+        """Drop what is in flight. Shutting Ray down ends the driver's tasks (an embedded Ray's workers
+        with it); cancelling each one first made Ray 2.61 abort now and then on a late reply
+        ("Tried to complete task that was not pending")."""
+        if self._refs:
+            self._ray.shutdown()
         self._refs.clear()
         self._started.clear()
