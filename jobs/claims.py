@@ -66,8 +66,8 @@ class Claims:
         self.dir.mkdir(parents=True, exist_ok=True)
         path = self.dir / run_id
         if not self._create(path):
-            claim = self._read(path)
-            if claim is not None and not (self._stale(path, claim) or (again and claim.get("state") == "done")):
+            claim = self._read(path) or {}  # unreadable: being written by its driver, held until stale
+            if not (self._stale(path, claim) or (again and claim.get("state") == "done")):
                 return False
             try:  # take the stale claim over: only one driver's rename of it succeeds
                 os.replace(path, self.dir / f".{run_id}.{self.owner['id']}.expired")

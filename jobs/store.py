@@ -115,17 +115,20 @@ def run_row(result: RunResult, seconds: float, error: str = "") -> dict[str, Any
     }
 
 
+def _stopped(cfg: RunConfig, status: str, error: str) -> Finished:
+    row = {**cfg.model_dump(), "run_id": cfg.run_id(), "status": status, "error": error, "host": socket.gethostname()}
+    return Finished(cfg.run_id(), {**row, "finished_at": time.time()}, [])
+
+
 def timed_out(cfg: RunConfig, timeout_s: float) -> Finished:
     """A run stopped because it passed the spec's `resources.timeout_s` (hung in env.step, say)."""
-    row = {**cfg.model_dump(), "run_id": cfg.run_id(), "status": "failed", "host": socket.gethostname(), "finished_at": time.time()}
-    return Finished(cfg.run_id(), {**row, "error": f"timeout: stopped after resources.timeout_s = {timeout_s:g} s"}, [])
+    return _stopped(cfg, "failed", f"timeout: stopped after resources.timeout_s = {timeout_s:g} s")
 
 
 def lost(cfg: RunConfig, reason: str) -> Finished:
     """A run whose worker died every time Ray tried it: recorded, with why, so that a resume does not
     try it blindly again (`recipe sweep run --retry-failed` does)."""
-    row = {**cfg.model_dump(), "run_id": cfg.run_id(), "status": "lost", "error": reason, "host": socket.gethostname()}
-    return Finished(cfg.run_id(), {**row, "finished_at": time.time()}, [])
+    return _stopped(cfg, "lost", reason)
 
 
 def finished(result: RunResult, seconds: float, error: str = "") -> Finished:
@@ -177,15 +180,20 @@ class ResultsStore:
     def _quarantine(self, files: list[Path]) -> None:
         """Move every file of `files` that cannot be read whole into quarantine/, naming it."""
         for f in files:
-            try:
-                pq.read_table(f)
-            except FileNotFoundError:
-                continue
-            except (pa.ArrowInvalid, OSError) as exc:
-                target = self.root / "quarantine" / f.parent.name / f.name
-                target.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(f, target)
-                warnings.warn(f"unreadable results file {f} moved to {target} ({exc}); its runs count as missing", stacklevel=3)
+            self._read_or_quarantine(f)
+
+    def _read_or_quarantine(self, f: Path, columns: list[str] | None = None) -> pa.Table | None:
+        """The file's table; None if it is gone or unreadable (then moved into quarantine/, with a warning)."""
+        try:
+            return pq.read_table(f, columns=columns)
+        except FileNotFoundError:
+            return None
+        except (pa.ArrowInvalid, OSError) as exc:
+            target = self.root / "quarantine" / f.parent.name / f.name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(f, target)
+            warnings.warn(f"unreadable results file {f} moved to {target} ({exc}); its runs count as missing", stacklevel=4)
+            return None
 
     def read_runs(self, columns: list[str] | None = None) -> pa.Table:
         """Every committed run once: its latest row (a retried run), else its first (a fresh file left
@@ -242,25 +250,31 @@ class ResultsStore:
             self._recover()
             return {folder.name: self._compact(folder, min_files, merge_parts) for folder in (self.runs_dir, self.curves_dir)}
 
-    def _ids(self, files: list[Path], parts: bool) -> set[str]:
-        chosen = [f for f in files if f.name.startswith("part-") == parts]
-        return set(ds.dataset(chosen, format="parquet").to_table(columns=["run_id"]).column("run_id").to_pylist()) if chosen else set()
+    def _part_ids(self, folder: Path) -> set[str]:
+        ids: set[str] = set()
+        for f in (f for f in self.files(folder) if f.name.startswith("part-")):
+            table = self._read_or_quarantine(f, ["run_id"])
+            ids |= set(table.column("run_id").to_pylist()) if table is not None else set()
+        return ids
 
     def _compact(self, folder: Path, min_files: int, merge_parts: bool) -> int:
         """This table's fresh files (and with `merge_parts` its parts) into one part. A fresh file
         whose rows are all in this table's parts is a leftover copy (dropped)."""
-        self._quarantine(self.files(folder))
         sources = [f for f in self.files(folder) if merge_parts or not f.name.startswith("part-")]
         if len(sources) < min_files:
             return 0
-        tables, seen = [], set() if merge_parts else self._ids(self.files(folder), parts=True)
+        tables, seen, read = [], set() if merge_parts else self._part_ids(folder), []
         for f in sources:
-            table = pq.read_table(f)
+            table = self._read_or_quarantine(f)
+            if table is None:  # unreadable: quarantined
+                continue
+            read.append(f)
             ids = set(table.column("run_id").to_pylist())
             if ids <= seen:  # a leftover copy of a run already compacted
                 continue
             seen |= ids
             tables.append(table)
+        sources = read
         if not tables:  # every source repeats a compacted run
             for f in sources:
                 f.unlink()

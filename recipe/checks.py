@@ -69,12 +69,8 @@ def _episodes(task: Task, data: OfflineData, ends: np.ndarray, firsts: np.ndarra
     return _row("episodes within the limit", longest <= limit, f"longest {longest} steps, limit {limit}; {counts}{how}")
 
 
-def _first_observations(task: Task, obs: np.ndarray, firsts: np.ndarray) -> dict[str, Any]:
-    env = task.make_env()
-    try:
-        resets = np.stack([env.reset(seed=seed).obs for seed in range(RESETS)])  # [R, N, O]
-    finally:
-        env.close()
+def _first_observations(env, obs: np.ndarray, firsts: np.ndarray) -> dict[str, Any]:
+    resets = np.stack([env.reset(seed=seed).obs for seed in range(RESETS)])  # [R, N, O]
     low, high = resets.min(0), resets.max(0)
     margin = 0.5 * (high - low) + 1e-6
     first = obs[firsts]  # [E, N, O]
@@ -87,17 +83,12 @@ def _first_observations(task: Task, obs: np.ndarray, firsts: np.ndarray) -> dict
     return _row("first observations vs resets", fraction >= INSIDE_FRACTION, detail)
 
 
-def _rewards(task: Task, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, positions: np.ndarray) -> dict[str, Any]:
-    env = task.make_env()
+def _rewards(task: Task, env, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, positions: np.ndarray) -> dict[str, Any]:
     if not hasattr(env, "replay_rewards"):
-        env.close()
         return _row("rewards recomputed", None, f"layout '{task.current.name}' cannot rebuild a state from observations")
     rng = np.random.default_rng(0)
     sample = np.sort(rng.choice(positions, size=min(REWARD_SAMPLE, len(positions)), replace=False))
-    try:
-        replayed = env.replay_rewards(obs[sample], actions[sample])
-    finally:
-        env.close()
+    replayed = env.replay_rewards(obs[sample], actions[sample])
     recorded = rewards[sample].mean(-1)
     error = np.abs(replayed - recorded)
     agree = float((error <= 0.05 + 0.02 * np.abs(recorded)).mean())
@@ -121,10 +112,10 @@ def check_dataset(task: Task, data: OfflineData) -> list[dict[str, Any]]:
     env = task.make_env()
     try:
         signature = env.signature(obs, state) if hasattr(env, "signature") else None
+        if signature is None:
+            rows.append(_row("signature", None, f"layout '{task.current.name}' has none"))
+        rows += [_row(f"signature: {name}", passed, detail) for name, passed, detail in signature or []]
+        rows += [_first_observations(env, obs, firsts), _rewards(task, env, obs, actions, rewards, np.asarray(data.sample_positions))]
     finally:
         env.close()
-    if signature is None:
-        rows.append(_row("signature", None, f"layout '{task.current.name}' has none"))
-    rows += [_row(f"signature: {name}", passed, detail) for name, passed, detail in signature or []]
-    rows += [_first_observations(task, obs, firsts), _rewards(task, obs, actions, rewards, np.asarray(data.sample_positions))]
     return rows

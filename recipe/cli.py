@@ -183,7 +183,7 @@ def _dataset_info(target: str, task_name: str | None = None, layout: str | None 
 
     import numpy as np
 
-    from recipe.data.store import is_dataset, load_meta
+    from recipe.data.store import is_dataset, load_meta, meta_sizes
     from recipe.data.vault import in_vault, vault_info
 
     path = Path(target)
@@ -202,14 +202,10 @@ def _dataset_info(target: str, task_name: str | None = None, layout: str | None 
             raise ValueError(f"'{target}' is neither a dataset folder nor a name TASK/QUALITY")
         path = build(task_name, quality, get_task(task_name).make_env)
     meta = load_meta(path)
-    shapes = meta["shapes"]
     terminated, truncated = (np.load(path / f"{k}.npy", mmap_mode="r") for k in ("terminated", "truncated"))
     return {
         "path": str(path),
-        "agents": shapes["obs"][1],
-        "obs_dim": shapes["obs"][2],
-        "action_dim": shapes["actions"][2],
-        "state_dim": shapes["state"][1],
+        **meta_sizes(meta),
         "discrete": meta.get("environment", {}).get("discrete"),
         "terminated_episodes": int(np.sum(terminated)),
         "truncated_episodes": int(np.sum(truncated)),
@@ -410,8 +406,9 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     wanted = ("missing", "failed", "lost") if args.retry_failed else ("missing",)
     todo = [r for r in runs if states[r.run_id()] in wanted]
     kind = f"search of {spec.search.trials} trials per cell" if spec.search else f"{len(runs)} runs"
-    retry = f" (of them {len(todo) - before['missing']} failed or lost, retried)" if args.retry_failed and todo else ""
-    print(f"{spec.name}: {kind}, {before['done']} done, {len(todo)} to run{retry} -> {store.root}", file=sys.stderr)
+    retried = frozenset(r.run_id() for r in todo if states[r.run_id()] != "missing")
+    note = f" (of them {len(retried)} failed or lost, retried)" if retried else ""
+    print(f"{spec.name}: {kind}, {before['done']} done, {len(todo)} to run{note} -> {store.root}", file=sys.stderr)
     counts: dict = {}
     pool = _pool(args, spec, store) if todo or (spec.search and before["missing"]) else None
     signal.signal(signal.SIGTERM, _terminate_as_interrupt)  # after Ray's start, which installs a handler of its own
@@ -423,8 +420,7 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
 
             counts = run_search(spec, pool, store, progress=not args.no_progress)
         else:
-            retry = frozenset(r.run_id() for r in todo if states[r.run_id()] != "missing")
-            counts = run_grid(todo, pool, store, pack=spec.pack, progress=not args.no_progress, retry=retry)
+            counts = run_grid(todo, pool, store, pack=spec.pack, progress=not args.no_progress, retry=retried)
     except KeyboardInterrupt:
         resume = ["recipe", "sweep", "run", args.spec, "--results", str(store.root)]
         resume += ["--executor", "serial"] if args.executor == "serial" else []

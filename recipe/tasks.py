@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from recipe.data.offline import OfflineData
-from recipe.data.store import is_dataset, load_dataset, load_meta
+from recipe.data.store import is_dataset, load_dataset, load_meta, meta_sizes
 from recipe.data.vault import TimeLimitEnds, in_vault, read_vault, vault_header
 from recipe.envs.base import EnvSpec, MultiAgentEnv
 
@@ -84,7 +84,7 @@ class Task:
         names = {lay.name for lay in self.layouts}
         if len(names) == 1 or _quality(self.name, dataset) in self.datasets:
             return self.layouts[0].name
-        header = _header(self.name, dataset) if data is None else {**data.metadata, **_sizes_of(data)}
+        header = _header(dataset) if data is None else {**data.metadata, **_sizes_of(data)}
         if header.get("layout") in names:
             return header["layout"]
         family = header.get("family")
@@ -164,7 +164,7 @@ def _fits(spec: EnvSpec, header: dict) -> bool:
     return all(header.get(k) == v for k, v in _spec_sizes(spec).items())
 
 
-def _folder(task: str, name: str) -> Path:
+def _folder(name: str) -> Path:
     """A published name's cache folder (it must be there), or the path itself."""
     published = _published(name)
     if published is None:
@@ -181,7 +181,7 @@ def _family(path: Path) -> str | None:
     return "/".join(parts[-4:-2]) if len(parts) >= 4 and parts[-2].endswith(".vlt") else None
 
 
-def _header(task: str, name: str) -> dict:
+def _header(name: str) -> dict:
     """Sizes, recorded layout and family of a dataset, reading no arrays (empty if it is not there)."""
     published = _published(name)
     if published is not None:
@@ -195,21 +195,14 @@ def _header(task: str, name: str) -> dict:
     path = Path(name)
     if is_dataset(path):
         meta = load_meta(path)
-        shapes = meta["shapes"]
-        sizes = {
-            "agents": shapes["obs"][1],
-            "obs_dim": shapes["obs"][2],
-            "state_dim": shapes["state"][1],
-            "action_dim": shapes["actions"][2],
-        }
-        return {**sizes, **{k: meta[k] for k in ("layout",) if k in meta}}
+        return {**meta_sizes(meta), **{k: meta[k] for k in ("layout",) if k in meta}}
     if in_vault(path) and path.is_dir():
         return {"family": _family(path), **vault_header(path)}
     return {}
 
 
 def _read(task: str, name: str, time_limit: TimeLimitEnds | None) -> tuple[dict, dict]:
-    folder = _folder(task, name)
+    folder = _folder(name)
     if is_dataset(folder):
         return load_dataset(folder)
     if in_vault(folder):

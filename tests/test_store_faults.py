@@ -122,37 +122,32 @@ def test_orphans_modes_and_a_resume_with_nothing_to_run(tmp_path):
     assert [p.name.startswith("part-") for p in ResultsStore(root).files(root / "curves")] == [True]  # merged though nothing ran
 
 
-def _start_sweep(spec, root, executor: str) -> subprocess.Popen:
+def _stop_sweep(spec, root, executor: str, signum: int) -> tuple[int, str]:
+    """Start `sweep run`, send `signum` once a run is committed; its exit status and stderr."""
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     cmd = [*_recipe(), "sweep", "run", str(spec), "--results", str(root), "--no-progress", "--executor", executor]
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
-
-
-def _wait_committed(root, n: int, timeout: float = 300) -> None:
-    end = time.time() + timeout
-    while len(ResultsStore(root).files(root / "runs")) < n:
+    driver = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    end = time.time() + 300
+    while len(ResultsStore(root).files(root / "runs")) < 1:
         assert time.time() < end, "timed out"
         time.sleep(0.2)
+    driver.send_signal(signum)
+    _, err = driver.communicate(timeout=300)
+    return driver.returncode, err
 
 
 def test_sigint_says_how_to_resume_this_store(tmp_path):
     spec, root = _setup(tmp_path)
-    driver = _start_sweep(spec, root, "serial")
-    _wait_committed(root, 1)
-    driver.send_signal(signal.SIGINT)
-    _, err = driver.communicate(timeout=300)
-    assert driver.returncode == 130
+    returncode, err = _stop_sweep(spec, root, "serial", signal.SIGINT)
+    assert returncode == 130
     assert f"--results {root}" in err and "--executor serial" in err
 
 
 @pytest.mark.slow
 def test_sigterm_stops_a_ray_driver_cleanly(tmp_path):
     spec, root = _setup(tmp_path)
-    driver = _start_sweep(spec, root, "ray")
-    _wait_committed(root, 1)
-    driver.send_signal(signal.SIGTERM)
-    _, err = driver.communicate(timeout=300)
-    assert driver.returncode == 130, err[-2000:]
+    returncode, err = _stop_sweep(spec, root, "ray", signal.SIGTERM)
+    assert returncode == 130, err[-2000:]
     assert "interrupted; committed runs are kept" in err
     for crash in ("Stack trace", "Fatal Python error", "terminate called", "Traceback"):
         assert crash not in err, err[-2000:]

@@ -57,6 +57,12 @@ def is_dataset(path: str | Path) -> bool:
     return (Path(path) / "meta.json").is_file()
 
 
+def meta_sizes(meta: dict) -> dict[str, int]:
+    """agents, obs_dim, state_dim and action_dim of a dataset, from its meta.json's shapes."""
+    shapes = meta["shapes"]
+    return {"agents": shapes["obs"][1], "obs_dim": shapes["obs"][2], "state_dim": shapes["state"][1], "action_dim": shapes["actions"][2]}
+
+
 def load_meta(path: str | Path) -> dict:
     meta_file = Path(path) / "meta.json"
     if not meta_file.is_file():
@@ -92,7 +98,8 @@ def load_dataset(path: str | Path, mmap: bool = True, verify: bool = True) -> tu
 
 
 def _verify(path: Path, steps: dict[str, np.ndarray], meta: dict) -> None:
-    stamp = {k: [(path / f"{k}.npy").stat().st_size, (path / f"{k}.npy").stat().st_mtime_ns] for k in STEP_FIELDS}
+    stats = {k: (path / f"{k}.npy").stat() for k in STEP_FIELDS}
+    stamp = {k: [st.st_size, st.st_mtime_ns] for k, st in stats.items()}
     record = {"checksum": meta.get("checksum"), "files": stamp}
     try:
         if json.loads((path / VERIFIED).read_text()) == record:

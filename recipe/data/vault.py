@@ -298,15 +298,13 @@ def _time_limit_ends(flags: dict[str, Any], rule: TimeLimitEnds) -> dict[str, An
         term[full], trunc[full] = False, True
     positions = np.flatnonzero(flags["keep"])
     flags["keep"][positions[drop]] = False
-    for key in ("terminated", "truncated", "cut"):
-        flags[key] = {"terminated": term, "truncated": trunc, "cut": cut}[key][~drop]
+    flags.update(terminated=term[~drop], truncated=trunc[~drop], cut=cut[~drop])
     return {
         "applied": True,
         "episode_limit": limit,
         "final_observation_rows": bool(final_rows),
         "decided_by": decided_by,
         "final_observation_rows_dropped": int(drop.sum()),
-        "time_limit_ends": int(flags["truncated"][~flags["cut"]].sum()),
     }
 
 
