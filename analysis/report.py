@@ -259,6 +259,17 @@ def provenance(results: Results) -> pd.DataFrame:
     return runs.groupby(cols, dropna=False).size().rename("runs").reset_index()
 
 
+def tier_versions(runs: pd.DataFrame) -> pd.Series:
+    """Each run's built-tier version: recorded since tiers had versions, else known by its checksum."""
+    from recipe.data.build import version_of
+
+    recorded = runs["dataset_version"] if "dataset_version" in runs else pd.Series("", index=runs.index)
+    pairs = runs[["task", "dataset_checksum"]].drop_duplicates()
+    known = {(t, c): version_of(t, c) for t, c in pairs.itertuples(index=False)}
+    looked_up = pd.Series([known[(t, c)] for t, c in zip(runs["task"], runs["dataset_checksum"], strict=True)], index=runs.index)
+    return recorded.where(recorded != "", looked_up)
+
+
 def _find_spec(root: Path) -> Path | None:
     candidate = SWEEPS / f"{root.resolve().name}.yaml"
     return candidate if candidate.is_file() else None
@@ -370,10 +381,21 @@ def _page(results: Results, sections: list[Section], skipped, state, per_axis, c
     parts.append(_table(provenance(results)))
     if "dataset_checksum" in results.runs:
         runs = results.runs.copy()
-        for column in ("env_layout", "score_reference"):
-            runs[column] = runs[column].fillna("") if column in runs else ""
-        checksums = runs.groupby(["task", "dataset", "env_layout", "score_reference"])["dataset_checksum"].unique().map(", ".join)
-        heading = "Datasets: checksum, the layout runs used and the reference that scored them (blank: recorded before layouts)"
+        for column in ("env_layout", "score_reference", "dataset_version"):
+            runs[column] = runs[column].fillna("").astype(str) if column in runs else ""
+        runs["dataset_version"] = tier_versions(runs)
+        keys = ["task", "dataset", "dataset_version", "env_layout", "score_reference"]
+        checksums = runs.groupby(keys)["dataset_checksum"].unique().map(", ".join)
+        heading = (
+            "Datasets: checksum, built tiers' version, the layout runs used and the reference that scored them "
+            "(blank: recorded before layouts; version blank: not a built tier)"
+        )
+        versions = runs[runs["dataset_version"] != ""].groupby(["task", "dataset"])["dataset_version"].unique()
+        if len(versions):
+            shown = "; ".join(f"{t}/{d}: v{', v'.join(sorted(v))}" for (t, d), v in versions.items())
+            mixed = any(len(v) > 1 for v in versions)
+            note = " Warning: a dataset name here covers more than one version of its tiers." if mixed else ""
+            parts.append(f"<p>Built tiers used: {esc(shown)}.{note}</p>")
         parts.append(f"<details><summary>{heading}</summary>{_table(checksums.reset_index())}</details>")
     parts.append("</body></html>")
     return "\n".join(parts)

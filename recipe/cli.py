@@ -176,7 +176,7 @@ def _recorded_task(target: str, task_name: str | None):
     return None
 
 
-def _dataset_info(target: str, task_name: str | None = None, layout: str | None = None) -> dict:
+def _dataset_info(target: str, task_name: str | None = None, layout: str | None = None, size: int = 0) -> dict:
     """Statistics of a built name TASK/QUALITY, one of our dataset folders, or a vault quality folder;
     a vault is read in its task's layout (time-limit ends), where the task is known."""
     from pathlib import Path
@@ -200,7 +200,7 @@ def _dataset_info(target: str, task_name: str | None = None, layout: str | None 
         task_name, sep, quality = target.rpartition("/")
         if not sep:
             raise ValueError(f"'{target}' is neither a dataset folder nor a name TASK/QUALITY")
-        path = build(task_name, quality, get_task(task_name).make_env)
+        path = build(task_name, quality, get_task(task_name).make_env, size=size)
     meta = load_meta(path)
     terminated, truncated = (np.load(path / f"{k}.npy", mmap_mode="r") for k in ("terminated", "truncated"))
     return {
@@ -215,12 +215,15 @@ def _dataset_info(target: str, task_name: str | None = None, layout: str | None 
                 "transitions",
                 "episodes",
                 "episode_return_mean",
+                "episode_return_std",
                 "episode_return_min",
                 "episode_return_max",
                 "episode_length_mean",
                 "checksum",
                 "task",
                 "quality",
+                "dataset_version",
+                "size",
                 "source",
                 "layout",
             )
@@ -280,7 +283,7 @@ def cmd_data(args: argparse.Namespace) -> int:
             from recipe.data.build import build
             from recipe.tasks import get_task
 
-            path = build(args.task, args.quality, get_task(args.task).make_env, force=args.force)
+            path = build(args.task, args.quality, get_task(args.task).make_env, force=args.force, size=args.size)
             print(json.dumps(_dataset_info(str(path))))
         elif args.data_command == "download":
             from recipe.data.build import cache_dir
@@ -300,18 +303,26 @@ def cmd_data(args: argparse.Namespace) -> int:
             from recipe.evaluate import random_episode_return
             from recipe.tasks import get_task
 
-            rows = pq.read_table(args.runs).to_pylist()
+            table = pq.read_table(args.runs)
+            rows = table.to_pylist()
             returns = {int(r["step"]): float(r["eval_return_mean"]) for r in rows if r.get("eval_return_mean") is not None}
+            snapshots = {int(f.stem.split("_")[1]) for f in Path(args.snapshots).glob("actor_*.pt")}
+            returns = {s: r for s, r in returns.items() if s in snapshots}  # evaluations of a saved snapshot only
+            config = json.loads((table.schema.metadata or {}).get(b"recipe.config", b"{}"))
+            keys = ("task", "mode", "decomposition", "value_learning", "extraction", "alpha", "normalization", "hidden_dim",
+                    "hidden_layers", "batch_sequences", "sequence_length", "lr", "discount", "learning_starts", "exploration_noise",
+                    "policy_every", "buffer_capacity", "seed")  # fmt: skip
+            training = {k: config[k] for k in keys if k in config}
             env = get_task(args.task).make_env()
             random_return = float(np.mean([random_episode_return(env, seed) for seed in range(10)]))
             smac = get_task(args.task).smac_tiers
-            spec = select_tiers(args.task, Path(args.snapshots), returns, random_return, smac, args.episodes)
+            spec = select_tiers(args.task, Path(args.snapshots), returns, random_return, smac, args.size, training)
             env.close()
             print(json.dumps({k: v["policies"] for k, v in spec["tiers"].items()} | {"random_return": random_return}))
         elif args.data_command == "check":
             return cmd_data_check(args)
         elif args.data_command == "info":
-            info = _dataset_info(args.target, args.task, args.layout)
+            info = _dataset_info(args.target, args.task, args.layout, args.size)
             print(json.dumps(info) if args.json else "\n".join(f"{k:>20}: {v}" for k, v in info.items()))
     except (ValueError, FileNotFoundError, ImportError, OSError) as exc:
         print(f"recipe data {args.data_command}: {exc}", file=sys.stderr)
@@ -562,6 +573,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("task")
     p.add_argument("quality")
     p.add_argument("--force", action="store_true", help="rebuild even if cached")
+    p.add_argument("--size", type=int, default=0, help="transitions (0: the tier's full size; N: the first whole episodes reaching N)")
     p = data_sub.add_parser("download", help="download a published OG-MARL dataset, e.g. omiga/mamujoco/2ant")
     p.add_argument("name")
     p.add_argument("--cache", help="cache folder (default: $RECIPE_DATA_DIR/og-marl)")
@@ -572,11 +584,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("task")
     p.add_argument("--snapshots", required=True, help="the run's policy_dir")
     p.add_argument("--runs", required=True, help="the run's --out Parquet (its evaluation rows rank the snapshots)")
-    p.add_argument("--episodes", type=int, required=True, help="episodes per tier")
+    p.add_argument("--size", type=int, required=True, help="transitions per expert / medium tier (SMAC-style maps: episodes per tier)")
     p = data_sub.add_parser("info", help="statistics of TASK/QUALITY, a dataset folder or a vault folder .../<scenario>.vlt/<quality>")
     p.add_argument("target", metavar="PATH_OR_NAME")
     p.add_argument("--task", help="the task a vault is for (default: its metadata's, or its scenario's name)")
     p.add_argument("--layout", help="read it in this layout (default: the one it was recorded in)")
+    p.add_argument("--size", type=int, default=0, help="TASK/QUALITY: the build of this many transitions (see data build)")
     p.add_argument("--json", action="store_true")
     p = data_sub.add_parser("check", help="does DATASET agree with TASK's environment? sizes, signature, resets, rewards; exit 1 if not")
     p.add_argument("dataset", metavar="DATASET", help="TASK/QUALITY, a published name, a dataset folder or a vault quality folder")

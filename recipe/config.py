@@ -55,6 +55,9 @@ class RunConfig(BaseModel):
     """Task name (`recipe.tasks.task_names()`; so far: two_step_game)."""
     dataset: str = ""
     """Dataset of the task; empty = the task's default dataset."""
+    dataset_size: int = Field(0, ge=0)
+    """Transitions of a built tier: 0 = its full size (about 1M for MA-MuJoCo); N = the first whole
+    episodes reaching N (a replay tier: each policy's share shrunk alike), built and cached apart."""
     seed: int = Field(0, ge=0)
     """Seed of network initialisation, batch sampling, exploration and evaluation."""
     layout: str = "auto"

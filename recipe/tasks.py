@@ -46,7 +46,7 @@ class Layout:
 class Task:
     name: str
     layouts: tuple[Layout, ...]  # the first is the default, and the one built tiers are recorded in
-    load_dataset: Callable[[str], OfflineData] | None = None
+    load_dataset: Callable[[str, int], OfflineData] | None = None  # (quality, size: 0 = full) -> data
     datasets: tuple[str, ...] = ()
     defaults: dict = field(default_factory=dict)
     layout: str = ""  # the layout this Task object presents ("" = the first)
@@ -110,8 +110,9 @@ class Task:
             return published[0].rsplit("/", 1)[-1] == self.name
         return _quality(self.name, name) in self.datasets or is_dataset(name) or in_vault(name)
 
-    def read(self, name: str) -> OfflineData:
-        """The dataset, read under this layout's rules (its time-limit ends), not yet checked."""
+    def read(self, name: str, size: int = 0) -> OfflineData:
+        """The dataset, read under this layout's rules (its time-limit ends), not yet checked.
+        `size`: transitions of a built tier (0: its full size)."""
         quality = _quality(self.name, name)
         if quality in self.datasets and self.load_dataset is not None:
             if self.current is not self.layouts[0]:
@@ -119,13 +120,15 @@ class Task:
                     f"dataset: the built tier '{quality}' of task '{self.name}' is recorded in layout '{self.layouts[0].name}', "
                     f"not '{self.current.name}'; drop layout= or give a dataset recorded in '{self.current.name}'"
                 )
-            return self.load_dataset(quality)
+            return self.load_dataset(quality, size)
+        if size:
+            raise ValueError(f"dataset_size: {size} applies to built tiers only, not to '{name}'")
         steps, meta = _read(self.name, name, self.current.time_limit)
         return OfflineData.from_steps(steps, {**meta, "layout": self.current.name})
 
-    def dataset(self, name: str) -> OfflineData:
+    def dataset(self, name: str, size: int = 0) -> OfflineData:
         """The dataset, read under this layout's rules, refused if its sizes are not this layout's."""
-        data = self.read(name)
+        data = self.read(name, size)
         self.check(data)
         return data
 
@@ -228,17 +231,18 @@ def _quality(task: str, name: str) -> str:
 
 def _built(name: str, make_env: Callable[[], MultiAgentEnv]) -> Callable[[str], OfflineData]:
     """Load a built tier (building it into the cache on first use); its scores use the tiers' own
-    reference (the paper's rule) under the key `<task>@recipe`."""
+    reference (the paper's rule) under the key of their version, `<task>@recipe[-v<version>]`."""
 
-    def load(quality: str) -> OfflineData:
-        from recipe.data.build import build, reference
+    def load(quality: str, size: int = 0) -> OfflineData:
+        from recipe.data.build import build, reference, reference_key
         from recipe.scores import register_reference
 
-        steps, meta = load_dataset(build(name, quality, make_env))
+        steps, meta = load_dataset(build(name, quality, make_env, size=size))
         ref = reference(name, make_env)
         if ref is not None:
-            register_reference(f"{name}@recipe", *ref, source="marl-recipe built tiers (medium_replay min, expert max)")
-            meta["reference_key"] = f"{name}@recipe"
+            key = reference_key(name)
+            register_reference(key, *ref, source="marl-recipe built tiers (medium_replay min, expert max)")
+            meta["reference_key"] = key
         return OfflineData.from_steps(steps, meta)
 
     return load
@@ -253,7 +257,7 @@ def _env_task(name: str, *layouts: Layout) -> Task:
 def _two_step_game(name: str) -> Task:
     from recipe.envs import two_step
 
-    def load(quality: str) -> OfflineData:
+    def load(quality: str, size: int = 0) -> OfflineData:
         return OfflineData.from_steps(two_step.uniform_dataset_arrays(), {"task": name, "quality": quality, "source": "recipe"})
 
     def extras(result):

@@ -208,7 +208,7 @@ def open_run(cfg: RunConfig, data: OfflineData | None = None) -> tuple[Task, Off
     offline = phases(cfg)[0][0] == "offline"
     task = get_task(cfg.task).resolve(cfg.layout, cfg.dataset if offline else "", data)
     if data is None and offline:
-        data = task.dataset(cfg.dataset)
+        data = task.dataset(cfg.dataset, cfg.dataset_size)
     elif data is not None:
         task.check(data)
     return task, data
@@ -222,7 +222,8 @@ def score_key(task: Task, data: OfflineData | None) -> str | None:
 def run_provenance(task: Task, data: OfflineData | None) -> dict[str, str]:
     """Code, libraries and dataset checksum, plus the layout the run used and what scored it."""
     base = provenance(data.checksum if data is not None else "online")
-    return {**base, "env_layout": task.current.name, "score_reference": score_key(task, data) or ""}
+    version = data.metadata.get("dataset_version", "") if data is not None else ""
+    return {**base, "env_layout": task.current.name, "score_reference": score_key(task, data) or "", "dataset_version": str(version)}
 
 
 def evaluate_run(env, actor, cfg: RunConfig, reference: str | None, device: torch.device) -> dict[str, float]:

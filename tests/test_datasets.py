@@ -101,20 +101,63 @@ def test_tier_selection_from_training_snapshots(tmp_path, monkeypatch):
     monkeypatch.setattr(tasks_module, "_CACHE", {})
     snaps = tmp_path / "snaps"
     snaps.mkdir()
-    returns = {1000: -50.0, 2000: 10.0, 3000: 40.0, 4000: 100.0, 5000: 60.0}
-    for step in returns:
+    returns = {1000: -50.0, 2000: 10.0, 3000: 45.0, 4000: 100.0, 5000: 60.0}
+    for step in [*returns, 1500, 2500]:  # snapshots between evaluations belong to the replay too
         (snaps / f"actor_{step:08d}.pt").write_bytes(b"x")
-    spec = build_module.select_tiers("t", snaps, returns, random_return=-20.0, smac_style=False, episodes=5)
-    tiers = {k: v["policies"] for k, v in spec["tiers"].items()}
-    # expert = best (4000); medium = closest to halfway between random (-20) and best (100) = 40, before the best
-    assert tiers == {
-        "expert": ["actor_00004000.pt"],
-        "medium": ["actor_00003000.pt"],
-        "medium_replay": ["actor_00001000.pt", "actor_00002000.pt", "actor_00003000.pt"],
+    training = {"learning_starts": 300, "policy_every": 500, "exploration_noise": 0.2}
+    spec = build_module.select_tiers("t", snaps, returns, random_return=-20.0, smac_style=False, size=1000, training=training)
+    # expert = best (4000); medium = closest to half the expert's return (50), before the best: 3000
+    assert spec["tiers"]["expert"] == {"policies": ["actor_00004000.pt"], "transitions": 1000, "noise": 0.1}
+    assert spec["tiers"]["medium"]["policies"] == ["actor_00003000.pt"]
+    # medium_replay = the run's own replay up to medium: warm-up random steps, then each snapshot's share
+    assert spec["tiers"]["medium_replay"] == {
+        "schedule": [["random", 300]] + [[f"actor_{s:08d}.pt", 500] for s in (1000, 1500, 2000, 2500, 3000)],
+        "noise": 0.2,
     }
-    assert spec["combined"] == {"medium_expert": ["expert", "medium"]}
-    smac = build_module.select_tiers("u", snaps, returns, random_return=-20.0, smac_style=True, episodes=5)
+    assert spec["combined"] == {"medium_expert": ["expert", "medium"]} and spec["version"] == 1 and spec["training"] == training
+    assert sorted(f.name for f in (tmp_path / "policies" / "t").glob("*.pt")) == [
+        f"actor_{s:08d}.pt" for s in (1000, 1500, 2000, 2500, 3000, 4000)
+    ]
+    again = build_module.select_tiers("t", snaps, {**returns, 5000: 200.0}, random_return=-20.0, smac_style=False, size=1000)
+    assert again["version"] == 2 and again["tiers"]["expert"]["policies"] == ["actor_00005000.pt"]
+    # negative returns (MPE): half the expert's would be below random, so halfway from random instead
+    neg = build_module.select_tiers("n", snaps, {1000: -40.0, 2000: -25.0, 3000: -10.0}, random_return=-30.0, smac_style=False, size=9)
+    assert neg["tiers"]["medium"]["policies"] == ["actor_00002000.pt"]
+    smac = build_module.select_tiers("u", snaps, returns, random_return=-20.0, smac_style=True, size=5)
     assert set(smac["tiers"]) == {"good", "medium", "poor", "replay"} and smac["tiers"]["poor"]["policies"] == ["actor_00001000.pt"]
+
+
+def test_sized_builds_versions_and_replay_schedules(policy_root):
+    """A `size` build is the first whole episodes of the full tier; a schedule tier replays its
+    policies in order, each for its share; version 2 tiers live apart and record their version."""
+    make_env = get_task("simple_spread").make_env
+    folder = policy_root / "simple_spread"
+    tiers = json.loads((folder / "tiers.json").read_text())
+    tiers["version"] = 2
+    tiers["tiers"]["expert"] = {"policies": ["a.pt"], "transitions": 500, "noise": 0.1}
+    tiers["tiers"]["medium_replay"] = {"schedule": [["random", 100], ["b.pt", 100], ["a.pt", 200]], "noise": 0.3}
+    (folder / "tiers.json").write_text(json.dumps(tiers))
+    full, meta = load_dataset(build_module.build("simple_spread", "expert", make_env))
+    assert meta["transitions"] == 500 and meta["dataset_version"] == 2 and "/v2/expert" in str(build_module.dataset_path("simple_spread", "expert"))
+    small_path = build_module.build("simple_spread", "expert", make_env, size=120)
+    small, small_meta = load_dataset(small_path)
+    assert small_path.name == "expert@120" and small_meta["transitions"] == 125 and small_meta["size"] == 120  # whole episodes
+    assert np.array_equal(small["actions"], full["actions"][:125]) and np.array_equal(small["obs"], full["obs"][:125])
+    replay, replay_meta = load_dataset(build_module.build("simple_spread", "medium_replay", make_env))
+    assert replay_meta["transitions"] == 400 and replay_meta["episodes"] == 16
+    first = replay["actions"][:100]  # the random warm-up: uniform in [-1, 1], no policy
+    assert first.min() < -0.9 and first.max() > 0.9
+    assert [p["file"] for p in replay_meta["behaviour"]["policies"]] == ["random", "b.pt", "a.pt"]
+    half, _ = load_dataset(build_module.build("simple_spread", "medium_replay", make_env, size=200))
+    assert len(half["rewards"]) == 200  # each share halved: 50 + 50 + 100
+    assert build_module.reference_key("simple_spread") == "simple_spread@recipe-v2"
+    assert build_module.version_of("simple_spread", meta["checksum"]) == ""
+    tiers["checksums"], tiers["previous"] = {"expert": meta["checksum"]}, {"1": {"expert": "abc"}}
+    (folder / "tiers.json").write_text(json.dumps(tiers))
+    assert build_module.version_of("simple_spread", meta["checksum"]) == "2" and build_module.version_of("simple_spread", "abc") == "1"
+    tiers["reference"] = {"min": -100.0, "max": -1.0}
+    (folder / "tiers.json").write_text(json.dumps(tiers))
+    assert build_module.reference("simple_spread", make_env) == (-100.0, -1.0)  # recorded: no tier is built to score a run
 
 
 def test_data_list_shows_built_tiers_and_published_datasets():

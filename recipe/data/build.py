@@ -2,13 +2,20 @@
 environment, deterministically (seeded resets and noise, one CPU thread), into the cache.
 
 Each task with behaviour policies has `recipe/data/policies/<task>/tiers.json`:
-    {"tiers": {"<quality>": {"policies": ["actor_....pt", ...], "episodes": N, "noise": sigma}, ...},
-     "combined": {"medium_expert": ["expert", "medium"]}}
-Episodes of a tier cycle over its policies (a replay-like tier lists many training snapshots) and,
-if `noise` is a list, over its noise levels. The policy "scripted" is the environment's own
-controller (SMAX's heuristic).
+    {"version": 2,                      # the tiers' dataset version (absent: 1); in each meta.json
+     "tiers": {"<quality>": {"policies": ["actor_....pt", ...], "transitions": N, "noise": sigma},
+               "<replay quality>": {"schedule": [["random", steps], ["actor_....pt", steps], ...], "noise": sigma}},
+     "combined": {"medium_expert": ["expert", "medium"]},
+     "reference": {"min": ..., "max": ...}}   # the paper's rule over the full-size tiers
+A tier rolls whole episodes until it holds `transitions` (or `episodes` episodes), cycling over its
+policies and, if `noise` is a list, its noise levels. A `schedule` tier replays a training run: each
+policy in order for as many environment steps as it collected there, so the tier is that run's
+replay buffer recorded again ("random" = uniform random actions, the run's warm-up). The policy
+"scripted" is the environment's own controller (SMAX's heuristic).
 Continuous actions get Gaussian noise of std `noise` (clipped to [-1, 1]); discrete ones a random
-legal action with probability `noise`. The same command gives the same checksum.
+legal action with probability `noise`. The same command gives the same checksum. A build of `size`
+transitions (tests, quick studies) holds the first whole episodes reaching it; a schedule tier
+shrinks each policy's share in proportion.
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from recipe.data.store import CorruptDataset, is_dataset, load_dataset, save_dataset
 from recipe.envs.base import MultiAgentEnv
@@ -55,17 +63,37 @@ def _versions() -> dict[str, str]:
     return out
 
 
+def tier_version(task: str) -> int:
+    return int(tiers_of(task).get("version", 1))
+
+
+def reference_key(task: str) -> str:
+    """Scores of runs on a task's built tiers are keyed per tier version (version 1: `<task>@recipe`)."""
+    version = tier_version(task)
+    return f"{task}@recipe" if version == 1 else f"{task}@recipe-v{version}"
+
+
+def version_of(task: str, checksum: str) -> str:
+    """The tier version a dataset checksum belongs to, from tiers.json's recorded full-size checksums
+    (`checksums`, and `previous` for earlier versions); "" if it is none of them."""
+    spec = tiers_of(task)
+    known = {str(spec.get("version", 1)): spec.get("checksums", {}), **spec.get("previous", {})}
+    return next((v for v, sums in known.items() if checksum in sums.values()), "")
+
+
+FIELDS = ("obs", "state", "actions", "legal", "rewards", "terminated", "truncated")
+
+
 @torch.no_grad()
-def rollout(env: MultiAgentEnv, actors: list, episodes: int, noise: float | list[float], seed: int) -> dict[str, np.ndarray]:
-    """`episodes` episodes cycling over `actors` (and noise levels); steps in the layout of
-    recipe.data.offline. An actor "scripted" is the environment's own controller."""
-    spec, rng = env.spec, np.random.default_rng(seed)
-    noises = noise if isinstance(noise, list) else [noise]
-    out: dict[str, list] = {k: [] for k in ("obs", "state", "actions", "legal", "rewards", "terminated", "truncated")}
-    for episode in range(episodes):
-        actor, eps = actors[episode % len(actors)], noises[episode % len(noises)]
-        ts = env.reset(seed=seed + episode)
-        for t in range(spec.episode_limit):
+def _episode(env: MultiAgentEnv, actor, eps: float, rng: np.random.Generator, seed: int, out: dict[str, list]) -> int:
+    """One episode of `actor` (an Actor, "scripted" or "random") with noise `eps`, appended to `out`; its length."""
+    spec = env.spec
+    ts = env.reset(seed=seed)
+    for t in range(spec.episode_limit):
+        if actor == "random":
+            action = random_legal_actions(ts.legal, spec.discrete, rng)
+            stored = np.eye(spec.action_dim, dtype=np.float32)[action] if spec.discrete else action.astype(np.float32)
+        else:
             if actor == "scripted":
                 greedy = np.eye(spec.action_dim, dtype=np.float32)[env.scripted_actions()]
             else:
@@ -78,32 +106,68 @@ def rollout(env: MultiAgentEnv, actors: list, episodes: int, noise: float | list
                 stored = np.eye(spec.action_dim, dtype=np.float32)[action]
             else:
                 action = stored = np.clip(greedy + rng.normal(0.0, eps, greedy.shape), -1.0, 1.0).astype(np.float32)
-            nxt = env.step(action)
-            truncated = nxt.truncated or (t == spec.episode_limit - 1 and not nxt.terminated)
-            for key, value in (
-                ("obs", ts.obs),
-                ("state", ts.state),
-                ("actions", stored),
-                ("legal", ts.legal),
-                ("rewards", nxt.rewards),
-                ("terminated", nxt.terminated),
-                ("truncated", truncated),
-            ):
-                out[key].append(value)
-            if nxt.terminated or truncated:
-                break
-            ts = nxt
+        nxt = env.step(action)
+        truncated = nxt.truncated or (t == spec.episode_limit - 1 and not nxt.terminated)
+        for key, value in zip(FIELDS, (ts.obs, ts.state, stored, ts.legal, nxt.rewards, nxt.terminated, truncated), strict=True):
+            out[key].append(value)
+        if nxt.terminated or truncated:
+            return t + 1
+        ts = nxt
+    return spec.episode_limit
+
+
+Segment = tuple[list, list[float], int | None, int | None]  # policies, noise levels, episodes, transitions
+
+
+def rollout(env: MultiAgentEnv, segments: list[Segment], seed: int, desc: str = "") -> dict[str, np.ndarray]:
+    """Whole episodes, segment after segment. A segment cycles over its policies and noise levels
+    and ends at `episodes` episodes or once it holds `transitions` transitions. Episode k resets
+    with seed `seed + k` and one noise stream runs through all, so a smaller build is a prefix."""
+    rng = np.random.default_rng(seed)
+    out: dict[str, list] = {k: [] for k in FIELDS}
+    episode = 0
+    total = sum(t or 0 for *_, t in segments) or None
+    with tqdm(total=total, desc=desc or "rollout", unit="step", disable=None, leave=False) as bar:
+        for policies, noises, episodes, transitions in segments:
+            done_episodes, done_steps = 0, 0
+            while (episodes is None or done_episodes < episodes) and (transitions is None or done_steps < transitions):
+                actor, eps = policies[done_episodes % len(policies)], noises[done_episodes % len(noises)]
+                length = _episode(env, actor, eps, rng, seed + episode, out)
+                episode, done_episodes, done_steps = episode + 1, done_episodes + 1, done_steps + length
+                bar.update(length)
     return {k: np.asarray(v) for k, v in out.items()}
 
 
-def dataset_path(task: str, quality: str) -> Path:
-    return cache_dir() / task.replace(":", "_") / quality
+def segments(tier: dict, actors: dict, size: int = 0) -> list[Segment]:
+    """A tier's rollout plan, shrunk to about `size` transitions where asked (0: full size)."""
+    noises = tier["noise"] if isinstance(tier["noise"], list) else [tier["noise"]]
+    if "schedule" in tier:
+        planned = sum(steps for _, steps in tier["schedule"])
+        scale = min(1.0, size / planned) if size else 1.0
+        return [([actors[f]], noises, None, max(1, round(steps * scale))) for f, steps in tier["schedule"]]
+    policies = [actors[f] for f in tier["policies"]]
+    if "transitions" in tier:
+        return [(policies, noises, None, min(size, tier["transitions"]) if size else tier["transitions"])]
+    return [(policies, noises, tier["episodes"], size or None)]
 
 
-def build(task_name: str, quality: str, make_env, force: bool = False) -> Path:
-    """Build (or find in the cache) TASK/QUALITY; returns its folder."""
+def _files(tier: dict) -> list[str]:
+    return [f for f, _ in tier["schedule"]] if "schedule" in tier else list(tier["policies"])
+
+
+def dataset_path(task: str, quality: str, size: int = 0) -> Path:
+    """<cache>/<task>[/v<version>]/<quality>[@<size>]: versions after the first in their own folder."""
+    folder = cache_dir() / task.replace(":", "_")
+    version = tier_version(task)
+    folder = folder / f"v{version}" if version > 1 else folder
+    return folder / (f"{quality}@{size}" if size else quality)
+
+
+def build(task_name: str, quality: str, make_env, force: bool = False, size: int = 0) -> Path:
+    """Build (or find in the cache) TASK/QUALITY, of about `size` transitions (0: the tier's full
+    size); returns its folder."""
     spec = tiers_of(task_name)
-    path = dataset_path(task_name, quality)
+    path = dataset_path(task_name, quality, size)
     if is_dataset(path) and not force:
         try:
             load_dataset(path)  # verified once per version of its files
@@ -111,28 +175,29 @@ def build(task_name: str, quality: str, make_env, force: bool = False) -> Path:
         except CorruptDataset as exc:
             warnings.warn(f"{exc}: rebuilding {task_name}/{quality}", stacklevel=2)
     if quality in spec.get("combined", {}):
-        parts = [load_dataset(build(task_name, q, make_env))[0] for q in spec["combined"][quality]]
+        names = spec["combined"][quality]
+        part_size = -(-size // len(names)) if size else 0
+        parts = [load_dataset(build(task_name, q, make_env, size=part_size))[0] for q in names]
         steps = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-        source = {"combined": spec["combined"][quality]}
+        source = {"combined": names}
     elif quality in spec["tiers"]:
         tier = spec["tiers"][quality]
-        loaded = [
-            ("scripted", {"sha256": "", "step": 0}) if f == "scripted" else load_policy(POLICY_ROOT / task_name / f)
-            for f in tier["policies"]
-        ]
+        files = list(dict.fromkeys(_files(tier)))
+        loaded = {
+            f: (f, {"sha256": "", "step": 0}) if f in ("scripted", "random") else load_policy(POLICY_ROOT / task_name / f) for f in files
+        }
         env = make_env()
         threads = torch.get_num_threads()
         torch.set_num_threads(1)  # bitwise the same actions, so the same checksum, on any machine's thread count
         try:
-            steps = rollout(env, [a for a, _ in loaded], tier["episodes"], tier["noise"], seed=tier.get("seed", 12345))
+            plan = segments(tier, {f: actor for f, (actor, _) in loaded.items()}, size)
+            steps = rollout(env, plan, seed=tier.get("seed", 12345), desc=f"build {task_name}/{quality}")
         finally:
             torch.set_num_threads(threads)
             env.close()
         source = {
-            "policies": [
-                {"file": f, "sha256": m["sha256"], "trained_updates": m["step"]} for f, (_, m) in zip(tier["policies"], loaded, strict=True)
-            ],
-            "episodes": tier["episodes"],
+            "policies": [{"file": f, "sha256": m["sha256"], "trained_updates": m["step"]} for f, (_, m) in loaded.items()],
+            **{k: tier[k] for k in ("episodes", "transitions", "schedule") if k in tier},
             "noise": tier["noise"],
         }
     else:
@@ -157,6 +222,8 @@ def build(task_name: str, quality: str, make_env, force: bool = False) -> Path:
             "source": "marl-recipe build",
             "task": task_name,
             "quality": quality,
+            "dataset_version": tier_version(task_name),
+            **({"size": size} if size else {}),
             "behaviour": source,
             "environment": env_meta,
             "versions": _versions(),
@@ -167,9 +234,13 @@ def build(task_name: str, quality: str, make_env, force: bool = False) -> Path:
 
 def reference(task_name: str, make_env) -> tuple[float, float] | None:
     """The paper's rule over our tiers: min = lowest medium_replay (or replay / poor) episode
-    return, max = highest expert (or good) episode return."""
+    return, max = highest expert (or good) episode return, over the full-size tiers; tiers.json
+    records them (`reference`) so that a run need not build those tiers to be scored."""
     from recipe.data.store import load_meta
 
+    spec = tiers_of(task_name)
+    if "reference" in spec:
+        return spec["reference"]["min"], spec["reference"]["max"]
     names = qualities(task_name)
     low = next((q for q in ("medium_replay", "replay", "poor") if q in names), None)
     high = next((q for q in ("expert", "good") if q in names), None)
@@ -181,45 +252,71 @@ def reference(task_name: str, make_env) -> tuple[float, float] | None:
 
 
 def select_tiers(
-    task_name: str, snapshots: Path, eval_returns: dict[int, float], random_return: float, smac_style: bool, episodes: int
+    task_name: str,
+    snapshots: Path,
+    eval_returns: dict[int, float],
+    random_return: float,
+    smac_style: bool,
+    size: int,
+    training: dict | None = None,
 ) -> dict:
-    """Pick tiers from the snapshots of one online training run (step -> its evaluation return):
-    expert/good = the best snapshot; medium = the one closest to halfway between the random
-    policy and the best, before it; medium_replay/replay = every snapshot up to medium (the
-    training's own replay); poor = the first snapshot. SMAC-style maps get OG-MARL's SMAC names
-    (good, medium, poor, replay), the others the MA-MuJoCo ones. Copies them into the policy folder."""
+    """Pick tiers from the snapshots of one online training run (update -> its evaluation return)
+    and write tiers.json (a new dataset version) with the chosen snapshots beside it.
+
+    MA-MuJoCo / MPE names: expert = the best snapshot; medium = the snapshot before it whose return
+    is closest to half the expert's (above the random policy's); medium_replay = the run's replay
+    buffer up to medium: `learning_starts` random steps, then each snapshot for the
+    `policy_every` environment steps it collected (one environment step per update);
+    medium_expert = both. `size`: transitions per expert / medium tier. SMAC-style maps get
+    OG-MARL's SMAC names (good, medium, poor, replay), `size` episodes each. `training`: the run's
+    config (learning_starts, policy_every, exploration_noise), recorded in tiers.json."""
     import shutil
 
+    training = training or {}
     steps = sorted(eval_returns)
     best = max(steps, key=lambda s: eval_returns[s])
-    target = random_return + 0.5 * (eval_returns[best] - random_return)
     before = [s for s in steps if s < best] or [best]
-    medium = min(before, key=lambda s: abs(eval_returns[s] - target))
     name = lambda s: f"actor_{s:08d}.pt"  # noqa: E731
-    replay = [name(s) for s in steps if s <= medium]
+    previous = tiers_of(task_name)
     if smac_style:
+        target = random_return + 0.5 * (eval_returns[best] - random_return)
+        medium = min(before, key=lambda s: abs(eval_returns[s] - target))
         tiers = {
-            "good": {"policies": [name(best)], "episodes": episodes, "noise": 0.05},
-            "medium": {"policies": [name(medium)], "episodes": episodes, "noise": 0.05},
-            "poor": {"policies": [name(steps[0])], "episodes": episodes, "noise": 0.3},
-            "replay": {"policies": [name(s) for s in steps], "episodes": episodes, "noise": 0.2},
+            "good": {"policies": [name(best)], "episodes": size, "noise": 0.05},
+            "medium": {"policies": [name(medium)], "episodes": size, "noise": 0.05},
+            "poor": {"policies": [name(steps[0])], "episodes": size, "noise": 0.3},
+            "replay": {"policies": [name(s) for s in steps], "episodes": size, "noise": 0.2},
         }
         combined = {}
     else:
+        half = 0.5 * eval_returns[best]  # half the expert's return; halfway from random where that is not above random
+        target = half if half > random_return else random_return + 0.5 * (eval_returns[best] - random_return)
+        medium = min(before, key=lambda s: abs(eval_returns[s] - target))
+        every = int(training.get("policy_every") or (steps[1] - steps[0] if len(steps) > 1 else steps[0]))
+        warmup = int(training.get("learning_starts", 0))
+        noise = float(training.get("exploration_noise", 0.1))
+        saved = sorted({int(f.stem.split("_")[1]) for f in snapshots.glob("actor_*.pt")} | set(steps))  # evaluated or not
+        schedule = ([["random", warmup]] if warmup else []) + [[name(s), every] for s in saved if s <= medium]
         tiers = {
-            "expert": {"policies": [name(best)], "episodes": episodes, "noise": 0.1},
-            "medium": {"policies": [name(medium)], "episodes": episodes, "noise": 0.1},
-            "medium_replay": {"policies": replay, "episodes": episodes, "noise": 0.3},
+            "expert": {"policies": [name(best)], "transitions": size, "noise": 0.1},
+            "medium": {"policies": [name(medium)], "transitions": size, "noise": 0.1},
+            "medium_replay": {"schedule": schedule, "noise": noise},
         }
         combined = {"medium_expert": ["expert", "medium"]}
     out = POLICY_ROOT / task_name
     out.mkdir(parents=True, exist_ok=True)
-    for file in {f for t in tiers.values() for f in t["policies"]}:
+    keep = {f for t in tiers.values() for f in _files(t)} - {"random", "scripted"}
+    for file in keep:
         shutil.copy(snapshots / file, out / file)
+    for stale in set(p.name for p in out.glob("*.pt")) - keep:  # the previous version's: in git history
+        (out / stale).unlink()
     spec = {
+        "version": int(previous.get("version", 1)) + 1 if previous["tiers"] else 1,
         "tiers": tiers,
         "combined": combined,
         "selection": {"eval_returns": {str(s): eval_returns[s] for s in steps}, "random_return": random_return},
+        "training": training,
+        "previous": previous.get("previous", {}) | ({str(previous.get("version", 1)): previous.get("checksums", {})} if previous["tiers"] else {}),
     }
     (out / "tiers.json").write_text(json.dumps(spec, indent=1))
     return spec
