@@ -285,6 +285,12 @@ def cmd_data(args: argparse.Namespace) -> int:
 
             path = build(args.task, args.quality, get_task(args.task).make_env, force=args.force, size=args.size)
             print(json.dumps(_dataset_info(str(path))))
+        elif args.data_command == "record":
+            from recipe.data.build import record
+            from recipe.tasks import get_task
+
+            spec = record(args.task, get_task(args.task).make_env)
+            print(json.dumps({"checksums": spec["checksums"], "reference": spec["reference"]}))
         elif args.data_command == "download":
             from recipe.data.build import cache_dir
             from recipe.data.download import DownloadError, download
@@ -574,6 +580,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("quality")
     p.add_argument("--force", action="store_true", help="rebuild even if cached")
     p.add_argument("--size", type=int, default=0, help="transitions (0: the tier's full size; N: the first whole episodes reaching N)")
+    p = data_sub.add_parser("record", help="maintainers: build every tier of TASK at full size, record checksums and reference")
+    p.add_argument("task")
     p = data_sub.add_parser("download", help="download a published OG-MARL dataset, e.g. omiga/mamujoco/2ant")
     p.add_argument("name")
     p.add_argument("--cache", help="cache folder (default: $RECIPE_DATA_DIR/og-marl)")

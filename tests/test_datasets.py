@@ -138,7 +138,8 @@ def test_sized_builds_versions_and_replay_schedules(policy_root):
     tiers["tiers"]["medium_replay"] = {"schedule": [["random", 100], ["b.pt", 100], ["a.pt", 200]], "noise": 0.3}
     (folder / "tiers.json").write_text(json.dumps(tiers))
     full, meta = load_dataset(build_module.build("simple_spread", "expert", make_env))
-    assert meta["transitions"] == 500 and meta["dataset_version"] == 2 and "/v2/expert" in str(build_module.dataset_path("simple_spread", "expert"))
+    assert meta["transitions"] == 500 and meta["dataset_version"] == 2
+    assert build_module.dataset_path("simple_spread", "expert").parts[-2:] == ("v2", "expert")
     small_path = build_module.build("simple_spread", "expert", make_env, size=120)
     small, small_meta = load_dataset(small_path)
     assert small_path.name == "expert@120" and small_meta["transitions"] == 125 and small_meta["size"] == 120  # whole episodes
@@ -168,3 +169,18 @@ def test_data_list_shows_built_tiers_and_published_datasets():
     smax = next(line for line in lines if line.split() and line.split()[0] == "3m")
     assert {"good", "medium", "poor", "replay"} <= {q.rstrip("*") for q in smax.split()[1:]}
     assert any(line.split() and line.split()[0] == "omiga/mamujoco/2ant" and "Medium-Replay" in line for line in lines)
+
+
+def test_record_writes_checksums_and_reference_and_builds_are_checked_against_them(policy_root):
+    make_env = get_task("simple_spread").make_env
+    spec = build_module.record("simple_spread", make_env)
+    on_disk = json.loads((policy_root / "simple_spread" / "tiers.json").read_text())
+    assert on_disk["checksums"] == spec["checksums"] and set(spec["checksums"]) == {"expert", "medium_replay", "medium_expert"}
+    expert = load_meta(build_module.build("simple_spread", "expert", make_env))
+    replay = load_meta(build_module.build("simple_spread", "medium_replay", make_env))
+    assert (spec["reference"]["min"], spec["reference"]["max"]) == (replay["episode_return_min"], expert["episode_return_max"])
+    assert spec["checksums"]["expert"] == expert["checksum"]
+    on_disk["checksums"]["expert"] = "0" * 64
+    (policy_root / "simple_spread" / "tiers.json").write_text(json.dumps(on_disk))
+    with pytest.warns(UserWarning, match="simple_spread/expert: checksum .* differs from the recorded 000000000000"):
+        build_module.build("simple_spread", "expert", make_env, force=True)

@@ -215,7 +215,7 @@ def build(task_name: str, quality: str, make_env, force: bool = False, size: int
         "episode_limit": env.spec.episode_limit,
     }
     env.close()
-    save_dataset(
+    meta = save_dataset(
         path,
         steps,
         {
@@ -229,7 +229,30 @@ def build(task_name: str, quality: str, make_env, force: bool = False, size: int
             "versions": _versions(),
         },
     )
+    recorded = spec.get("checksums", {}).get(quality)
+    if recorded and not size and meta["checksum"] != recorded:  # MuJoCo releases differ in the last bits
+        warnings.warn(
+            f"{task_name}/{quality}: checksum {meta['checksum'][:12]} differs from the recorded {recorded[:12]} "
+            f"(libraries: {_versions()}); runs on it record its own checksum",
+            stacklevel=2,
+        )
     return path
+
+
+def record(task_name: str, make_env) -> dict:
+    """Maintainers: build every tier at full size and record in tiers.json their checksums (which
+    later builds are checked against) and the reference the paper's rule gives over them."""
+    from recipe.data.store import load_meta
+
+    spec = tiers_of(task_name)
+    spec.pop("reference", None)  # recomputed from the tiers themselves
+    file = POLICY_ROOT / task_name / "tiers.json"
+    file.write_text(json.dumps(spec, indent=1))
+    spec["checksums"] = {q: load_meta(build(task_name, q, make_env))["checksum"] for q in qualities(task_name)}
+    low, high = reference(task_name, make_env)
+    spec["reference"] = {"min": low, "max": high, "rule": "lowest medium_replay episode return, highest expert episode return"}
+    file.write_text(json.dumps(spec, indent=1))
+    return spec
 
 
 def reference(task_name: str, make_env) -> tuple[float, float] | None:
@@ -310,13 +333,14 @@ def select_tiers(
         shutil.copy(snapshots / file, out / file)
     for stale in set(p.name for p in out.glob("*.pt")) - keep:  # the previous version's: in git history
         (out / stale).unlink()
+    earlier = {str(previous.get("version", 1)): previous.get("checksums", {})} if previous["tiers"] else {}  # the report's lookup
     spec = {
         "version": int(previous.get("version", 1)) + 1 if previous["tiers"] else 1,
         "tiers": tiers,
         "combined": combined,
         "selection": {"eval_returns": {str(s): eval_returns[s] for s in steps}, "random_return": random_return},
         "training": training,
-        "previous": previous.get("previous", {}) | ({str(previous.get("version", 1)): previous.get("checksums", {})} if previous["tiers"] else {}),
+        "previous": previous.get("previous", {}) | earlier,
     }
     (out / "tiers.json").write_text(json.dumps(spec, indent=1))
     return spec
