@@ -260,80 +260,101 @@ def cmd_data_check(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
-def cmd_data(args: argparse.Namespace) -> int:
-    from pathlib import Path
+def _data_list(args: argparse.Namespace) -> None:
+    from recipe.data.build import dataset_path, qualities
+    from recipe.data.download import DATASETS
+    from recipe.data.store import is_dataset
+    from recipe.tasks import _FACTORIES
+
+    print("built by marl-recipe (recipe data build TASK QUALITY; * = in the cache):")
+    for task in sorted(_FACTORIES):
+        names = [q + ("*" if is_dataset(dataset_path(task, q)) else "") for q in qualities(task)]
+        if names:
+            print(f"  {task:<24} {' '.join(names)}")
+    print("published OG-MARL datasets (recipe data download NAME):")
+    for name, ds in sorted(DATASETS.items()):
+        size = f"{ds.size_gb:.2f} GB" if ds.size_gb else ""
+        print(f"  {name:<36} {size:>8}  {', '.join(ds.qualities)}")
+
+
+def _data_build(args: argparse.Namespace) -> None:
+    from recipe.data.build import build
+    from recipe.tasks import get_task
+
+    path = build(args.task, args.quality, get_task(args.task).make_env, force=args.force, size=args.size)
+    print(json.dumps(_dataset_info(str(path))))
+
+
+def _data_record(args: argparse.Namespace) -> None:
+    from recipe.data.build import record
+    from recipe.tasks import get_task
+
+    spec = record(args.task, get_task(args.task).make_env)
+    print(json.dumps({"checksums": spec["checksums"], "reference": spec["reference"]}))
+
+
+def _data_download(args: argparse.Namespace) -> int:
+    from recipe.data.build import cache_dir
+    from recipe.data.download import DownloadError, download
 
     try:
-        if args.data_command == "list":
-            from recipe.data.build import dataset_path, qualities
-            from recipe.data.download import DATASETS
-            from recipe.data.store import is_dataset
-            from recipe.tasks import _FACTORIES
+        cache = args.cache or cache_dir() / "og-marl"
+        print(download(args.name, cache, base_url=args.base_url, sha256=args.sha256, keep_zip=args.keep_zip))
+    except DownloadError as exc:  # checksum, unsafe archive, offline: say it, keep what was fetched
+        print(f"recipe data download: {exc}", file=sys.stderr)
+        return 2
+    return 0
 
-            print("built by marl-recipe (recipe data build TASK QUALITY; * = in the cache):")
-            for task in sorted(_FACTORIES):
-                names = [q + ("*" if is_dataset(dataset_path(task, q)) else "") for q in qualities(task)]
-                if names:
-                    print(f"  {task:<24} {' '.join(names)}")
-            print("published OG-MARL datasets (recipe data download NAME):")
-            for name, ds in sorted(DATASETS.items()):
-                size = f"{ds.size_gb:.2f} GB" if ds.size_gb else ""
-                print(f"  {name:<36} {size:>8}  {', '.join(ds.qualities)}")
-        elif args.data_command == "build":
-            from recipe.data.build import build
-            from recipe.tasks import get_task
 
-            path = build(args.task, args.quality, get_task(args.task).make_env, force=args.force, size=args.size)
-            print(json.dumps(_dataset_info(str(path))))
-        elif args.data_command == "record":
-            from recipe.data.build import record
-            from recipe.tasks import get_task
+def _data_policies(args: argparse.Namespace) -> None:
+    from pathlib import Path
 
-            spec = record(args.task, get_task(args.task).make_env)
-            print(json.dumps({"checksums": spec["checksums"], "reference": spec["reference"]}))
-        elif args.data_command == "download":
-            from recipe.data.build import cache_dir
-            from recipe.data.download import DownloadError, download
+    import numpy as np
+    import pyarrow.parquet as pq
 
-            try:
-                cache = args.cache or cache_dir() / "og-marl"
-                print(download(args.name, cache, base_url=args.base_url, sha256=args.sha256, keep_zip=args.keep_zip))
-            except DownloadError as exc:  # checksum, unsafe archive, offline: say it, keep what was fetched
-                print(f"recipe data download: {exc}", file=sys.stderr)
-                return 2
-        elif args.data_command == "policies":
-            import numpy as np
-            import pyarrow.parquet as pq
+    from recipe.data.build import select_tiers
+    from recipe.evaluate import random_episode_return
+    from recipe.tasks import get_task
 
-            from recipe.data.build import select_tiers
-            from recipe.evaluate import random_episode_return
-            from recipe.tasks import get_task
+    table = pq.read_table(args.runs)
+    returns = {int(r["step"]): float(r["eval_return_mean"]) for r in table.to_pylist() if r.get("eval_return_mean") is not None}
+    snapshots = {int(f.stem.split("_")[1]) for f in Path(args.snapshots).glob("actor_*.pt")}
+    returns = {s: r for s, r in returns.items() if s in snapshots}  # evaluations of a saved snapshot only
+    config = json.loads((table.schema.metadata or {}).get(b"recipe.config", b"{}"))
+    keys = ("task", "mode", "decomposition", "value_learning", "extraction", "alpha", "normalization", "hidden_dim",
+            "hidden_layers", "batch_sequences", "sequence_length", "lr", "discount", "learning_starts", "exploration_noise",
+            "policy_every", "buffer_capacity", "seed")  # fmt: skip
+    env = get_task(args.task).make_env()
+    random_return = float(np.mean([random_episode_return(env, seed) for seed in range(10)]))
+    env.close()
+    training = {k: config[k] for k in keys if k in config}
+    spec = select_tiers(args.task, Path(args.snapshots), returns, random_return, get_task(args.task).smac_tiers, args.size, training)
+    chosen = {k: v.get("policies") or [f for f, _ in v["schedule"]] for k, v in spec["tiers"].items()}
+    print(json.dumps(chosen | {"random_return": random_return}))
 
-            table = pq.read_table(args.runs)
-            rows = table.to_pylist()
-            returns = {int(r["step"]): float(r["eval_return_mean"]) for r in rows if r.get("eval_return_mean") is not None}
-            snapshots = {int(f.stem.split("_")[1]) for f in Path(args.snapshots).glob("actor_*.pt")}
-            returns = {s: r for s, r in returns.items() if s in snapshots}  # evaluations of a saved snapshot only
-            config = json.loads((table.schema.metadata or {}).get(b"recipe.config", b"{}"))
-            keys = ("task", "mode", "decomposition", "value_learning", "extraction", "alpha", "normalization", "hidden_dim",
-                    "hidden_layers", "batch_sequences", "sequence_length", "lr", "discount", "learning_starts", "exploration_noise",
-                    "policy_every", "buffer_capacity", "seed")  # fmt: skip
-            training = {k: config[k] for k in keys if k in config}
-            env = get_task(args.task).make_env()
-            random_return = float(np.mean([random_episode_return(env, seed) for seed in range(10)]))
-            smac = get_task(args.task).smac_tiers
-            spec = select_tiers(args.task, Path(args.snapshots), returns, random_return, smac, args.size, training)
-            env.close()
-            print(json.dumps({k: v["policies"] for k, v in spec["tiers"].items()} | {"random_return": random_return}))
-        elif args.data_command == "check":
-            return cmd_data_check(args)
-        elif args.data_command == "info":
-            info = _dataset_info(args.target, args.task, args.layout, args.size)
-            print(json.dumps(info) if args.json else "\n".join(f"{k:>20}: {v}" for k, v in info.items()))
+
+def _data_info(args: argparse.Namespace) -> None:
+    info = _dataset_info(args.target, args.task, args.layout, args.size)
+    print(json.dumps(info) if args.json else "\n".join(f"{k:>20}: {v}" for k, v in info.items()))
+
+
+DATA_COMMANDS = {
+    "list": _data_list,
+    "build": _data_build,
+    "record": _data_record,
+    "download": _data_download,
+    "policies": _data_policies,
+    "info": _data_info,
+    "check": cmd_data_check,
+}
+
+
+def cmd_data(args: argparse.Namespace) -> int:
+    try:
+        return DATA_COMMANDS[args.data_command](args) or 0
     except (ValueError, FileNotFoundError, ImportError, OSError) as exc:
         print(f"recipe data {args.data_command}: {exc}", file=sys.stderr)
         return 2
-    return 0
 
 
 def _load_study(args: argparse.Namespace):
