@@ -369,3 +369,68 @@ def learning_curves_figure(runs: pd.DataFrame, curves: pd.DataFrame, by: list[st
     fig.legend(legend.values(), legend.keys(), loc="outside right upper", fontsize=7)
     fig.suptitle(title or f"Learning curves (mean over seeds{', band = min-max' if band else ''})")
     return fig
+
+
+def aggregates_figure(table: pd.DataFrame, by: str, title: str = "") -> Figure:
+    """rliable's four aggregates per option of `by`, each a point with its 95% CI (one panel each)."""
+    from analysis.scores import AGGREGATES
+
+    options = list(table[by])
+    fig = Figure(figsize=(3.0 * len(AGGREGATES), 0.45 * len(options) + 1.4), layout="constrained")
+    axes = fig.subplots(1, len(AGGREGATES), sharey=True)
+    for ax, name in zip(axes, AGGREGATES, strict=True):
+        for i, row in enumerate(table.itertuples(index=False)):
+            value, low, high = getattr(row, name), getattr(row, f"{name}_low"), getattr(row, f"{name}_high")
+            colour = decomposition_colour(str(getattr(row, by)), i) if by == "decomposition" else DARK_BLUE
+            ax.plot([low, high], [i, i], color=colour, linewidth=6, alpha=0.45, solid_capstyle="butt")
+            ax.plot([value], [i], "|", color="black", markersize=14)
+        ax.set_title(name.replace("_", " ").upper() if name == "iqm" else name.replace("_", " ").capitalize(), fontsize=10)
+        ax.set_yticks(range(len(options)), [_label(by, o) for o in options])
+        ax.grid(axis="x", alpha=0.3)
+    axes[0].invert_yaxis()
+    fig.supxlabel("normalized score (optimality gap: lower is better)", fontsize=9)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def improvement_figure(table: pd.DataFrame, title: str = "") -> Figure:
+    """P(X > Y) per comparison with its 95% CI; 0.5 = no difference."""
+    fig = Figure(figsize=(6.0, 0.5 * len(table) + 1.2), layout="constrained")
+    ax = fig.subplots()
+    for i, row in enumerate(table.itertuples(index=False)):
+        ax.plot([row.low, row.high], [i, i], color=DARK_BLUE, linewidth=7, alpha=0.45, solid_capstyle="butt")
+        ax.plot([row.probability], [i], "|", color="black", markersize=16)
+    ax.axvline(0.5, color=DARK_GREY, linestyle="--", linewidth=0.8)
+    ax.set_yticks(range(len(table)), [f"P({_label(r.axis, r.x)} > {_label(r.axis, r.y)})" for r in table.itertuples()])
+    ax.set_xlim(0, 1)
+    ax.invert_yaxis()
+    ax.set_xlabel("probability of improvement (rliable), 95% CI")
+    ax.grid(axis="x", alpha=0.3)
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def profiles_figure(profiles: dict[str, tuple], title: str = "") -> Figure:
+    """Performance profiles per axis: (taus, per-option fraction of runs above tau, CIs) -> one panel each."""
+    fig = Figure(figsize=(4.2 * len(profiles), 3.4), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(profiles)))
+    for ax, (axis, (taus, curves, cis)) in zip(axes, profiles.items(), strict=True):
+        for i, (option, curve) in enumerate(curves.items()):
+            colour = decomposition_colour(option, i) if axis == "decomposition" else None
+            line = ax.plot(taus, curve, label=_label(axis, option), color=colour, linestyle=LINE_STYLES[i % len(LINE_STYLES)])[0]
+            ax.fill_between(taus, cis[option][0], cis[option][1], color=line.get_color(), alpha=0.15, linewidth=0)
+        ax.set_xlabel("normalized score tau")
+        ax.set_ylabel("fraction of runs with score > tau")
+        ax.set_title(axis.replace("_", " "))
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def _label(axis: str, option: str) -> str:
+    registry = AXES.get(axis)
+    return registry.label(option) if registry is not None and option in registry.names() else str(option)

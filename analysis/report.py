@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 
 from analysis import figures, scores
 from analysis.results import Results, load
+from recipe.options import AXES
 
 SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"
 
@@ -65,7 +66,7 @@ def main_section(results: Results) -> list[Section]:
     chosen = scores.select(scores.recipe_runs(runs))
     table = bars.assign(bar=bars["rank"].map({1: "best", 2: "runner-up"}).fillna(""))
     table = table.drop(columns="rank")
-    robust = scores.robust(chosen, ["task", *scores.COMBINATION])
+    robust = scores.aggregates(chosen, ["task", *scores.COMBINATION], reps=200, names=("iqm",))  # a CI per cell: few reps suffice
     picked = scores.cells(chosen)
     section = Section(
         "main",
@@ -76,7 +77,7 @@ def main_section(results: Results) -> list[Section]:
         "cell) is absent, so they are not ranked. Top panel: mean over extraction; right panel: mean over value learning.",
         [
             ("Bars (score = mean over datasets of the best-over-alpha mean over seeds)", _table(table)),
-            ("Robust view: IQM over the reporting seeds and datasets, 95% stratified bootstrap CI", _table(robust)),
+            ("Robust view (rliable): IQM over the reporting seeds and datasets, 95% stratified bootstrap CI", _table(robust)),
             ("Chosen hyperparameters per task, dataset and combination", _table(picked)),
         ],
     )
@@ -87,7 +88,56 @@ def main_section(results: Results) -> list[Section]:
         section.caption += f" {len(left_out)} evaluated runs are left out: not scored (their dataset's layout has no reference)."
         section.tables.append(("Runs left out: no normalized score", _table(counts)))
     held = _held_out(runs)
-    return [section] + ([held] if held else [])
+    return [section] + ([held] if held else []) + statistics_sections(chosen)
+
+
+def statistics_sections(chosen: pd.DataFrame) -> list[Section]:
+    """rliable's view of the design axes over all tasks: aggregates per option, probability of
+    improvement between options, performance profiles."""
+    chosen = chosen.dropna(subset=["score"])
+    axes = [a for a in scores.COMBINATION if chosen[a].nunique() > 1]
+    if chosen.empty or not axes:
+        return []
+    normalized = "normalized" if (chosen["score_kind"] == "normalized return").all() else "raw and normalized (mixed)"
+    out = []
+    for axis in axes:
+        table = scores.aggregates(chosen, [axis])
+        order = {name: i for i, name in enumerate(AXES[axis].names())}
+        table = table.sort_values(axis, key=lambda c: c.map(order)).reset_index(drop=True)
+        out.append(
+            Section(
+                f"aggregates_{axis}",
+                f"rliable aggregates per {axis.replace('_', ' ')}",
+                figures.aggregates_figure(table, axis),
+                f"Over every task, dataset and the other design axes at the chosen hyperparameters ({normalized} scores): "
+                "IQM, mean, median and optimality gap (1 minus the mean score clipped at 1) with 95% stratified bootstrap CIs "
+                "(strata: task and dataset; rliable).",
+                [("Aggregates", _table(table))],
+            )
+        )
+    improvement = scores.probability_of_improvement(chosen)
+    if len(improvement):
+        out.append(
+            Section(
+                "improvement",
+                "Probability of improvement between design choices",
+                figures.improvement_figure(improvement),
+                "P(X > Y): the chance that a run of X outscores a run of Y on the same task, dataset and other design axes "
+                "(rliable, Mann-Whitney U averaged over those strata), 95% stratified bootstrap CI. 0.5 = no difference.",
+                [("Probability of improvement", _table(improvement))],
+            )
+        )
+    profiles = {axis: scores.performance_profiles(chosen, axis) for axis in axes}
+    out.append(
+        Section(
+            "profiles",
+            "Performance profiles",
+            figures.profiles_figure(profiles),
+            "The fraction of runs (over tasks, datasets and the other axes) whose score exceeds tau, per option, "
+            "with 95% stratified bootstrap bands (rliable's score distributions).",
+        )
+    )
+    return out
 
 
 def _held_out(runs: pd.DataFrame) -> Section | None:

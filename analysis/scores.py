@@ -1,5 +1,6 @@
 """Scores of a study: best-over-hyperparameter selection, the main figure's bars and marginals,
-and IQM with stratified bootstrap confidence intervals (rliable style) as the robust view.
+and rliable's statistics (IQM, mean, median, optimality gap with stratified bootstrap CIs,
+probability of improvement, performance profiles) as the robust view.
 
 Score of a run: its normalized return (written by the trainer with `recipe.scores`' references);
 for a task without a reference (the two-step game) its raw return.
@@ -23,11 +24,14 @@ Failed runs are errors, not results: they are left out. A diverged run counts wi
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 import pandas as pd
+from rliable import library as rl_library
+from rliable import metrics as rl_metrics
 
 from recipe.config import default_normalization
 from recipe.options import AXES
@@ -151,39 +155,103 @@ def marginal(bars: pd.DataFrame, over: str) -> pd.DataFrame:
     return out
 
 
-def iqm(values: np.ndarray, axis: int = -1) -> np.ndarray:
-    """Interquartile mean: the mean of the middle 50% (scipy's trim_mean with 0.25, as rliable)."""
-    x = np.sort(values, axis=axis)
-    n = x.shape[axis]
-    cut = int(0.25 * n)
-    return np.take(x, range(cut, n - cut), axis=axis).mean(axis=axis)
+# --- rliable: aggregate metrics with stratified bootstrap CIs, probability of improvement, profiles
+# Scores are arranged as rliable expects: a matrix [runs, strata] per method, a stratum being a task
+# and dataset (and, for a comparison, the other design axes), its runs the reporting seeds.
+
+AGGREGATES = {
+    "iqm": rl_metrics.aggregate_iqm,
+    "mean": rl_metrics.aggregate_mean,
+    "median": rl_metrics.aggregate_median,
+    "optimality_gap": rl_metrics.aggregate_optimality_gap,
+}
 
 
-def stratified_bootstrap_iqm(scores: pd.Series, strata: pd.Series, reps: int = 2000, seed: int = 0) -> tuple[float, float, float]:
-    """IQM over all scores and its 95% percentile interval, resampling scores with replacement
-    within each stratum (a task and dataset), as rliable's stratified bootstrap."""
-    rng = np.random.default_rng(seed)
-    groups = [g.to_numpy(float) for _, g in scores.groupby(strata.to_numpy())]
-    samples = np.concatenate([g[rng.integers(0, len(g), (reps, len(g)))] for g in groups], axis=1)  # [reps, n]
-    boot = iqm(samples)
-    low, high = np.percentile(boot, [2.5, 97.5])
-    return float(iqm(np.concatenate(groups))), float(low), float(high)
+@contextlib.contextmanager
+def _seeded(seed: int):
+    """rliable's bootstrap draws from numpy's global generator: seed it, and put it back after."""
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
 
 
-def robust(chosen: pd.DataFrame, by: list[str], reps: int = 2000) -> pd.DataFrame:
-    """Per group of `by`: IQM of the reporting seeds' scores with a 95% stratified bootstrap CI
-    (strata: task and dataset), the plain mean, and how many runs."""
+def score_matrix(group: pd.DataFrame, strata: list[str]) -> np.ndarray:
+    """[runs, strata] scores of one method; a stratum with more runs than the fewest is cut to that
+    many, in seed order (rliable needs a matrix)."""
+    columns = [g.sort_values("seed")["score"].to_numpy(float) for _, g in group.groupby(strata, sort=True)]
+    runs = min(len(c) for c in columns)
+    return np.stack([c[:runs] for c in columns], axis=1)
+
+
+def aggregates(
+    chosen: pd.DataFrame, by: list[str], reps: int = 2000, seed: int = 0, names: tuple[str, ...] = tuple(AGGREGATES)
+) -> pd.DataFrame:
+    """Per group of `by`: rliable's aggregates (`names` of AGGREGATES: IQM, mean, median, optimality
+    gap) over the reporting seeds and strata (task and dataset), each with its 95% stratified
+    bootstrap CI, and the runs used."""
+    chosen = chosen.dropna(subset=["score"])
+    matrices = {key: score_matrix(group, ["task", "dataset"]) for key, group in chosen.groupby(by)}
+    if not matrices:
+        return pd.DataFrame(columns=[*by, *[f"{a}{s}" for a in names for s in ("", "_low", "_high")], "runs"])
+    with _seeded(seed):
+        points, intervals = rl_library.get_interval_estimates(matrices, lambda x: np.array([AGGREGATES[n](x) for n in names]), reps=reps)
     rows = []
-    for key, group in chosen.dropna(subset=["score"]).groupby(by):
-        value, low, high = stratified_bootstrap_iqm(group["score"], group["task"] + "/" + group["dataset"], reps)
-        rows.append(
-            {
-                **dict(zip(by, key, strict=True)),
-                "iqm": value,
-                "ci_low": low,
-                "ci_high": high,
-                "mean": group["score"].mean(),
-                "runs": len(group),
-            }
-        )
-    return pd.DataFrame(rows, columns=[*by, "iqm", "ci_low", "ci_high", "mean", "runs"])
+    for key, matrix in matrices.items():
+        row = dict(zip(by, key if isinstance(key, tuple) else (key,), strict=True))
+        for i, name in enumerate(names):
+            row.update({name: points[key][i], f"{name}_low": intervals[key][0, i], f"{name}_high": intervals[key][1, i]})
+        rows.append({**row, "runs": matrix.size})
+    return pd.DataFrame(rows)
+
+
+COMPARISONS = (  # (axis, X, Y): P(X > Y)
+    *(("decomposition", "mix", other) for other in ("cen", "vdn", "dec")),
+    ("extraction", "awr", "brac"),
+    ("value_learning", "td", "sarsa"),
+    ("value_learning", "td", "iql"),
+    ("value_learning", "iql", "sarsa"),
+)
+
+
+def probability_of_improvement(chosen: pd.DataFrame, reps: int = 500, seed: int = 0) -> pd.DataFrame:
+    """rliable's P(X > Y) with its 95% CI for each comparison the runs hold: per task and dataset
+    (the strata, those both have), a run of X against a run of Y, X's and Y's runs being every
+    reporting seed of every cell with that option (the other axes vary within them)."""
+    chosen = chosen.dropna(subset=["score"])
+    rows, pairs = [], {}
+    for axis, x, y in COMPARISONS:
+        both = chosen[chosen[axis].isin([x, y])]
+        shared = both.groupby(["task", "dataset"])[axis].nunique()
+        strata = shared[shared == 2].index
+        both = both[pd.MultiIndex.from_frame(both[["task", "dataset"]]).isin(strata)]
+        if both.empty:
+            continue
+        pairs[f"{x} vs {y}"] = [score_matrix(both[both[axis] == v], ["task", "dataset"]) for v in (x, y)]
+        rows.append({"axis": axis, "x": x, "y": y, "strata": len(strata), "runs_x": pairs[f"{x} vs {y}"][0].size})
+    if not pairs:
+        return pd.DataFrame(columns=["axis", "x", "y", "strata", "runs_x", "probability", "low", "high"])
+    with _seeded(seed):
+        points, intervals = rl_library.get_interval_estimates(pairs, rl_metrics.probability_of_improvement, reps=reps)
+    for row, key in zip(rows, pairs, strict=True):
+        low, high = np.ravel(intervals[key])
+        row.update({"probability": float(np.ravel(points[key])[0]), "low": float(low), "high": float(high)})
+    return pd.DataFrame(rows)
+
+
+def performance_profiles(
+    chosen: pd.DataFrame, axis: str, taus: np.ndarray | None = None, reps: int = 1000, seed: int = 0
+) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """rliable's score distributions per option of `axis`: the fraction of runs scoring above each
+    tau, with 95% CIs (strata: task, dataset and the other axes). Returns (taus, profiles, CIs)."""
+    chosen = chosen.dropna(subset=["score"])
+    strata = ["task", "dataset", *[a for a in COMBINATION if a != axis]]
+    matrices = {str(v): score_matrix(g, strata) for v, g in chosen.groupby(axis)}
+    if taus is None:
+        top = max([1.0, *[float(m.max()) for m in matrices.values()]])
+        taus = np.linspace(min([0.0, *[float(m.min()) for m in matrices.values()]]), top, 41)
+    with _seeded(seed):
+        profiles, cis = rl_library.create_performance_profile(matrices, taus, reps=reps)
+    return taus, profiles, cis

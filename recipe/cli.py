@@ -312,7 +312,7 @@ def _data_policies(args: argparse.Namespace) -> None:
     import numpy as np
     import pyarrow.parquet as pq
 
-    from recipe.data.build import select_tiers
+    from recipe.data.build import select_tiers, snapshot_returns
     from recipe.evaluate import random_episode_return
     from recipe.tasks import get_task
 
@@ -326,6 +326,8 @@ def _data_policies(args: argparse.Namespace) -> None:
             "policy_every", "buffer_capacity", "seed")  # fmt: skip
     env = get_task(args.task).make_env()
     random_return = float(np.mean([random_episode_return(env, seed) for seed in range(10)]))
+    if args.reevaluate:  # rank every snapshot by the return its tier would hold: N episodes at the tiers' noise
+        returns = snapshot_returns(env, Path(args.snapshots), args.reevaluate, noise=0.05 if get_task(args.task).smac_tiers else 0.1)
     env.close()
     training = {k: config[k] for k in keys if k in config}
     spec = select_tiers(args.task, Path(args.snapshots), returns, random_return, get_task(args.task).smac_tiers, args.size, training)
@@ -614,6 +616,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--snapshots", required=True, help="the run's policy_dir")
     p.add_argument("--runs", required=True, help="the run's --out Parquet (its evaluation rows rank the snapshots)")
     p.add_argument("--size", type=int, required=True, help="transitions per expert / medium tier (SMAC-style maps: episodes per tier)")
+    p.add_argument("--reevaluate", type=int, default=0, metavar="N", help="rank every snapshot by N episodes at the tiers' noise")
     p = data_sub.add_parser("info", help="statistics of TASK/QUALITY, a dataset folder or a vault folder .../<scenario>.vlt/<quality>")
     p.add_argument("target", metavar="PATH_OR_NAME")
     p.add_argument("--task", help="the task a vault is for (default: its metadata's, or its scenario's name)")

@@ -103,14 +103,64 @@ def test_paper_selection_and_held_out_seeds(store):
     assert np.allclose(scores.main_bars(runs)["score"] - final["score"], FINAL_DROP)
 
 
-def test_iqm_and_bootstrap():
-    assert scores.iqm(np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 100.0])) == pytest.approx(3.5)  # middle four
+def _hand_written_iqm(values: np.ndarray) -> float:
+    """The IQM this project computed by hand before rliable (issue 18): mean of the middle 50%."""
+    x = np.sort(values.ravel())
+    cut = int(0.25 * len(x))
+    return float(x[cut : len(x) - cut].mean())
+
+
+def _hand_written_bootstrap(matrix: np.ndarray, reps: int, seed: int) -> tuple[float, float]:
+    """Its stratified bootstrap: resample runs with replacement within each stratum (column)."""
+    rng = np.random.default_rng(seed)
+    runs, strata = matrix.shape
+    boot = [_hand_written_iqm(matrix[rng.integers(0, runs, (runs, strata)), np.arange(strata)]) for _ in range(reps)]
+    return tuple(np.percentile(boot, [2.5, 97.5]))
+
+
+def test_rliable_agrees_with_the_hand_written_statistics_it_replaced():
     rng = np.random.default_rng(0)
-    values = pd.Series(rng.normal(0.5, 0.1, 64))
-    value, low, high = scores.stratified_bootstrap_iqm(values, pd.Series(["a", "b"] * 32))
-    assert low < value < high and high - low < 0.1
-    constant = scores.stratified_bootstrap_iqm(pd.Series([0.3] * 8), pd.Series(["a"] * 8))
-    assert constant == pytest.approx((0.3, 0.3, 0.3))
+    chosen = pd.DataFrame(
+        {
+            "task": np.repeat(["t1", "t2", "t3"], 16),
+            "dataset": "d",
+            "decomposition": "mix",
+            "seed": np.tile(np.arange(16), 3),
+            "score": np.concatenate([rng.normal(m, 0.1, 16) for m in (0.2, 0.5, 0.8)]),
+        }
+    )
+    table = scores.aggregates(chosen, ["decomposition"], reps=2000)
+    matrix = scores.score_matrix(chosen, ["task", "dataset"])  # [16 seeds, 3 strata]
+    assert matrix.shape == (16, 3) and np.allclose(matrix[:, 1], chosen["score"][16:32])
+    row = table.iloc[0]
+    assert row["iqm"] == pytest.approx(_hand_written_iqm(matrix), abs=1e-12)  # the same estimator, exactly
+    assert row["mean"] == pytest.approx(matrix.mean()) and row["median"] == pytest.approx(np.median(matrix.mean(0)))
+    assert row["optimality_gap"] == pytest.approx(1 - np.minimum(matrix, 1).mean())
+    low, high = _hand_written_bootstrap(matrix, 2000, seed=1)
+    assert row["iqm_low"] == pytest.approx(low, abs=0.01) and row["iqm_high"] == pytest.approx(high, abs=0.01)  # two RNGs
+    assert row["runs"] == 48
+    again = scores.aggregates(chosen, ["decomposition"], reps=2000)
+    assert again.equals(table)  # seeded: the report does not change from one rendering to the next
+
+
+def test_probability_of_improvement_and_profiles_from_rliable():
+    rng = np.random.default_rng(1)
+    rows = []
+    for decomposition, shift in (("mix", 0.3), ("cen", 0.0)):
+        for task in ("a", "b"):
+            for seed in range(8):
+                rows.append({"task": task, "dataset": "d", "decomposition": decomposition, "value_learning": "td",
+                             "extraction": "brac", "seed": seed, "score": rng.normal(0.4 + shift, 0.05)})  # fmt: skip
+    chosen = pd.DataFrame(rows)
+    table = scores.probability_of_improvement(chosen, reps=200)
+    assert list(table["x"] + ">" + table["y"]) == ["mix>cen"]  # the only comparison these runs hold
+    row = table.iloc[0]
+    assert row["probability"] == pytest.approx(1.0) and row["strata"] == 2 and row["low"] <= 1.0 <= row["high"] + 1e-12
+    flipped = chosen.assign(score=np.where(chosen["decomposition"] == "mix", chosen["score"] - 0.6, chosen["score"]))
+    assert scores.probability_of_improvement(flipped, reps=50).iloc[0]["probability"] == pytest.approx(0.0)
+    taus, profiles, cis = scores.performance_profiles(chosen, "decomposition", taus=np.array([0.0, 0.55, 2.0]), reps=50)
+    assert profiles["mix"].tolist() == [1.0, 1.0, 0.0] and profiles["cen"].tolist() == [1.0, 0.0, 0.0]
+    assert cis["mix"].shape == (2, 3)
 
 
 def test_loader_reads_parts_skips_hidden_and_drops_duplicates(tmp_path, configs):

@@ -84,13 +84,15 @@ def full_report(tmp_path_factory):
 
 def test_every_figure_with_data_renders(full_report):
     out, summary = full_report
-    assert summary["rendered"] == ["main", "didactic_td_brac", "svn_2ant", "discrete", "offline_to_online", "learning_curves"]
+    statistics = ["aggregates_decomposition", "improvement", "profiles"]  # rliable's, over the main figure's runs
+    assert summary["rendered"] == ["main", *statistics, "didactic_td_brac", "svn_2ant", "discrete", "offline_to_online", "learning_curves"]
     assert summary["skipped"] == []
     for name in summary["rendered"]:
         assert (out / f"{name}.png").stat().st_size > 10_000 and (out / f"{name}.pdf").stat().st_size > 5_000
     page = (out / "index.html").read_text()
     assert page.count("<img ") == len(summary["rendered"])
-    assert "Provenance" in page and "Robust view: IQM" in page and "held-out seeds" in page
+    assert "Provenance" in page and "Robust view (rliable): IQM" in page and "held-out seeds" in page
+    assert "P(X &gt; Y)" in page and "optimality_gap" in page and "Performance profiles" in page
     assert "MIX (3 seeds)" in page  # the didactic matrices as text, via recipe.didactic.format_matrices
     assert summary["completion"] == {"ok": 30, "diverged": 2}  # no spec beside this store: what it has
 
@@ -108,7 +110,8 @@ seeds: 2
     write_synthetic_store(tmp_path / "failed", done[-1:], _score, status=lambda c: "failed")
     (tmp_path / "failed" / "runs" / "part-synthetic.parquet").rename(tmp_path / "store" / "runs" / "part-failed.parquet")
     summary = render_report(tmp_path / "store", tmp_path / "report", spec=spec)
-    assert summary["rendered"] == ["main", "learning_curves"]
+    statistics = ["aggregates_decomposition", "aggregates_extraction", "improvement", "profiles"]
+    assert summary["rendered"] == ["main", *statistics, "learning_curves"]
     assert summary["completion"] == {"done": 5, "diverged": 0, "failed": 1, "lost": 0, "missing": 2, "stale": 0}
     page = (tmp_path / "report" / "index.html").read_text()
     for label in ("(b) didactic Q_tot matrices", "(c) SVN analysis curves", "(d) discrete control", "(e) offline-to-online"):

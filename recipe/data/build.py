@@ -31,6 +31,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from recipe.data.offline import episode_stats
 from recipe.data.store import CorruptDataset, is_dataset, load_dataset, save_dataset
 from recipe.envs.base import MultiAgentEnv
 from recipe.evaluate import random_legal_actions
@@ -75,10 +76,12 @@ def reference_key(task: str) -> str:
 
 def version_of(task: str, checksum: str) -> str:
     """The tier version a dataset checksum belongs to, from tiers.json's recorded full-size checksums
-    (`checksums`, and `previous` for earlier versions); "" if it is none of them."""
+    (`checksums`; `previous`: earlier versions', each quality one checksum or several, as builds on
+    other library versions recorded them); "" if it is none of them."""
     spec = tiers_of(task)
     known = {str(spec.get("version", 1)): spec.get("checksums", {}), **spec.get("previous", {})}
-    return next((v for v, sums in known.items() if checksum in sums.values()), "")
+    listed = lambda sums: {c for v in sums.values() for c in ([v] if isinstance(v, str) else v)}  # noqa: E731
+    return next((v for v, sums in known.items() if checksum in listed(sums)), "")
 
 
 FIELDS = ("obs", "state", "actions", "legal", "rewards", "terminated", "truncated")
@@ -272,6 +275,21 @@ def reference(task_name: str, make_env) -> tuple[float, float] | None:
     return load_meta(build(task_name, low, make_env))["episode_return_min"], load_meta(build(task_name, high, make_env))[
         "episode_return_max"
     ]
+
+
+def snapshot_returns(env: MultiAgentEnv, snapshots: Path, episodes: int, noise: float, seed: int = 777) -> dict[int, float]:
+    """Mean team return of every snapshot actor_<update>.pt over `episodes` episodes at `noise`."""
+    out = {}
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        for file in tqdm(sorted(snapshots.glob("actor_*.pt")), desc="evaluate snapshots", disable=None, leave=False):
+            steps = rollout(env, [([load_policy(file)[0]], [noise], episodes, None)], seed=seed)
+            returns, _, _ = episode_stats(steps["rewards"], steps["terminated"], steps["truncated"])
+            out[int(file.stem.split("_")[1])] = float(np.mean(returns))
+    finally:
+        torch.set_num_threads(threads)
+    return out
 
 
 def select_tiers(
