@@ -340,7 +340,72 @@ def _data_info(args: argparse.Namespace) -> None:
     print(json.dumps(info) if args.json else "\n".join(f"{k:>20}: {v}" for k, v in info.items()))
 
 
+def _open_dataset(target: str, task_name: str | None, layout: str | None) -> tuple[dict, dict]:
+    """Steps and metadata of any dataset the project reads, a vault in its task's layout where known."""
+    from recipe.data.tools import open_steps
+    from recipe.tasks import _FACTORIES, _published
+
+    published = _published(target)
+    if task_name is None and published is not None and published[0].rsplit("/", 1)[-1] in _FACTORIES:
+        task_name = published[0].rsplit("/", 1)[-1]
+    task = _recorded_task(target, task_name)
+    return open_steps(target, task.resolve(layout or "auto", target) if task is not None else None)
+
+
+def _data_stats(args: argparse.Namespace) -> None:
+    from pathlib import Path
+
+    from recipe.data.tools import stats, stats_figure
+
+    steps, meta = _open_dataset(args.target, args.task, args.layout)
+    summary = {"dataset": args.target, **stats(steps, meta.get("discrete", meta.get("environment", {}).get("discrete")))}
+    if args.figure:
+        from recipe.io import atomic_write
+
+        fig = stats_figure(steps, summary, title=args.target)
+        atomic_write(args.figure, lambda tmp: fig.savefig(tmp, dpi=110, format=Path(args.figure).suffix.lstrip(".") or "png"))
+        summary["figure"] = args.figure
+    if args.json:
+        print(json.dumps(summary))
+        return
+    for key in ("episode_return", "episode_length"):
+        d = summary[key]
+        quartiles = f"min {d['min']:.4g}, q25 {d['q25']:.4g}, median {d['median']:.4g}, q75 {d['q75']:.4g}, max {d['max']:.4g}"
+        print(f"{key:>16}: {d['count']} episodes, mean {d['mean']:.4g} ± {d['std']:.4g}; {quartiles}" if d["count"] else f"{key:>16}: none")
+    print(f"{'transitions':>16}: {summary['transitions']} ({summary['unfinished_transitions']} in an unfinished episode)")
+    for i, agent in enumerate(summary["actions_per_agent"]):
+        print(f"{f'agent {i}':>16}: " + ", ".join(f"{k} {v}" if isinstance(v, list) else f"{k} {v:.3g}" for k, v in agent.items()))
+    if args.figure:
+        print(f"{'figure':>16}: {args.figure}")
+
+
+def _data_subsample(args: argparse.Namespace) -> None:
+    from recipe.data.tools import episodes, subsample, write
+
+    steps, meta = _open_dataset(args.target, args.task, args.layout)
+    like = None
+    if args.like:
+        like_steps, _ = _open_dataset(args.like, args.task, args.layout)
+        like = episodes(like_steps)[2]
+    out = subsample(steps, args.transitions, args.episodes, args.by_return, like, args.seed)
+    details = {k: getattr(args, k) for k in ("transitions", "episodes", "by_return", "like", "seed")}
+    written = write(args.out, out, "subsample", [(args.target, steps, meta)], **details)
+    print(json.dumps({"path": args.out, **{k: written[k] for k in ("transitions", "episodes", "episode_return_mean", "checksum")}}))
+
+
+def _data_combine(args: argparse.Namespace) -> None:
+    from recipe.data.tools import combine, write
+
+    opened = [(name, *_open_dataset(name, args.task, args.layout)) for name in args.targets]
+    steps, dropped = combine([s for _, s, _ in opened])
+    written = write(args.out, steps, "combine", opened, unfinished_transitions_left_out=dropped)
+    print(json.dumps({"path": args.out, **{k: written[k] for k in ("transitions", "episodes", "episode_return_mean", "checksum")}}))
+
+
 DATA_COMMANDS = {
+    "stats": _data_stats,
+    "subsample": _data_subsample,
+    "combine": _data_combine,
     "list": _data_list,
     "build": _data_build,
     "record": _data_record,
@@ -623,6 +688,29 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--layout", help="read it in this layout (default: the one it was recorded in)")
     p.add_argument("--size", type=int, default=0, help="TASK/QUALITY: the build of this many transitions (see data build)")
     p.add_argument("--json", action="store_true")
+    p = data_sub.add_parser("stats", help="episode returns and lengths (mean, std, quartiles), per-agent actions; --figure")
+    p.add_argument("target", metavar="DATASET", help="TASK/QUALITY, a published name, a dataset folder or a vault quality folder")
+    p.add_argument("--task", help="the task a vault is read for (its layout's rules; default: its metadata's or scenario's)")
+    p.add_argument("--layout", help="read it in this layout (default: the one it was recorded in)")
+    p.add_argument("--figure", help="write histograms of returns and lengths and the per-agent actions here (.png, .pdf)")
+    p.add_argument("--json", action="store_true")
+    p = data_sub.add_parser("subsample", help="whole episodes up to N transitions or N episodes, by return; our format")
+    p.add_argument("target", metavar="DATASET")
+    p.add_argument("--out", required=True, help="the new dataset's folder")
+    size = p.add_mutually_exclusive_group(required=True)
+    size.add_argument("--transitions", type=int, help="whole episodes until they hold N transitions")
+    size.add_argument("--episodes", type=int, help="N episodes")
+    p.add_argument("--by-return", default="random", choices=["random", "top", "bottom", "like"],
+                   help="random episodes (seeded), the highest or lowest returns first, or like --like's return histogram")  # fmt: skip
+    p.add_argument("--like", metavar="DATASET", help="with --by-return like: match this dataset's returns (OG-MARL's subsample_similar)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--task")
+    p.add_argument("--layout")
+    p = data_sub.add_parser("combine", help="the finished episodes of several datasets, one after another; our format")
+    p.add_argument("targets", nargs="+", metavar="DATASET")
+    p.add_argument("--out", required=True, help="the new dataset's folder")
+    p.add_argument("--task")
+    p.add_argument("--layout")
     p = data_sub.add_parser("check", help="does DATASET agree with TASK's environment? sizes, signature, resets, rewards; exit 1 if not")
     p.add_argument("dataset", metavar="DATASET", help="TASK/QUALITY, a published name, a dataset folder or a vault quality folder")
     p.add_argument("--task", help="the task (default: a vault's metadata's, or its scenario's name)")
