@@ -434,3 +434,21 @@ def profiles_figure(profiles: dict[str, tuple], title: str = "") -> Figure:
 def _label(axis: str, option: str) -> str:
     registry = AXES.get(axis)
     return registry.label(option) if registry is not None and option in registry.names() else str(option)
+
+
+def baseline_figure(table: pd.DataFrame, title: str = "") -> Figure:
+    """Per task both have, the baseline's algorithms (grey) beside our design cells (blue), raw returns."""
+    tasks = list(dict.fromkeys(table["task"]))
+    fig = Figure(figsize=(6.5 * len(tasks), 0.28 * table.groupby("task").size().max() + 1.5), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(tasks)))
+    for ax, task in zip(axes, tasks, strict=True):
+        rows = table[table["task"] == task].sort_values(["source", "episode_return"])
+        colours = [OTHER if s == "baseline" else DARK_BLUE for s in rows["source"]]
+        ax.barh(range(len(rows)), rows["episode_return"], color=colours)
+        ax.set_yticks(range(len(rows)), [f"{m} ({s})" for m, s in zip(rows["method"], rows["source"], strict=True)], fontsize=7)
+        ax.set_title(task)
+        ax.set_xlabel("team return (raw)")
+        ax.grid(axis="x", alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    return fig

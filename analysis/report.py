@@ -349,9 +349,38 @@ def _completions(stores: list[Results], specs: list[Path | None]):
     return "; ".join(states), (pd.concat(tables, ignore_index=True) if tables else None), totals
 
 
-def render_report(results_dir: str | Path | list, out_dir: str | Path, spec: str | Path | list | None = None, dpi: int = 110) -> dict:
+def baseline_section(results: Results, path: str | Path) -> Section:
+    """Published marl-eval results beside ours where the tasks match."""
+    from analysis.marl_eval import beside_ours, load_baseline
+
+    baseline = load_baseline(path)
+    table = beside_ours(results.runs, baseline)
+    if table.empty:
+        tasks = ", ".join(sorted(baseline["task"].unique())[:8])
+        raise Skip(f"--baseline {path}: none of its tasks ({tasks}) matches a task or task/dataset of this store")
+    return Section(
+        "baseline",
+        f"Beside published results: {Path(path).name}",
+        figures.baseline_figure(table),
+        "Raw team returns on both sides, no normalisation: the baseline's per algorithm is the mean over its runs of the "
+        "run's absolute episode_return (marl-eval's absolute_metrics; its last step where absent); ours per design cell "
+        "is the mean over seeds of the best evaluation during training, at the cell's best alpha / expectile. marl-eval's "
+        "own plots min-max normalise over the values in a file, and our other figures use the paper's references "
+        "(or the built tiers'): neither applies here. Compare only where the environments and datasets are the same.",
+        [("Beside the baseline", _table(table))],
+    )
+
+
+def render_report(
+    results_dir: str | Path | list,
+    out_dir: str | Path,
+    spec: str | Path | list | None = None,
+    dpi: int = 110,
+    baseline: str | Path | None = None,
+) -> dict:
     """Write `out_dir/index.html` and its images from one results store or several (with one spec
-    per store, or none); return what was rendered and skipped, and the timings."""
+    per store, or none), and a published marl-eval file's results beside ours (`baseline`); return
+    what was rendered and skipped, and the timings."""
     start = time.perf_counter()
     dirs = list(results_dir) if isinstance(results_dir, list | tuple) else [results_dir]
     specs = list(spec) if isinstance(spec, list | tuple) else [spec] * len(dirs)
@@ -370,6 +399,11 @@ def render_report(results_dir: str | Path | list, out_dir: str | Path, spec: str
             sections += build(results)
         except Skip as reason:
             skipped.append((label, str(reason)))
+    if baseline is not None:
+        try:
+            sections.append(baseline_section(results, baseline))
+        except Skip as reason:
+            skipped.append(("baseline", str(reason)))
     for s in sections:
         if s.figure is not None:
             s.figure.savefig(out / f"{s.name}.png", dpi=dpi)

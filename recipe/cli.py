@@ -498,6 +498,14 @@ def _terminate_as_interrupt(signum, frame) -> None:
     raise KeyboardInterrupt  # SIGTERM (a scheduler's stop) takes Ctrl-C's path: in-flight runs dropped, the store compacted
 
 
+def _tracked(cfg, store, track: bool):
+    """A sweep's live logs go under its store (--track turns them on; `tracking` in a spec too)."""
+    if track or cfg.tracking != "none":
+        update = {"tracking": "tensorboard" if track else cfg.tracking}
+        return cfg.model_copy(update={**update, "tracking_dir": cfg.tracking_dir or str(store.root / "tensorboard")})
+    return cfg
+
+
 def cmd_sweep_run(args: argparse.Namespace) -> int:
     """Run what is missing (with --retry-failed, also what failed or was lost); exit 3 if the study
     has failed or lost runs, 130 if interrupted."""
@@ -509,7 +517,7 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     spec, runs, store = _load_study(args)
     states, before = _states(spec, runs, store)
     wanted = ("missing", "failed", "lost") if args.retry_failed else ("missing",)
-    todo = [r for r in runs if states[r.run_id()] in wanted]
+    todo = [_tracked(r, store, args.track) for r in runs if states[r.run_id()] in wanted]
     kind = f"search of {spec.search.trials} trials per cell" if spec.search else f"{len(runs)} runs"
     retried = frozenset(r.run_id() for r in todo if states[r.run_id()] != "missing")
     note = f" (of them {len(retried)} failed or lost, retried)" if retried else ""
@@ -616,12 +624,29 @@ def cmd_report(args: argparse.Namespace) -> int:
         print("recipe report: several results stores need --out", file=sys.stderr)
         return 2
     try:
-        summary = render_report(args.results, args.out or Path(args.results[0]) / "report", spec=args.spec)
+        summary = render_report(args.results, args.out or Path(args.results[0]) / "report", spec=args.spec, baseline=args.baseline)
     except (SpecError, FileNotFoundError, ValueError) as exc:
         print(f"recipe report: {exc}", file=sys.stderr)
         return 2
     print(f"{len(summary['rendered'])} figures -> {summary['index']} (skipped: {', '.join(summary['skipped']) or 'none'})", file=sys.stderr)
     print(json.dumps(summary))
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from analysis.marl_eval import export
+    from analysis.results import load
+
+    if not (Path(args.results) / "runs").is_dir():
+        print(f"recipe export: {args.results} is not a results store (it has no runs/ folder)", file=sys.stderr)
+        return 2
+    try:
+        print(json.dumps(export(load(args.results), args.out)))
+    except ValueError as exc:
+        print(f"recipe export: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 
@@ -738,6 +763,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--address", help="an existing Ray cluster (default: RAY_ADDRESS, else an embedded local Ray)")
     p.add_argument("--max-concurrent", type=int, help="runs in flight at once (default: as many as the CPUs allow)")
     p.add_argument("--retry-failed", action="store_true", help="also rerun the runs that failed or were lost (after fixing the cause)")
+    p.add_argument("--track", action="store_true", help="live TensorBoard curves of every run under RESULTS/tensorboard")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_sweep_run)
     for name in ("plan", "status", "run"):  # a grid larger than this is refused before it is expanded
@@ -753,7 +779,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--spec", action="append", help="the study's spec, for missing runs (default sweeps/<RESULTS_DIR name>.yaml); once per store"
     )
+    p.add_argument("--baseline", metavar="FILE.json", help="published marl-eval results to draw beside ours where tasks match")
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("export", help="write a results store in another tool's format")
+    p.add_argument("format", choices=["marl-eval"])
+    p.add_argument("results", metavar="RESULTS_DIR")
+    p.add_argument("--out", required=True, metavar="FILE.json", help="the marl-eval JSON (its settings beside it: FILE.algorithms.json)")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("bench", help="speed: updates/s and GFLOP/s beside the machine's sgemm rate, packed runs, sampling")
     p.add_argument("--quick", action="store_true", help="headline configurations only, shorter windows (a few minutes)")

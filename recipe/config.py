@@ -30,7 +30,9 @@ Mode = Literal["offline", "online", "offline_to_online"]
 Precision = Literal["fp32", "bf16"]
 
 # Fields that say how a run is executed, not what it computes: left out of run_id.
-EXECUTION_FIELDS = frozenset({"device", "checkpoint_dir", "policy_every", "policy_dir", "compile", "cuda_graphs"})
+EXECUTION_FIELDS = frozenset(
+    {"device", "checkpoint_dir", "policy_every", "policy_dir", "compile", "cuda_graphs", "tracking", "tracking_dir"}
+)
 ONLINE_FIELDS = ("env_steps_per_update", "learning_starts", "exploration_noise", "buffer_capacity")
 # The fields run_id always hashes (every field as of 2026-12-14). A field added since enters the
 # hash only when set away from its default, so adding an option keeps every run_id, and every
@@ -159,6 +161,12 @@ class RunConfig(BaseModel):
     """Save the actor as a behaviour policy (policy_dir/actor_<step>.pt) every N updates (0: never)."""
     policy_dir: str = ""
     """Folder of saved behaviour policies."""
+    tracking: Literal["none", "tensorboard"] = "none"
+    """Live curves while a run trains (the Parquet store stays the record): tensorboard writes each
+    logged row to TensorBoard event files under tracking_dir (`tensorboard --logdir DIR`)."""
+    tracking_dir: str = ""
+    """Root of the live logs (default ./tensorboard; a sweep's: <results>/tensorboard). A run logs to
+    <root>/<task>/<dataset>/<design cell>/seed<seed>-<run_id>, so TensorBoard groups runs by cell."""
 
     @model_validator(mode="before")
     @classmethod

@@ -30,6 +30,7 @@ from recipe.online import Collector
 from recipe.policy import save_policy
 from recipe.provenance import provenance
 from recipe.tasks import Task, get_task
+from recipe.tracking import open_tracker
 
 TIMING_KEYS = ("updates_per_second", "eval_seconds")  # row entries measured, not computed: they differ between repeats
 
@@ -112,6 +113,7 @@ class _Run:
         self.step, self.rows = 0, []
         self.buffer: ReplayBuffer | None = None
         self.collector: Collector | None = None
+        self.tracker = open_tracker(cfg)  # live curves (tracking=tensorboard); the rows stay the record
 
     def start_online(self) -> None:
         cfg = self.cfg
@@ -150,6 +152,8 @@ class _Run:
         return payload["phase"]
 
     def close(self) -> None:
+        if self.tracker is not None:
+            self.tracker.close()
         self.eval_env.close()
         if self.collector is not None:
             self.collector.env.close()
@@ -287,7 +291,10 @@ def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> st
                 if finished:
                     row["train_return_mean"] = sum(finished) / len(finished)
             run.rows.append(row)
-            if close_row(row, cfg, do_eval, run.eval_env, agent.actor, score_key(run.task, run.data), run.device):
+            diverged = close_row(row, cfg, do_eval, run.eval_env, agent.actor, score_key(run.task, run.data), run.device)
+            if run.tracker is not None:
+                run.tracker.log(row)
+            if diverged:
                 return "diverged"
             bar.update(window_steps)
             bar.set_postfix(
