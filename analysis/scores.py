@@ -249,9 +249,9 @@ def performance_profiles(
     chosen = chosen.dropna(subset=["score"])
     strata = ["task", "dataset", *[a for a in COMBINATION if a != axis]]
     matrices = {str(v): score_matrix(g, strata) for v, g in chosen.groupby(axis)}
-    if taus is None:
-        top = max([1.0, *[float(m.max()) for m in matrices.values()]])
-        taus = np.linspace(min([0.0, *[float(m.min()) for m in matrices.values()]]), top, 41)
+    if taus is None:  # from 0 (or the 1st percentile, if lower: a few diverged runs would stretch it) to the best
+        every = np.concatenate([m.ravel() for m in matrices.values()])
+        taus = np.linspace(min(0.0, float(np.percentile(every, 1))), max(1.0, float(every.max())), 41)
     with _seeded(seed):
         profiles, cis = rl_library.create_performance_profile(matrices, taus, reps=reps)
     return taus, profiles, cis
