@@ -200,7 +200,7 @@ def _base_variant(df: pd.DataFrame) -> pd.Series:
     """The VARIANT_COLOURS name of each run: decomposition, mix's normalization, frozen mixer."""
     names = df["normalization"].map(NORMALIZATIONS.label)
     mix = df["decomposition"] == "mix"
-    frozen = mix & df.get("freeze_mixer", pd.Series(False, index=df.index)).fillna(False).astype(bool)
+    frozen = mix & df.get("freeze_mixer", pd.Series(False, index=df.index)).map(lambda v: bool(v) if pd.notna(v) else False)
     return df["decomposition"] + np.where(mix, " + " + names, "") + np.where(frozen, ", frozen mixer", "")
 
 

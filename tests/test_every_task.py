@@ -23,6 +23,7 @@ TINY = [
     "eval_every=20",
     "eval_episodes=1",
     "device=cpu",
+    "dataset_size=3000",  # a prefix of the built tier (the full ones hold ~1M transitions)
 ]
 
 
