@@ -233,9 +233,10 @@ def build(task_name: str, quality: str, make_env, force: bool = False, size: int
         },
     )
     recorded = spec.get("checksums", {}).get(quality)
-    if recorded and not size and meta["checksum"] != recorded:  # MuJoCo releases differ in the last bits
+    recorded = [recorded] if isinstance(recorded, str) else recorded or []  # one, or those of several library versions
+    if recorded and not size and meta["checksum"] not in recorded:  # MuJoCo releases differ in the last bits
         warnings.warn(
-            f"{task_name}/{quality}: checksum {meta['checksum'][:12]} differs from the recorded {recorded[:12]} "
+            f"{task_name}/{quality}: checksum {meta['checksum'][:12]} differs from the recorded {', '.join(r[:12] for r in recorded)} "
             f"(libraries: {_versions()}); runs on it record its own checksum",
             stacklevel=2,
         )
