@@ -124,7 +124,13 @@ def statistics_sections(chosen: pd.DataFrame) -> list[Section]:
                 figures.improvement_figure(improvement),
                 "P(X > Y): the chance that a run of X outscores a run of Y on the same task, dataset and other design axes "
                 "(rliable, Mann-Whitney U averaged over those strata), 95% stratified bootstrap CI. 0.5 = no difference.",
-                [("Probability of improvement", _table(improvement))],
+                [
+                    ("Probability of improvement", _table(improvement)),
+                    (
+                        "Within each value learning (200 bootstrap reps)",
+                        _table(scores.probability_of_improvement(chosen, 200, within="value_learning")),
+                    ),
+                ],
             )
         )
     profiles = {axis: scores.performance_profiles(chosen, axis) for axis in axes}

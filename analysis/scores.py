@@ -216,10 +216,17 @@ COMPARISONS = (  # (axis, X, Y): P(X > Y)
 )
 
 
-def probability_of_improvement(chosen: pd.DataFrame, reps: int = 500, seed: int = 0) -> pd.DataFrame:
+def probability_of_improvement(chosen: pd.DataFrame, reps: int = 500, seed: int = 0, within: str | None = None) -> pd.DataFrame:
     """rliable's P(X > Y) with its 95% CI for each comparison the runs hold: per task and dataset
     (the strata, those both have), a run of X against a run of Y, X's and Y's runs being every
-    reporting seed of every cell with that option (the other axes vary within them)."""
+    reporting seed of every cell with that option (the other axes vary within them). `within` (an
+    axis, e.g. value_learning): the comparisons of the other axes once per option of it."""
+    if within is not None:
+        parts = [
+            probability_of_improvement(group, reps, seed).query("axis != @within").assign(**{within: option})
+            for option, group in chosen.groupby(within)
+        ]
+        return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
     chosen = chosen.dropna(subset=["score"])
     rows, pairs = [], {}
     for axis, x, y in COMPARISONS:

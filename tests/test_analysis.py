@@ -156,6 +156,8 @@ def test_probability_of_improvement_and_profiles_from_rliable():
     assert list(table["x"] + ">" + table["y"]) == ["mix>cen"]  # the only comparison these runs hold
     row = table.iloc[0]
     assert row["probability"] == pytest.approx(1.0) and row["strata"] == 2 and row["low"] <= 1.0 <= row["high"] + 1e-12
+    within = scores.probability_of_improvement(chosen, reps=50, within="value_learning")
+    assert list(within["value_learning"]) == ["td"] and within.iloc[0]["probability"] == pytest.approx(1.0)
     flipped = chosen.assign(score=np.where(chosen["decomposition"] == "mix", chosen["score"] - 0.6, chosen["score"]))
     assert scores.probability_of_improvement(flipped, reps=50).iloc[0]["probability"] == pytest.approx(0.0)
     taus, profiles, cis = scores.performance_profiles(chosen, "decomposition", taus=np.array([0.0, 0.55, 2.0]), reps=50)
