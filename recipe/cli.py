@@ -312,7 +312,7 @@ def _data_policies(args: argparse.Namespace) -> None:
     import numpy as np
     import pyarrow.parquet as pq
 
-    from recipe.data.build import select_tiers, snapshot_returns
+    from recipe.data.build import select_tiers, snapshot_returns, tier_files
     from recipe.evaluate import random_episode_return
     from recipe.tasks import get_task
 
@@ -331,7 +331,7 @@ def _data_policies(args: argparse.Namespace) -> None:
     env.close()
     training = {k: config[k] for k in keys if k in config}
     spec = select_tiers(args.task, Path(args.snapshots), returns, random_return, get_task(args.task).smac_tiers, args.size, training)
-    chosen = {k: v.get("policies") or [f for f, _ in v["schedule"]] for k, v in spec["tiers"].items()}
+    chosen = {k: tier_files(v) for k, v in spec["tiers"].items()}
     print(json.dumps(chosen | {"random_return": random_return}))
 
 

@@ -24,7 +24,8 @@ def _scalars(logdir) -> dict[str, list[tuple[int, float]]]:
     return {tag: [(e.step, e.value) for e in acc.Scalars(tag)] for tag in acc.Tags()["scalars"]}
 
 
-def test_a_tracked_run_writes_its_rows_as_tensorboard_scalars(tmp_path):
+def test_a_tracked_run_writes_its_rows_as_tensorboard_scalars(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # where an untracked run would write, were tracking on by default (./tensorboard)
     cfg = RunConfig(**TINY, tracking="tensorboard", tracking_dir=str(tmp_path / "tb"))
     assert cfg.run_id() == RunConfig(**TINY).run_id()  # an execution setting: same run, same id
     result = train(cfg)

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from recipe.data.offline import episode_stats
+from recipe.data.offline import STEP_FIELDS, episode_stats
 from recipe.data.store import CorruptDataset, is_dataset, load_dataset, save_dataset
 from recipe.envs.base import MultiAgentEnv
 from recipe.evaluate import random_legal_actions
@@ -80,11 +80,12 @@ def version_of(task: str, checksum: str) -> str:
     other library versions recorded them); "" if it is none of them."""
     spec = tiers_of(task)
     known = {str(spec.get("version", 1)): spec.get("checksums", {}), **spec.get("previous", {})}
-    listed = lambda sums: {c for v in sums.values() for c in ([v] if isinstance(v, str) else v)}  # noqa: E731
-    return next((v for v, sums in known.items() if checksum in listed(sums)), "")
+    return next((v for v, sums in known.items() if any(checksum in _recorded(c) for c in sums.values())), "")
 
 
-FIELDS = ("obs", "state", "actions", "legal", "rewards", "terminated", "truncated")
+def _recorded(checksums: str | list[str] | None) -> list[str]:
+    """A quality's recorded checksums: one, or those of builds on several library versions."""
+    return [checksums] if isinstance(checksums, str) else list(checksums or [])
 
 
 @torch.no_grad()
@@ -111,7 +112,7 @@ def _episode(env: MultiAgentEnv, actor, eps: float, rng: np.random.Generator, se
                 action = stored = np.clip(greedy + rng.normal(0.0, eps, greedy.shape), -1.0, 1.0).astype(np.float32)
         nxt = env.step(action)
         truncated = nxt.truncated or (t == spec.episode_limit - 1 and not nxt.terminated)
-        for key, value in zip(FIELDS, (ts.obs, ts.state, stored, ts.legal, nxt.rewards, nxt.terminated, truncated), strict=True):
+        for key, value in zip(STEP_FIELDS, (ts.obs, ts.state, stored, ts.legal, nxt.rewards, nxt.terminated, truncated), strict=True):
             out[key].append(value)
         if nxt.terminated or truncated:
             return t + 1
@@ -127,7 +128,7 @@ def rollout(env: MultiAgentEnv, segments: list[Segment], seed: int, desc: str = 
     and ends at `episodes` episodes or once it holds `transitions` transitions. Episode k resets
     with seed `seed + k` and one noise stream runs through all, so a smaller build is a prefix."""
     rng = np.random.default_rng(seed)
-    out: dict[str, list] = {k: [] for k in FIELDS}
+    out: dict[str, list] = {k: [] for k in STEP_FIELDS}
     episode = 0
     total = sum(t or 0 for *_, t in segments) or None
     with tqdm(total=total, desc=desc or "rollout", unit="step", disable=None, leave=False) as bar:
@@ -154,7 +155,8 @@ def segments(tier: dict, actors: dict, size: int = 0) -> list[Segment]:
     return [(policies, noises, tier["episodes"], size or None)]
 
 
-def _files(tier: dict) -> list[str]:
+def tier_files(tier: dict) -> list[str]:
+    """The policies a tier rolls out, in order ("random" and "scripted" included)."""
     return [f for f, _ in tier["schedule"]] if "schedule" in tier else list(tier["policies"])
 
 
@@ -185,7 +187,7 @@ def build(task_name: str, quality: str, make_env, force: bool = False, size: int
         source = {"combined": names}
     elif quality in spec["tiers"]:
         tier = spec["tiers"][quality]
-        files = list(dict.fromkeys(_files(tier)))
+        files = list(dict.fromkeys(tier_files(tier)))
         loaded = {
             f: (f, {"sha256": "", "step": 0}) if f in ("scripted", "random") else load_policy(POLICY_ROOT / task_name / f) for f in files
         }
@@ -232,8 +234,7 @@ def build(task_name: str, quality: str, make_env, force: bool = False, size: int
             "versions": _versions(),
         },
     )
-    recorded = spec.get("checksums", {}).get(quality)
-    recorded = [recorded] if isinstance(recorded, str) else recorded or []  # one, or those of several library versions
+    recorded = _recorded(spec.get("checksums", {}).get(quality))
     if recorded and not size and meta["checksum"] not in recorded:  # MuJoCo releases differ in the last bits
         warnings.warn(
             f"{task_name}/{quality}: checksum {meta['checksum'][:12]} differs from the recorded {', '.join(r[:12] for r in recorded)} "
@@ -347,7 +348,7 @@ def select_tiers(
         combined = {"medium_expert": ["expert", "medium"]}
     out = POLICY_ROOT / task_name
     out.mkdir(parents=True, exist_ok=True)
-    keep = {f for t in tiers.values() for f in _files(t)} - {"random", "scripted"}
+    keep = {f for t in tiers.values() for f in tier_files(t)} - {"random", "scripted"}
     for file in keep:
         shutil.copy(snapshots / file, out / file)
     for stale in set(p.name for p in out.glob("*.pt")) - keep:  # the previous version's: in git history
