@@ -18,7 +18,7 @@ from torch import nn
 from recipe.batch import Batch
 from recipe.config import RunConfig
 from recipe.envs.base import EnvSpec
-from recipe.nets import Actor, polyak_update
+from recipe.nets import polyak_update
 from recipe.normalize.scale import td_loss
 from recipe.optim import build_optimizer
 from recipe.options import DECOMPOSITIONS, EXTRACTIONS, NORMALIZATIONS, VALUE_LEARNING
@@ -77,9 +77,10 @@ class Agent(Updates, nn.Module):
         self.cfg, self.spec = cfg, spec
         self.critic = DECOMPOSITIONS[cfg.decomposition].build(cfg, spec)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor = Actor(spec.obs_dim, spec.n_agents, spec.action_dim, spec.discrete, cfg.hidden_dim, cfg.hidden_layers)
+        extraction = EXTRACTIONS[cfg.extraction]
+        self.actor = extraction.build_actor(spec, cfg.hidden_dim, cfg.hidden_layers, cfg.seed)
         self.value = VALUE_LEARNING[cfg.value_learning].build(cfg, self.critic)
-        self.extraction = EXTRACTIONS[cfg.extraction]()
+        self.extraction = extraction.build(cfg)
         normalization = NORMALIZATIONS[cfg.normalization]
         self.svn, self.normalize_actor = normalization.svn, normalization.actor
         # A tensor, not a Python float: a compiled update need not be rebuilt per alpha value.

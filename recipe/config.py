@@ -85,7 +85,10 @@ class RunConfig(BaseModel):
     extraction: Extraction = "brac"
     """Policy extraction (recipe/extract/): brac (Q + alpha * behaviour cloning), awr (exp(alpha * A) weighted BC), ..."""
     alpha: float = Field(1.0, ge=0.0)
-    """BRAC: weight of the behaviour-cloning term. AWR: inverse temperature on the advantage."""
+    """BRAC: weight of the behaviour-cloning term. AWR: inverse temperature on the advantage.
+    MAC-Flow: weight of the distillation into the one-step actor (the authors': 1, discrete 3)."""
+    flow_steps: int = Field(10, ge=1)
+    """MAC-Flow: Euler steps integrating the flow policy (the authors' 10; applies only to extraction=macflow)."""
     normalization: Normalization = "svn"
     """Value-scale remedy (recipe/normalize/): none; actor (actor-side remedy); svn_only (SVN on the
     critic alone); svn (SVN plus the actor-side remedy), ... Default: the decomposition's own (svn for

@@ -10,13 +10,23 @@ from pathlib import Path
 import torch
 
 from recipe.envs.base import EnvSpec
-from recipe.nets import Actor
+from recipe.options import EXTRACTIONS
 
 
-def save_policy(path: str | Path, actor: Actor, spec: EnvSpec, task: str, hidden_dim: int, hidden_layers: int, step: int) -> Path:
+def save_policy(
+    path: str | Path,
+    actor: torch.nn.Module,
+    spec: EnvSpec,
+    task: str,
+    hidden_dim: int,
+    hidden_layers: int,
+    step: int,
+    extraction: str = "brac",
+) -> Path:
+    """`extraction`: the option whose actor this is (it rebuilds the actor: MAC-Flow's differs)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    state = {k: v.detach().cpu() for k, v in actor.state_dict().items()}
+    state = {k: v.detach().cpu() if torch.is_tensor(v) else v for k, v in actor.state_dict().items()}  # MAC-Flow's: its generator's state
     payload = {
         "actor": state,
         "spec": {**dataclasses.asdict(spec), "obs_dims": list(spec.obs_dims)},
@@ -24,6 +34,7 @@ def save_policy(path: str | Path, actor: Actor, spec: EnvSpec, task: str, hidden
         "hidden_dim": hidden_dim,
         "hidden_layers": hidden_layers,
         "step": step,
+        "extraction": extraction,
     }
     tmp = path.with_suffix(".tmp")
     torch.save(payload, tmp)
@@ -31,11 +42,12 @@ def save_policy(path: str | Path, actor: Actor, spec: EnvSpec, task: str, hidden
     return path
 
 
-def load_policy(path: str | Path) -> tuple[Actor, dict]:
+def load_policy(path: str | Path) -> tuple[torch.nn.Module, dict]:
     payload = torch.load(path, weights_only=True, map_location="cpu")
     s = payload["spec"]
     spec = EnvSpec(**{**s, "obs_dims": tuple(s["obs_dims"])})
-    actor = Actor(spec.obs_dim, spec.n_agents, spec.action_dim, spec.discrete, payload["hidden_dim"], payload["hidden_layers"])
+    extraction = EXTRACTIONS[payload.get("extraction", "brac")]  # files before MAC-Flow: the Gaussian / softmax actor
+    actor = extraction.build_actor(spec, payload["hidden_dim"], payload["hidden_layers"])
     actor.load_state_dict(payload["actor"])
     meta = {k: v for k, v in payload.items() if k != "actor"}
     meta["spec"], meta["sha256"] = spec, hashlib.sha256(Path(path).read_bytes()).hexdigest()

@@ -282,7 +282,14 @@ def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> st
         log, do_eval = due(cfg, step, end)
         if cfg.policy_dir and cfg.policy_every and step % cfg.policy_every == 0:
             save_policy(
-                Path(cfg.policy_dir) / f"actor_{step:08d}.pt", agent.actor, run.task.spec, cfg.task, cfg.hidden_dim, cfg.hidden_layers, step
+                Path(cfg.policy_dir) / f"actor_{step:08d}.pt",
+                agent.actor,
+                run.task.spec,
+                cfg.task,
+                cfg.hidden_dim,
+                cfg.hidden_layers,
+                step,
+                cfg.extraction,
             )
         if ckpt and cfg.checkpoint_every and step % cfg.checkpoint_every == 0:
             checkpoint_due = True

@@ -1,3 +1,3 @@
 """Policy extraction: one file per option behind `base.Extraction`; each line below registers one."""
 
-from recipe.extract import awr, brac, omiga  # noqa: F401
+from recipe.extract import awr, brac, macflow, omiga  # noqa: F401
