@@ -398,4 +398,3 @@ def cli(args: argparse.Namespace) -> int:
         for key, value in _jsonable(summary).items():
             print(f"{key:32s} {value}")
     return 0
-

@@ -32,9 +32,7 @@ class ValueLearning(Option, nn.Module):
         """Value of s' [B, K], computed without gradients."""
         raise NotImplementedError
 
-    def loss(
-        self, batch: Batch, data_q: torch.Tensor | None, target_critic: Decomposition
-    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    def loss(self, batch: Batch, data_q: torch.Tensor | None, target_critic: Decomposition) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """This option's own loss (IQL's expectile V, OMIGA's local V); nothing for TD and SARSA.
         `data_q`: the target critic's Q of the dataset actions, min over heads [B, K] (computed once
         per update, see Agent)."""
