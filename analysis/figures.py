@@ -146,6 +146,7 @@ def main_figure(bars: pd.DataFrame, top: pd.DataFrame, right: pd.DataFrame, titl
 def didactic_matrices(runs: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray, int]]:
     """Per decomposition: mean and two standard deviations over seeds of the [3, 2, 2] Q_tot, and the seed count."""
     from recipe.didactic import Q_TOT_COLUMNS as cols
+
     out = {}
     for decomposition, group in runs.dropna(subset=cols).groupby("decomposition"):
         q = group[cols].to_numpy(float).reshape(-1, 3, 2, 2)
@@ -311,6 +312,33 @@ def discrete_figure(table: pd.DataFrame, title: str = "") -> Figure:
     ax.set_ylabel(table["score_kind"].iloc[0] if "score_kind" in table else "score")
     ax.legend(fontsize=8, ncols=len(decompositions))
     ax.set_title(title or "Discrete control (error bars: min-max over seeds)")
+    return fig
+
+
+def compatibility_figure(table: pd.DataFrame, title: str = "") -> Figure:
+    """The paper's "Compatibility of Mix": one panel per prior algorithm, per (task, dataset) its own
+    decomposition beside Mix; bars = mean over seeds, error bars = min to max over seeds.
+    `table`: one row per (algorithm, task, dataset, decomposition) with score, score_min, score_max."""
+    algorithms = list(dict.fromkeys(table["algorithm"]))
+    fig = Figure(figsize=(max(6.5, 3.4 * len(algorithms)), 3.6), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(algorithms), sharey=True))
+    for ax, algorithm in zip(axes, algorithms, strict=True):
+        rows = table[table["algorithm"] == algorithm]
+        groups = list(dict.fromkeys(zip(rows["task"], rows["dataset"], strict=True)))
+        decompositions = sorted(rows["decomposition"].unique(), key=DECOMPOSITIONS.sort_key)
+        width = 0.8 / len(decompositions)
+        for i, decomposition in enumerate(decompositions):
+            bars = rows[rows["decomposition"] == decomposition].set_index(["task", "dataset"]).reindex(groups)
+            x = np.arange(len(groups)) + (i - (len(decompositions) - 1) / 2) * width
+            err = np.vstack([bars["score"] - bars["score_min"], bars["score_max"] - bars["score"]])
+            colour = decomposition_colour(decomposition, i)
+            ax.bar(x, bars["score"], width, yerr=err, capsize=2, color=colour, label=DECOMPOSITIONS.label(decomposition),
+                   edgecolor=DARK_GREY, linewidth=0.4)  # fmt: skip
+        ax.set_xticks(range(len(groups)), [f"{t}\n{d.rsplit('/', 1)[-1]}" for t, d in groups], fontsize=8)
+        ax.set_title(algorithm, fontsize=10)
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel(table["score_kind"].iloc[0] if "score_kind" in table else "score")
+    fig.suptitle(title or "Compatibility of Mix (error bars: min-max over seeds)", fontsize=10)
     return fig
 
 

@@ -240,6 +240,30 @@ def discrete_section(results: Results) -> list[Section]:
     return [Section("discrete", "Discrete control", figures.discrete_figure(best), caption, [("Bars", _table(best))])]
 
 
+PRIOR_ALGORITHMS = {"omiga": "OMIGA", "macflow": "MAC-Flow"}  # extractions that stand for a published algorithm (issue 17)
+
+
+def compatibility_section(results: Results) -> list[Section]:
+    runs = results.runs[(results.runs["mode"] == "offline") & results.runs["extraction"].isin(list(PRIOR_ALGORITHMS))]
+    runs = scores.with_score(runs, metric="final")
+    if runs.empty or runs.groupby("extraction")["decomposition"].nunique().max() < 2:
+        raise Skip("no prior algorithm (extraction omiga or macflow) run with two decompositions")
+    keys = ["extraction", "task", "dataset", "decomposition"]
+    table = runs.groupby(keys).agg(
+        score=("score", "mean"), score_min=("score", "min"), score_max=("score", "max"), seeds=("seed", "nunique"),
+        score_kind=("score_kind", "first"), value_learning=("value_learning", "first"), normalization=("normalization", "first"),
+    ).reset_index()  # fmt: skip
+    table.insert(0, "algorithm", table.pop("extraction").map(PRIOR_ALGORITHMS))
+    pivot = table.pivot_table(index=["algorithm", "task", "dataset"], columns="decomposition", values="score").reset_index()
+    caption = (
+        "Each published algorithm with its own decomposition (OMIGA: lin, MAC-Flow: vdn) and with Mix (at the recipe's "
+        "normalization, SVN); final evaluation, mean over seeds, error bars min-max. The SMAX stand-ins of the paper's "
+        "SMACv1 maps, on marl-recipe's built tiers: the real SMAC needs the StarCraft II binary."
+    )
+    return [Section("compatibility", "Compatibility of Mix", figures.compatibility_figure(table), caption,
+                    [("Mean score per decomposition", _table(pivot)), ("Bars", _table(table))])]  # fmt: skip
+
+
 def offline_to_online_section(results: Results) -> list[Section]:
     runs = results.ok[results.ok["mode"] == "offline_to_online"]
     if runs.empty:
@@ -275,6 +299,7 @@ FIGURES: list[tuple[str, Callable[[Results], list[Section]]]] = [
     ("(d) discrete control", discrete_section),
     ("(e) offline-to-online", offline_to_online_section),
     ("(f) learning curves", learning_curves_section),
+    ("(g) compatibility of Mix", compatibility_section),
 ]
 
 
