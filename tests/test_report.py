@@ -18,7 +18,7 @@ from analysis.synthetic import write_synthetic_store
 from recipe.cli import main
 from sweeps.spec import expand, load_spec
 
-# One small study per figure: didactic, the SVN ablation, discrete control, offline-to-online.
+# One small study per figure: didactic, the SVN ablation, discrete control, offline-to-online, compatibility.
 SPECS = {
     "didactic": """
 name: didactic
@@ -51,6 +51,16 @@ fixed: {task: 2ant, dataset: omiga/mamujoco/2ant/Medium, mode: offline_to_online
 grid: {decomposition: [mix, vdn], extraction: [brac, awr]}
 seeds: 2
 """,
+    "compatibility": """
+name: compatibility
+fixed: {task: 3m, dataset: good, num_updates: 1000, eval_every: 500, log_every: 100}
+zip:
+  - - {decomposition: lin, value_learning: omiga, extraction: omiga}
+    - {decomposition: mix, value_learning: omiga, extraction: omiga}
+    - {decomposition: vdn, value_learning: td, extraction: macflow}
+    - {decomposition: mix, value_learning: td, extraction: macflow}
+seeds: 2
+""",
 }
 
 
@@ -62,7 +72,7 @@ def _configs(tmp_path, text: str):
 
 
 def _score(cfg) -> float:
-    return {"mix": 0.8, "cen": 0.6, "vdn": 0.5, "dec": 0.4}[cfg.decomposition] + 0.01 * cfg.seed
+    return {"mix": 0.8, "lin": 0.7, "cen": 0.6, "vdn": 0.5, "dec": 0.4}[cfg.decomposition] + 0.01 * cfg.seed
 
 
 def _q_tot(cfg) -> np.ndarray:
@@ -85,7 +95,7 @@ def full_report(tmp_path_factory):
 def test_every_figure_with_data_renders(full_report):
     out, summary = full_report
     statistics = ["aggregates_decomposition", "improvement", "profiles"]  # rliable's, over the main figure's runs
-    assert summary["rendered"] == ["main", *statistics, "didactic_td_brac", "svn_2ant", "discrete", "offline_to_online", "learning_curves"]
+    assert summary["rendered"] == ["main", *statistics, "didactic_td_brac", "svn_2ant", "discrete", "offline_to_online", "learning_curves", "compatibility"]
     assert summary["skipped"] == []
     for name in summary["rendered"]:
         assert (out / f"{name}.png").stat().st_size > 10_000 and (out / f"{name}.pdf").stat().st_size > 5_000
@@ -94,7 +104,8 @@ def test_every_figure_with_data_renders(full_report):
     assert "Provenance" in page and "Robust view (rliable): IQM" in page and "held-out seeds" in page
     assert "P(X &gt; Y)" in page and "optimality_gap" in page and "Performance profiles" in page
     assert "MIX (3 seeds)" in page  # the didactic matrices as text, via recipe.didactic.format_matrices
-    assert summary["completion"] == {"ok": 30, "diverged": 2}  # no spec beside this store: what it has
+    assert "Compatibility of Mix" in page and "MAC-Flow" in page and "OMIGA" in page
+    assert summary["completion"] == {"ok": 38, "diverged": 2}  # no spec beside this store: what it has
 
 
 def test_partial_store_marks_missing_cells_and_says_what_it_skipped(tmp_path):
@@ -125,7 +136,7 @@ def test_cli_report_and_bad_input(tmp_path, capsys):
     write_synthetic_store(tmp_path / "store", configs, lambda c: 7.0, status=lambda c: "failed")  # no figure to draw: fast
     assert main(["report", str(tmp_path / "store"), "--out", str(tmp_path / "out")]) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert summary["rendered"] == [] and len(summary["skipped"]) == 6 and summary["completion"] == {"failed": 6}
+    assert summary["rendered"] == [] and len(summary["skipped"]) == 7 and summary["completion"] == {"failed": 6}
     assert "synthetic failure" in (tmp_path / "out" / "index.html").read_text()
     assert main(["report", str(tmp_path / "nowhere")]) == 2
     assert "not a results store" in capsys.readouterr().err

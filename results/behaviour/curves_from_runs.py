@@ -5,6 +5,7 @@ import glob
 import json
 import re
 
+import pyarrow.parquet as pq
 import torch
 from matplotlib.figure import Figure
 
@@ -15,10 +16,16 @@ RUNS = {"td (session 5)": "/tmp/bp", "td3 (session 6)": "/tmp/bp3"}
 def rows_of(root, task):
     """Evaluation rows: from the run's checkpoint (rows to its last save) and its progress log (evaluations since)."""
     out = {}
+    try:  # a finished run's --out rows: every evaluation
+        for r in pq.read_table(f"{root}/{task}/rows.parquet").to_pylist():
+            if r.get("eval_return_mean") is not None:
+                out[int(r["step"])] = float(r["eval_return_mean"])
+    except FileNotFoundError:
+        pass
     for ck in glob.glob(f"{root}/{task}/ckpt/*.pt"):
         for r in torch.load(ck, weights_only=True, map_location="cpu")["rows"]:
             if "eval_return_mean" in r:
-                out[int(r["step"])] = float(r["eval_return_mean"])
+                out.setdefault(int(r["step"]), float(r["eval_return_mean"]))
     try:
         log = open(f"{root}/{task}/log.txt").read().replace("\r", "\n")
         for step, ret in re.findall(r"(\d+)/\d+ \[[^\]]*ret=([-0-9.e+]+)\]", log):
