@@ -325,7 +325,7 @@ def compatibility_figure(table: pd.DataFrame, title: str = "") -> Figure:
     for ax, algorithm in zip(axes, algorithms, strict=True):
         rows = table[table["algorithm"] == algorithm]
         groups = list(dict.fromkeys(zip(rows["task"], rows["dataset"], strict=True)))
-        decompositions = sorted(rows["decomposition"].unique(), key=DECOMPOSITIONS.sort_key)
+        decompositions = sorted(rows["decomposition"].unique(), key=lambda d: (d == "mix", DECOMPOSITIONS.sort_key(d)))  # its own first
         width = 0.8 / len(decompositions)
         for i, decomposition in enumerate(decompositions):
             bars = rows[rows["decomposition"] == decomposition].set_index(["task", "dataset"]).reindex(groups)
