@@ -1,5 +1,5 @@
 # sweeps/small/design_space.yaml's settings on the version-2 built tiers (issue 15): real behaviour
-# policies (expert >= 2500 on 6halfcheetah, >= 2000 on 2ant), ~1M transitions per tier, medium_replay = the training
+# policies (expert >= 2500 on 6halfcheetah and 3hopper, >= 2000 on 2ant), ~1M transitions per tier, medium_replay = the training
 # run's own replay. The zip holds the tasks whose tiers are version 2 so far; as the others land,
 # add them here and `recipe sweep run` trains only their new runs. Run ids equal design_space's
 # (same configs), so this study has its own store: results/design_space_v2.
@@ -14,4 +14,5 @@ grid:
 zip:
   - - {task: 6halfcheetah, dataset: medium}
     - {task: 2ant, dataset: medium}
+    - {task: 3hopper, dataset: medium}
 seeds: 3
