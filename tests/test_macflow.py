@@ -114,3 +114,13 @@ def test_macflow_solves_the_didactic_game(decomposition):
                              num_updates=400, eval_every=400, hidden_dim=64, hidden_layers=2, device="cpu"))  # fmt: skip
     assert result.status == "ok"
     assert result.summary()["eval_return_mean"] >= 7.0  # at least the safe joint action; random play earns 4.75
+
+
+@pytest.mark.parametrize("spec", [CONTINUOUS, DISCRETE], ids=["continuous", "discrete"])
+def test_the_actor_loss_trains_both_networks_and_nothing_else(spec):
+    agent = _agent(spec, decomposition="mix")
+    loss, _ = agent.losses(_batch(spec))["actor"]
+    loss.backward()
+    moved = {name for name, p in agent.named_parameters() if p.grad is not None and p.grad.abs().sum() > 0}
+    assert any(n.startswith("actor.flow.") for n in moved) and any(n.startswith("actor.onestep.") for n in moved)
+    assert all(n.startswith("actor.") for n in moved)

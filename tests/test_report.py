@@ -95,7 +95,8 @@ def full_report(tmp_path_factory):
 def test_every_figure_with_data_renders(full_report):
     out, summary = full_report
     statistics = ["aggregates_decomposition", "improvement", "profiles"]  # rliable's, over the main figure's runs
-    assert summary["rendered"] == ["main", *statistics, "didactic_td_brac", "svn_2ant", "discrete", "offline_to_online", "learning_curves", "compatibility"]
+    figures = ["didactic_td_brac", "svn_2ant", "discrete", "offline_to_online", "learning_curves", "compatibility"]
+    assert summary["rendered"] == ["main", *statistics, *figures]
     assert summary["skipped"] == []
     for name in summary["rendered"]:
         assert (out / f"{name}.png").stat().st_size > 10_000 and (out / f"{name}.pdf").stat().st_size > 5_000
