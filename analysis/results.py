@@ -36,6 +36,19 @@ class Results:
         return self.runs[self.runs["status"] == "ok"]
 
 
+def with_config_defaults(runs: pd.DataFrame) -> pd.DataFrame:
+    """Config fields that rows written before the field existed lack (NaN) get the field's default:
+    those runs ran with what is now the default (a new field enters run_id only away from it), so
+    old and new rows of one design must not read as two settings."""
+    from recipe.config import RunConfig
+
+    runs = runs.copy()
+    for name, field in RunConfig.model_fields.items():
+        if name in runs and field.default is not None and runs[name].isna().any():
+            runs[name] = runs[name].astype(object).where(runs[name].notna(), field.default).infer_objects()
+    return runs
+
+
 def _empty_runs() -> pd.DataFrame:
     return pd.DataFrame({"run_id": pd.Series(dtype="str"), "status": pd.Series(dtype="str")})
 
@@ -48,7 +61,7 @@ def load(path: str | Path) -> Results:
     store = ResultsStore(root)
     (runs_table, runs_files), (curves_table, curves_files) = store.read_table("runs"), store.read_table("curves")
     before = runs_table.num_rows if runs_table is not None else 0
-    runs = latest_rows(runs_table).to_pandas() if runs_table is not None else _empty_runs()
+    runs = with_config_defaults(latest_rows(runs_table).to_pandas()) if runs_table is not None else _empty_runs()
     if curves_table is not None:
         curves = curves_table.to_pandas()
         # Curves of a run whose runs row is not yet committed are not a result yet.

@@ -326,3 +326,17 @@ def test_value_scale_figure_draws_the_mixer_gain_and_the_return_where_runs_log_t
     assert len(fig.axes[-1].get_lines()[0].get_xdata()) == 1  # the return: the evaluated step only
     without = figures.svn_figure(runs, pd.DataFrame(rows).drop(columns=["mixer_gain_mean", "eval_return_mean"]))
     assert len(without.axes) == 4  # earlier stores: the four panels as before
+
+
+def test_rows_from_before_a_config_field_existed_read_as_its_default():
+    """A store whose older rows lack a field added since (NaN) must not split one design in two."""
+    import pandas as pd
+
+    from analysis.figures import _other_settings
+    from analysis.results import with_config_defaults
+
+    runs = pd.DataFrame({"decomposition": ["mix", "mix"], "seed": [0, 1], "flow_steps": [None, 10], "omiga_alpha": [float("nan"), 10.0]})
+    assert (_other_settings(runs) != "").any()  # read raw, the two seeds look like two settings
+    filled = with_config_defaults(runs)
+    assert filled["flow_steps"].tolist() == [10, 10] and filled["omiga_alpha"].tolist() == [10.0, 10.0]
+    assert (_other_settings(filled) == "").all()
