@@ -21,7 +21,7 @@ from jobs.store import ResultsStore
 from tests.test_train import _recipe
 
 RUNS = 40
-SPEC = f"name: faults\nfixed: {{task: two_step_game, num_updates: 200, log_every: 100, eval_every: 200}}\nseeds: {RUNS}\n"
+SPEC = f"name: faults\nfixed: {{task: two_step_game, num_updates: 2000, log_every: 1000, eval_every: 2000}}\nseeds: {RUNS}\n"
 
 # Commits a row and two curve rows for every run of the spec (as a driver would), then compacts;
 # KILL_AT names the os.replace after which the process SIGKILLs itself.
