@@ -283,33 +283,35 @@ def svn_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: str = "") -> Fig
     return fig
 
 
-def discrete_figure(table: pd.DataFrame, title: str = "") -> Figure:
-    """(d) Discrete control: per (task, dataset) a bar per decomposition (its best configuration),
-    error bars from the minimum to the maximum over seeds. `table`: scores.cells rows, best per decomposition."""
+def _decomposition_bars(ax, table: pd.DataFrame, decompositions: list[str]) -> None:
+    """Per (task, dataset) of `table` a bar per decomposition, error bars from score_min to score_max;
+    'n/a' where a decomposition has no row."""
     groups = list(dict.fromkeys(zip(table["task"], table["dataset"], strict=True)))
-    fig = Figure(figsize=(max(6.5, 1.8 * len(groups)), 3.8), layout="constrained")
-    ax = fig.subplots()
-    decompositions = sorted(table["decomposition"].unique(), key=DECOMPOSITIONS.sort_key)
     width = 0.8 / len(decompositions)
     for i, decomposition in enumerate(decompositions):
         rows = table[table["decomposition"] == decomposition].set_index(["task", "dataset"]).reindex(groups)
         x = np.arange(len(groups)) + (i - (len(decompositions) - 1) / 2) * width
         err = np.vstack([rows["score"] - rows["score_min"], rows["score_max"] - rows["score"]])
-        ax.bar(
-            x,
-            rows["score"],
-            width,
-            yerr=err,
-            capsize=2,
-            color=decomposition_colour(decomposition, i),
-            label=DECOMPOSITIONS.label(decomposition),
-            edgecolor=DARK_GREY,
-            linewidth=0.4,
-        )
+        colour, label = decomposition_colour(decomposition, i), DECOMPOSITIONS.label(decomposition)
+        ax.bar(x, rows["score"], width, yerr=err, capsize=2, color=colour, label=label, edgecolor=DARK_GREY, linewidth=0.4)
         for xi in x[rows["score"].isna().to_numpy()]:
             ax.text(xi, 0, "n/a", rotation=90, ha="center", va="bottom", fontsize=6, color=MISSING_EDGE)
     ax.set_xticks(range(len(groups)), [f"{t}\n{d.rsplit('/', 1)[-1]}" for t, d in groups], fontsize=8)
-    ax.set_ylabel(table["score_kind"].iloc[0] if "score_kind" in table else "score")
+
+
+def _score_label(table: pd.DataFrame) -> str:
+    return table["score_kind"].iloc[0] if "score_kind" in table else "score"
+
+
+def discrete_figure(table: pd.DataFrame, title: str = "") -> Figure:
+    """(d) Discrete control: per (task, dataset) a bar per decomposition (its best configuration),
+    error bars from the minimum to the maximum over seeds. `table`: scores.cells rows, best per decomposition."""
+    groups = table[["task", "dataset"]].drop_duplicates()
+    fig = Figure(figsize=(max(6.5, 1.8 * len(groups)), 3.8), layout="constrained")
+    ax = fig.subplots()
+    decompositions = sorted(table["decomposition"].unique(), key=DECOMPOSITIONS.sort_key)
+    _decomposition_bars(ax, table, decompositions)
+    ax.set_ylabel(_score_label(table))
     ax.legend(fontsize=8, ncols=len(decompositions))
     ax.set_title(title or "Discrete control (error bars: min-max over seeds)")
     return fig
@@ -324,20 +326,11 @@ def compatibility_figure(table: pd.DataFrame, title: str = "") -> Figure:
     axes = np.atleast_1d(fig.subplots(1, len(algorithms), sharey=True))
     for ax, algorithm in zip(axes, algorithms, strict=True):
         rows = table[table["algorithm"] == algorithm]
-        groups = list(dict.fromkeys(zip(rows["task"], rows["dataset"], strict=True)))
-        decompositions = sorted(rows["decomposition"].unique(), key=lambda d: (d == "mix", DECOMPOSITIONS.sort_key(d)))  # its own first
-        width = 0.8 / len(decompositions)
-        for i, decomposition in enumerate(decompositions):
-            bars = rows[rows["decomposition"] == decomposition].set_index(["task", "dataset"]).reindex(groups)
-            x = np.arange(len(groups)) + (i - (len(decompositions) - 1) / 2) * width
-            err = np.vstack([bars["score"] - bars["score_min"], bars["score_max"] - bars["score"]])
-            colour = decomposition_colour(decomposition, i)
-            ax.bar(x, bars["score"], width, yerr=err, capsize=2, color=colour, label=DECOMPOSITIONS.label(decomposition),
-                   edgecolor=DARK_GREY, linewidth=0.4)  # fmt: skip
-        ax.set_xticks(range(len(groups)), [f"{t}\n{d.rsplit('/', 1)[-1]}" for t, d in groups], fontsize=8)
+        own_first = sorted(rows["decomposition"].unique(), key=lambda d: (d == "mix", DECOMPOSITIONS.sort_key(d)))
+        _decomposition_bars(ax, rows, own_first)
         ax.set_title(algorithm, fontsize=10)
         ax.legend(fontsize=8)
-    axes[0].set_ylabel(table["score_kind"].iloc[0] if "score_kind" in table else "score")
+    axes[0].set_ylabel(_score_label(table))
     fig.suptitle(title or "Compatibility of Mix (error bars: min-max over seeds)", fontsize=10)
     return fig
 
