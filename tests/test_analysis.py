@@ -12,6 +12,7 @@ import pytest
 
 from analysis import figures, load, scores
 from analysis.synthetic import FINAL_DROP, write_synthetic_store
+from recipe.options import NORMALIZATIONS
 from sweeps.spec import expand, load_spec
 
 # Two tasks of the paper's figure_main, two datasets each, two alphas, two expectiles, four seeds.
@@ -340,3 +341,34 @@ def test_rows_from_before_a_config_field_existed_read_as_its_default():
     filled = with_config_defaults(runs)
     assert filled["flow_steps"].tolist() == [10, 10] and filled["omiga_alpha"].tolist() == [10.0, 10.0]
     assert (_other_settings(filled) == "").all()
+
+
+def test_growth_table_gives_the_peak_the_final_score_and_the_divergences_per_variant():
+    """The value-scale section's table is a stability study's findings: a run that blew up and came
+    back is caught by its peak, and scores and divergences are counted per variant over seeds."""
+    from analysis.report import _growth
+
+    runs = pd.DataFrame(
+        {
+            "run_id": ["a", "b", "c"],
+            "task": "2ant",
+            "mode": "offline",
+            "decomposition": ["mix", "mix", "vdn"],
+            "normalization": ["none", "none", "actor"],
+            "seed": [0, 1, 0],
+            "status": ["diverged", "ok", "ok"],
+            "eval_normalized_mean": [0.1, 0.5, 0.8],
+            "eval_return_mean": [10.0, 50.0, 80.0],
+        }
+    )
+    q = {"a": [1.0, 1e6, 5.0], "b": [1.0, 3.0, 4.0], "c": [2.0, 2.0, 2.0]}
+    curves = pd.DataFrame(
+        [{"run_id": r, "step": s, "q_tot_abs_max": q[r][i], "td_loss_raw": 1.0} for r in q for i, s in enumerate((1, 2, 3))]
+    )
+    table = _growth(runs, curves).set_index("variant")
+    none = table.loc["mix + " + NORMALIZATIONS.label("none")]
+    assert none["q_tot_abs_max peak"] == pytest.approx((1e6 + 3.0) / 2)  # median over seeds of each run's peak
+    assert none["q_tot_abs_max last"] == pytest.approx(4.5)
+    assert (none["final score mean"], none["final score min"], none["final score max"]) == pytest.approx((0.3, 0.1, 0.5))
+    assert none["diverged"] == "1 of 2" and table.loc["vdn", "diverged"] == "0 of 1"
+    assert table.loc["vdn", "final score mean"] == pytest.approx(0.8)
