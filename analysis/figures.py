@@ -188,6 +188,7 @@ def didactic_figure(runs: pd.DataFrame, title: str = "") -> Figure:
 VARIANT_COLOURS = {
     "mix + no normalization": "#CC0000",
     "mix + actor-side remedy": RUNNER_UP,
+    "mix + SVN only (no actor remedy)": "#7B3294",
     "mix + SVN": BEST,
     "cen": DARK_GREY,
     "vdn": DARK_BLUE,
@@ -252,22 +253,27 @@ def svn_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: str = "") -> Fig
     named = runs.assign(base=_base_variant(runs), other=_other_settings(runs))
     named["variant"] = named["base"] + named["other"]
     data = curves.merge(named[["run_id", "variant"]], on="run_id")
-    # Legend order: VARIANT_COLOURS', then the other settings; a variant with other settings keeps
-    # its base colour, dotted or dash-dotted (a frozen mixer is dashed).
+    # Legend order: VARIANT_COLOURS', then the other settings. A setting that several variants share
+    # (an optimizer swapped in every arm) keeps each variant's colour, dotted or dash-dotted; one that a
+    # single variant has (a stabilizer) gets a colour of its own; a frozen mixer is dashed.
     known = {name: i for i, name in enumerate(VARIANT_COLOURS)}  # a variant it does not list comes after, in a colour of its own
     lines = named.drop_duplicates("variant").assign(order=lambda d: d["base"].map(lambda b: known.get(b, len(known))))
     lines = lines.sort_values(["order", "other"])
-    others = [o for o in dict.fromkeys(lines["other"]) if o]
+    unknown = [b for b in dict.fromkeys(lines["base"]) if b not in VARIANT_COLOURS]
+    shared = lines.groupby("other")["base"].nunique()
+    shared = [o for o in dict.fromkeys(lines["other"]) if o and shared[o] > 1]
+    own = [o for o in dict.fromkeys(lines["other"]) if o and o not in shared]
     panels = SVN_PANELS + [p for p in OPTIONAL_SVN_PANELS if p[0] in data and data[p[0]].notna().any()]
     fig = Figure(figsize=(4.2 * len(panels), 3.6 + 0.18 * math.ceil(len(lines) / 4)), layout="constrained")
     axes = fig.subplots(1, len(panels))
     for ax, (column, label, scale) in zip(axes, panels, strict=True):
         for line in lines.itertuples():
             style = "--" if line.base.endswith("frozen mixer") else "-"
-            colour = VARIANT_COLOURS.get(line.base, f"C{line.Index % 10}")
-            if line.other:  # a colour of its own per other setting, dotted or dash-dotted
-                i = others.index(line.other)
-                style, colour = (":", "-.")[i % 2], OTHER_COLOURS[i % len(OTHER_COLOURS)]
+            colour = VARIANT_COLOURS.get(line.base) or OTHER_COLOURS[-1 - unknown.index(line.base) % len(OTHER_COLOURS)]
+            if line.other in shared:
+                style = (":", "-.")[shared.index(line.other) % 2]
+            elif line.other:
+                style, colour = "-.", OTHER_COLOURS[own.index(line.other) % len(OTHER_COLOURS)]
             rows = data[(data["variant"] == line.variant)].dropna(subset=[column])
             if len(rows):
                 _mean_band(ax, rows, "step", column, line.variant, colour, style)

@@ -372,3 +372,22 @@ def test_growth_table_gives_the_peak_the_final_score_and_the_divergences_per_var
     assert (none["final score mean"], none["final score min"], none["final score max"]) == pytest.approx((0.3, 0.1, 0.5))
     assert none["diverged"] == "1 of 2" and table.loc["vdn", "diverged"] == "0 of 1"
     assert table.loc["vdn", "final score mean"] == pytest.approx(0.8)
+
+
+def test_value_scale_figure_draws_every_variant_of_a_stability_study_distinguishably():
+    """issue 16's arms: four normalizations under two optimizers, three stabilizers, cen and vdn.
+    An optimizer swapped in every arm keeps each arm's colour (dotted); a stabilizer gets its own."""
+    arms = [("mix", n, o, "none") for n in ("none", "actor", "svn_only", "svn") for o in ("adam", "sgd")]
+    arms += [("mix", "svn", "adam", s) for s in ("state_norm", "convex", "gain_penalty")]
+    arms += [("cen", "actor", "adam", "none"), ("vdn", "actor", "adam", "none")]
+    runs = pd.DataFrame(
+        [dict(zip(["decomposition", "normalization", "critic_optimizer", "mixer_stabilizer"], a, strict=True)) for a in arms]
+    ).assign(run_id=lambda d: [f"r{i}" for i in d.index], seed=0, status="ok")
+    diagnostics = dict.fromkeys(["q_tot_abs_max", "td_loss_raw", "actor_loss", "grad_norm"], 1.0)
+    curves = pd.DataFrame([{"run_id": r, "step": s, **diagnostics} for r in runs["run_id"] for s in (1, 2)])
+    ax = figures.svn_figure(runs, curves).axes[0]
+    drawn = {line.get_label(): (line.get_color(), line.get_linestyle()) for line in ax.get_lines() if line.get_xdata().size}
+    assert len(drawn) == len(arms) and len(set(drawn.values())) == len(arms)
+    sgd, adam = drawn["mix + SVN, critic_optimizer=sgd"], drawn["mix + SVN"]
+    assert sgd[0] == adam[0] and sgd[1] != adam[1]
+    assert drawn["mix + SVN, mixer_stabilizer=convex"][0] != adam[0]
