@@ -187,7 +187,7 @@ def didactic_figure(runs: pd.DataFrame, title: str = "") -> Figure:
 
 VARIANT_COLOURS = {
     "mix + no normalization": "#CC0000",
-    "mix + actor-side remedy": RUNNER_UP,
+    "mix + actor-side remedy": "#D4A017",  # not RUNNER_UP: its pale peach vanished as a thin line
     "mix + SVN only (no actor remedy)": "#7B3294",
     "mix + SVN": BEST,
     "cen": DARK_GREY,
