@@ -278,7 +278,7 @@ def svn_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: str = "") -> Fig
             if len(rows):
                 _mean_band(ax, rows, "step", column, line.variant, colour, style)
         diverged = data[data["run_id"].isin(runs.loc[runs["status"] == "diverged", "run_id"])]
-        ends = diverged.sort_values("step").groupby("run_id").tail(1)
+        ends = diverged.dropna(subset=[column]).sort_values("step").groupby("run_id").tail(1)  # a non-finite end: its last finite value
         ax.plot(ends["step"], ends[column], "x", color="black", markersize=6, label="diverged run ends" if len(ends) else None)
         ax.set_yscale(scale)
         ax.set_xlabel("gradient step")

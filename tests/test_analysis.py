@@ -391,3 +391,13 @@ def test_value_scale_figure_draws_every_variant_of_a_stability_study_distinguish
     sgd, adam = drawn["mix + SVN, critic_optimizer=sgd"], drawn["mix + SVN"]
     assert sgd[0] == adam[0] and sgd[1] != adam[1]
     assert drawn["mix + SVN, mixer_stabilizer=convex"][0] != adam[0]
+
+
+def test_a_run_that_diverged_to_nan_is_marked_at_its_last_finite_value():
+    runs = pd.DataFrame({"run_id": ["m"], "decomposition": ["mix"], "normalization": ["none"], "seed": 0, "status": "diverged"})
+    rows = [
+        {"run_id": "m", "step": s, **dict.fromkeys(["q_tot_abs_max", "td_loss_raw", "actor_loss", "grad_norm"], v)}
+        for s, v in ((1, 2.0), (2, 300.0), (3, np.nan))
+    ]
+    marker = figures.svn_figure(runs, pd.DataFrame(rows)).axes[0].get_lines()[-1]
+    assert marker.get_label() == "diverged run ends" and list(marker.get_xdata()) == [2] and list(marker.get_ydata()) == [300.0]
