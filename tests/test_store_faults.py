@@ -126,7 +126,17 @@ def _stop_sweep(spec, root, executor: str, signum: int) -> tuple[int, str]:
     """Start `sweep run`, send `signum` once a run is committed; its exit status and stderr."""
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     cmd = [*_recipe(), "sweep", "run", str(spec), "--results", str(root), "--no-progress", "--executor", executor]
-    driver = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    # SIGINT at its default, as in a terminal: a shell's background job (`pytest &`) starts with it
+    # ignored, which Python and so the driver inherit (it ran all 40 runs instead of stopping).
+    driver = subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     end = time.time() + 300
     while len(ResultsStore(root).files(root / "runs")) < 1:
         assert time.time() < end, "timed out"
