@@ -260,8 +260,8 @@ def svn_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: str = "") -> Fig
     lines = named.drop_duplicates("variant").assign(order=lambda d: d["base"].map(lambda b: known.get(b, len(known))))
     lines = lines.sort_values(["order", "other"])
     unknown = [b for b in dict.fromkeys(lines["base"]) if b not in VARIANT_COLOURS]
-    shared = lines.groupby("other")["base"].nunique()
-    shared = [o for o in dict.fromkeys(lines["other"]) if o and shared[o] > 1]
+    bases_per_setting = lines.groupby("other")["base"].nunique()
+    shared = [o for o in dict.fromkeys(lines["other"]) if o and bases_per_setting[o] > 1]
     own = [o for o in dict.fromkeys(lines["other"]) if o and o not in shared]
     panels = SVN_PANELS + [p for p in OPTIONAL_SVN_PANELS if p[0] in data and data[p[0]].notna().any()]
     fig = Figure(figsize=(4.2 * len(panels), 3.6 + 0.18 * math.ceil(len(lines) / 4)), layout="constrained")

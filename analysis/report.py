@@ -215,8 +215,8 @@ def _growth(runs: pd.DataFrame, curves: pd.DataFrame) -> pd.DataFrame:
     question is whether it grows by orders of magnitude) and max |Q_tot|'s peak over training
     (a run that diverged and came back ends low); then the final score over seeds (mean, min, max)
     and how many runs diverged: the findings table of a stability study."""
-    variants = runs.assign(variant=figures._variant(runs))[["run_id", "variant"]]
-    data = curves.merge(variants, on="run_id").sort_values("step")
+    runs = runs.assign(variant=figures._variant(runs))
+    data = curves.merge(runs[["run_id", "variant"]], on="run_id").sort_values("step")
     measured = [c for c in ("q_tot_abs_max", "td_loss_raw", "mixer_gain_mean") if c in data and data[c].notna().any()]
     ends = data.groupby("run_id").agg(
         variant=("variant", "first"),
@@ -227,11 +227,8 @@ def _growth(runs: pd.DataFrame, curves: pd.DataFrame) -> pd.DataFrame:
     table = ends.groupby("variant").median(numeric_only=True)
     for c in measured:
         table[f"{c} x"] = table[f"{c} last"] / table[f"{c} first"]
-    scored = scores.with_score(runs, metric="final").assign(variant=figures._variant(runs))
-    final = scored.groupby("variant")["score"].agg(["mean", "min", "max"]).add_prefix("final score ")
-    diverged = (
-        runs.assign(variant=figures._variant(runs)).groupby("variant")["status"].agg(lambda s: f"{(s == 'diverged').sum()} of {len(s)}")
-    )
+    final = scores.with_score(runs, metric="final").groupby("variant")["score"].agg(["mean", "min", "max"]).add_prefix("final score ")
+    diverged = runs.groupby("variant")["status"].agg(lambda s: f"{(s == 'diverged').sum()} of {len(s)}")
     table = table.join(final, how="outer").join(diverged.rename("diverged"), how="outer")
     return table.round(3).reset_index()
 

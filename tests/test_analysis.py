@@ -331,8 +331,6 @@ def test_value_scale_figure_draws_the_mixer_gain_and_the_return_where_runs_log_t
 
 def test_rows_from_before_a_config_field_existed_read_as_its_default():
     """A store whose older rows lack a field added since (NaN) must not split one design in two."""
-    import pandas as pd
-
     from analysis.figures import _other_settings
     from analysis.results import with_config_defaults
 
