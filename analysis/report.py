@@ -311,7 +311,7 @@ FIGURES: list[tuple[str, Callable[[Results], list[Section]]]] = [
 
 def completion(results: Results, spec_path: Path | None) -> tuple[str, pd.DataFrame | None, dict[str, int]]:
     """Counts of done / diverged / failed (and missing / stale with the study's spec), and per
-    axis value how many of its runs are done."""
+    axis value how many of its runs are in each state the study has."""
     stored = results.runs.set_index("run_id")["status"]
     if spec_path is None:
         counts = stored.value_counts().to_dict()
@@ -322,7 +322,7 @@ def completion(results: Results, spec_path: Path | None) -> tuple[str, pd.DataFr
     if getattr(spec, "search", None):  # a search chooses its runs as it goes: no fixed list to compare with
         counts = stored.value_counts().to_dict()
         return f"{spec_path} is a search: missing runs unknown", None, {k: int(v) for k, v in counts.items()}
-    from sweeps.plan import run_states, state_counts
+    from sweeps.plan import STATES, run_states, state_counts
 
     configs = expand(spec)
     axes = [*spec.axes, "seed"]
@@ -330,8 +330,10 @@ def completion(results: Results, spec_path: Path | None) -> tuple[str, pd.DataFr
     states = run_states(configs, stored.to_dict())
     expected["state"] = expected["run_id"].map(states)
     counts = state_counts(states, stored.to_dict())
+    # A stability study's diverged runs are finished results: each state the study has gets a column.
+    shown_states = ["done", *(k for k in STATES if k != "done" and (expected["state"] == k).any())]
     rows = [
-        {"axis": axis, "value": value, "done": int((group["state"] == "done").sum()), "total": len(group)}
+        {"axis": axis, "value": value, **{k: int((group["state"] == k).sum()) for k in shown_states}, "total": len(group)}
         for axis in axes
         for value, group in expected.groupby(axis, sort=False)
     ]
@@ -341,7 +343,8 @@ def completion(results: Results, spec_path: Path | None) -> tuple[str, pd.DataFr
 
 def provenance(results: Results) -> pd.DataFrame:
     runs = results.runs
-    cols = [c for c in ("code_version", "python", "version_torch", "version_numpy", "version_pyarrow", "host") if c in runs]
+    names = ("code_version", "code_changes", "code_diff_sha", "python", "version_torch", "version_numpy", "version_pyarrow", "host")
+    cols = [c for c in names if c in runs]
     if not cols:
         return pd.DataFrame()
     return runs.groupby(cols, dropna=False).size().rename("runs").reset_index()
@@ -476,7 +479,7 @@ def _page(results: Results, sections: list[Section], skipped, state, per_axis, c
     summary = ", ".join(f"{k} {v}" for k, v in counts.items())
     parts.append(f"<h2>Completion</h2><p id='completion'>{esc(summary)} &mdash; {esc(state)}.</p>")
     if per_axis is not None:
-        parts.append(f"<details><summary>Done per axis value</summary>{_table(per_axis)}</details>")
+        parts.append(f"<details><summary>Runs per axis value, by state</summary>{_table(per_axis)}</details>")
     failed = results.runs[results.runs["status"] == "failed"]
     if len(failed):
         last = failed["error"].fillna("").str.strip().str.split("\n").str[-1]

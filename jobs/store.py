@@ -100,7 +100,8 @@ def run_row(result: RunResult, seconds: float, error: str = "") -> dict[str, Any
         "run_id": result.run_id,
         "status": result.status,
         "steps": summary["steps"],
-        "seconds": seconds,
+        "seconds": seconds,  # a packed run's share: its pack's wall time over pack_size
+        "pack_size": summary["pack_size"],
         "eval_seconds": _number(summary.get("eval_seconds")),
         "updates_per_second": summary["updates_per_second"],
         "eval_return_mean": _number(summary.get("eval_return_mean")),

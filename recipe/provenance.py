@@ -3,28 +3,31 @@
 from __future__ import annotations
 
 import functools
+import hashlib
 import platform
 import subprocess
 from importlib import metadata
 from pathlib import Path
 
 LIBRARIES = ("torch", "numpy", "pydantic", "pyarrow")
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _git(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, timeout=5)
+
+
+CODE = (".", ":(exclude)results")  # changes under results/ are not code: a sweep into a committed store rewrites it
 
 
 @functools.cache
 def code_version() -> str:
     """git commit (with -dirty if tracked code differs from it) of the checkout this package runs
-    from, else the package version. Changes under results/ do not count: a sweep into a committed
-    store rewrites its tracked files, and that is not a change of code."""
-    root = Path(__file__).resolve().parent.parent
-
-    def git(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=5)
-
+    from, else the package version."""
     try:
-        out = git("describe", "--always", "--abbrev=12")
+        out = _git("describe", "--always", "--abbrev=12")
         if out.returncode == 0 and out.stdout.strip():
-            dirty = git("diff", "--quiet", "HEAD", "--", ".", ":(exclude)results").returncode == 1
+            dirty = _git("diff", "--quiet", "HEAD", "--", *CODE).returncode == 1
             return out.stdout.strip() + ("-dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         pass
@@ -34,6 +37,21 @@ def code_version() -> str:
         return "unknown"
 
 
+@functools.cache
+def code_changes() -> dict[str, str]:
+    """What a -dirty version held beyond its commit: the changed tracked paths and a hash of the
+    diff, so that a reader can tell a README edit from a trainer edit, and two dirty runs that ran
+    the same code from two that did not. Both empty for a clean checkout or outside git."""
+    try:
+        paths = _git("diff", "--name-only", "HEAD", "--", *CODE)
+        diff = _git("diff", "--binary", "HEAD", "--", *CODE)
+    except (OSError, subprocess.SubprocessError):
+        return {"code_changes": "", "code_diff_sha": ""}
+    if paths.returncode != 0 or not paths.stdout.strip():
+        return {"code_changes": "", "code_diff_sha": ""}
+    return {"code_changes": " ".join(paths.stdout.split()), "code_diff_sha": hashlib.sha256(diff.stdout.encode()).hexdigest()[:12]}
+
+
 def provenance(dataset_checksum: str) -> dict[str, str]:
     libs = {}
     for name in LIBRARIES:
@@ -41,4 +59,5 @@ def provenance(dataset_checksum: str) -> dict[str, str]:
             libs[f"version_{name}"] = metadata.version(name)
         except metadata.PackageNotFoundError:
             libs[f"version_{name}"] = "absent"
-    return {"code_version": code_version(), "dataset_checksum": dataset_checksum, "python": platform.python_version(), **libs}
+    code = {"code_version": code_version(), **code_changes()}
+    return {**code, "dataset_checksum": dataset_checksum, "python": platform.python_version(), **libs}

@@ -112,5 +112,6 @@ def test_a_packed_sweep_writes_one_row_per_run_equal_to_the_runs_trained_alone(t
     alone, packed = (ds.dataset(tmp_path / f"pack{p}" / "runs").to_table().to_pandas().set_index("run_id").sort_index() for p in (1, 2))
     assert list(alone.index) == list(packed.index) and len(alone) == 4
     assert (packed["status"] == "ok").all()
+    assert (alone["pack_size"] == 1).all() and (packed["pack_size"] == 2).all()  # seconds: each run's share of its pack's wall
     for column in ("best_eval_return_mean", "eval_return_mean", "q_tot_2_11"):
         assert np.allclose(alone[column], packed[column], atol=1e-3), column

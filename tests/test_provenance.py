@@ -1,4 +1,5 @@
-"""code_version: the commit of the checkout, -dirty only when tracked code differs from it."""
+"""code_version: the commit of the checkout, -dirty only when tracked code differs from it;
+code_changes: what differs."""
 
 import importlib.util
 import shutil
@@ -19,11 +20,16 @@ def _checkout(tmp_path: Path) -> Path:
     return tmp_path
 
 
-def _code_version(root: Path) -> str:
+def _copy(root: Path):
+    """A fresh import of the copy (its functools caches empty)."""
     spec = importlib.util.spec_from_file_location("provenance_copy", root / "recipe" / "provenance.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    return module.code_version()
+    return module
+
+
+def _code_version(root: Path) -> str:
+    return _copy(root).code_version()
 
 
 def test_results_changes_are_not_dirty_but_code_changes_are(tmp_path):
@@ -34,3 +40,18 @@ def test_results_changes_are_not_dirty_but_code_changes_are(tmp_path):
     with open(root / "recipe" / "provenance.py", "a") as f:
         f.write("\n# edited\n")
     assert _code_version(root) == commit + "-dirty"
+
+
+def test_a_dirty_version_names_its_changed_paths_and_hashes_its_diff(tmp_path):
+    root = _checkout(tmp_path)
+    assert _copy(root).code_changes() == {"code_changes": "", "code_diff_sha": ""}
+    (root / "results" / "part.parquet").write_text("rewritten")
+    (root / "README.md").write_text("notes")  # untracked: not in the commit, not a change of it
+    assert _copy(root).code_changes()["code_changes"] == ""
+    source = (root / "recipe" / "provenance.py").read_text()
+    (root / "recipe" / "provenance.py").write_text(source + "\n# edited\n")
+    first = _copy(root).code_changes()
+    assert first["code_changes"] == "recipe/provenance.py" and len(first["code_diff_sha"]) == 12
+    assert _copy(root).code_changes() == first  # the same code, the same hash
+    (root / "recipe" / "provenance.py").write_text(source + "\n# edited again\n")
+    assert _copy(root).code_changes()["code_diff_sha"] != first["code_diff_sha"]

@@ -130,6 +130,10 @@ seeds: 2
         assert label in page.split("Skipped (data absent)")[1]
     assert "n/a" in page.split("Bars (score")[1]  # the bars table marks the 20 absent combinations
     assert "synthetic failure" in page  # the failed run's last error line
+    per_axis = page.split("Runs per axis value, by state")[1].split("</details>")[0]
+    assert re.findall(r"<th>(\w+)</th>", per_axis) == ["axis", "value", "done", "failed", "missing", "total"]  # its states
+    cells = [re.findall(r"<td>([^<]*)</td>", row) for row in per_axis.split("<tr>")[2:]]
+    assert ["decomposition", "vdn", "1", "1", "2", "4"] in cells  # vdn + awr: 2 missing; a vdn + brac run failed
 
 
 def test_cli_report_and_bad_input(tmp_path, capsys):
