@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import datetime
 import html
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -412,6 +413,13 @@ def baseline_section(results: Results, path: str | Path) -> Section:
     )
 
 
+def _linked_figures(page: Path) -> set[str]:
+    """The image files a report page links (its own figures: plain names in its folder)."""
+    if not page.exists():
+        return set()
+    return set(re.findall(r"(?:src|href)='([\w.-]+\.(?:png|pdf))'", page.read_text()))
+
+
 def render_report(
     results_dir: str | Path | list,
     out_dir: str | Path,
@@ -445,10 +453,14 @@ def render_report(
             sections.append(baseline_section(results, baseline))
         except Skip as reason:
             skipped.append(("baseline", str(reason)))
+    drawn = {f"{s.name}.{ext}" for s in sections if s.figure is not None for ext in ("png", "pdf")}
     for s in sections:
         if s.figure is not None:
             s.figure.savefig(out / f"{s.name}.png", dpi=dpi)
             s.figure.savefig(out / f"{s.name}.pdf")
+    # A figure the last render drew and this one skips would lie beside the new page as if current.
+    for name in _linked_figures(out / "index.html") - drawn:
+        (out / name).unlink(missing_ok=True)
     state, per_axis, counts = _completions(stores, spec_paths)
     page = _page(results, sections, skipped, state, per_axis, counts)
     (out / "index.html").write_text(page)

@@ -136,6 +136,17 @@ seeds: 2
     assert ["decomposition", "vdn", "1", "1", "2", "4"] in cells  # vdn + awr: 2 missing; a vdn + brac run failed
 
 
+def test_a_rerender_removes_the_figures_it_no_longer_draws_and_nothing_else(tmp_path):
+    _, configs = _configs(tmp_path, SPECS["didactic"])
+    write_synthetic_store(tmp_path / "drawn", configs, lambda c: 7.0)
+    write_synthetic_store(tmp_path / "failed", configs, lambda c: 7.0, status=lambda c: "failed")
+    first = render_report(tmp_path / "drawn", tmp_path / "out")["rendered"]
+    assert first and all((tmp_path / "out" / f"{name}.{ext}").exists() for name in first for ext in ("png", "pdf"))
+    (tmp_path / "out" / "notes.png").write_bytes(b"a user's own file")
+    assert render_report(tmp_path / "failed", tmp_path / "out")["rendered"] == []
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["index.html", "notes.png"]
+
+
 def test_cli_report_and_bad_input(tmp_path, capsys):
     _, configs = _configs(tmp_path, SPECS["didactic"])
     write_synthetic_store(tmp_path / "store", configs, lambda c: 7.0, status=lambda c: "failed")  # no figure to draw: fast
