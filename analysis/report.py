@@ -457,7 +457,7 @@ def render_report(
     for s in sections:
         if s.figure is not None:
             s.figure.savefig(out / f"{s.name}.png", dpi=dpi)
-            s.figure.savefig(out / f"{s.name}.pdf")
+            s.figure.savefig(out / f"{s.name}.pdf", metadata={"CreationDate": None})  # re-renders of the same data: identical files
     # A figure the last render drew and this one skips would lie beside the new page as if current.
     for name in _linked_figures(out / "index.html") - drawn:
         (out / name).unlink(missing_ok=True)

@@ -33,7 +33,7 @@ import pandas as pd
 from rliable import library as rl_library
 from rliable import metrics as rl_metrics
 
-from recipe.config import default_normalization
+from recipe.config import RunConfig, default_normalization
 from recipe.options import AXES
 
 COMBINATION = ["decomposition", "value_learning", "extraction"]
@@ -98,7 +98,8 @@ def select(runs: pd.DataFrame, rule: Selection = PAPER) -> pd.DataFrame:
     cell = ["task", "dataset", *DESIGN, *HYPERPARAMETERS]
     clash = df.groupby([*cell, "seed"]).size()
     if (clash > 1).any():
-        varying = [c for c in df.columns if c not in (*cell, "seed") and df.groupby(cell + ["seed"])[c].nunique().max() > 1]
+        settings = [c for c in RunConfig.model_fields if c in df and c not in (*cell, "seed")]  # not results (seconds, run_id)
+        varying = [c for c in settings if df.groupby(cell + ["seed"])[c].nunique().max() > 1]
         raise ValueError(f"runs differ in more than the design axes and hyperparameters (e.g. {varying[:5]}); filter them first")
     chooses = df["seed"].isin(rule.choose_seeds) if rule.choose_seeds is not None else pd.Series(True, index=df.index)
     reports = ~chooses if rule.choose_seeds is not None else chooses

@@ -104,6 +104,13 @@ def test_paper_selection_and_held_out_seeds(store):
     assert np.allclose(scores.main_bars(runs)["score"] - final["score"], FINAL_DROP)
 
 
+def test_selection_names_the_settings_that_split_a_cell_not_the_results(store):
+    runs = load(store).runs
+    twin = runs.assign(critic_optimizer="sgd", run_id=runs["run_id"] + "-sgd")  # results differ per run anyway
+    with pytest.raises(ValueError, match=r"\(e\.g\. \['critic_optimizer'\]\); filter them first"):
+        scores.select(pd.concat([runs, twin], ignore_index=True))
+
+
 def _hand_written_iqm(values: np.ndarray) -> float:
     """The IQM this project computed by hand before rliable (issue 18): mean of the middle 50%."""
     x = np.sort(values.ravel())
