@@ -15,7 +15,9 @@ Only offline runs pack; other configs get a key of their own and train alone.
 
 from __future__ import annotations
 
+import hashlib
 import time
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -27,7 +29,7 @@ from recipe.build import resolve_device
 from recipe.config import EXECUTION_FIELDS, RunConfig
 from recipe.data.offline import OfflineData
 from recipe.options import AXES
-from recipe.train import RunResult, close_row, due, metric_rows, open_run, run_provenance, score_key, train
+from recipe.train import RunResult, close_row, due, metric_rows, open_run, run_provenance, save_checkpoint, score_key, train
 
 # What may differ between the members of one pack: per-member tensors (alpha, expectile) or state.
 MEMBER_FIELDS = ("seed", "alpha", "expectile")
@@ -36,8 +38,8 @@ MEMBER_FIELDS = ("seed", "alpha", "expectile")
 def pack_key(cfg: RunConfig) -> tuple:
     """Configs with equal keys can train as one packed task."""
     own_draws = not all(registry[getattr(cfg, axis)].packs for axis, registry in AXES.items())
-    if cfg.mode != "offline" or cfg.checkpoint_every or cfg.policy_every or own_draws or cfg.critic_optimizer != "adam":
-        return ("alone", cfg.run_id())  # online runs, checkpoints, policy snapshots, own random draws, two optimizers: per run
+    if cfg.mode != "offline" or cfg.policy_every or own_draws or cfg.critic_optimizer != "adam":
+        return ("alone", cfg.run_id())  # online runs, policy snapshots, own random draws, two optimizers: per run
     shared = {k: v for k, v in cfg.active().items() if k not in MEMBER_FIELDS}
     shared.update({k: getattr(cfg, k) for k in sorted(EXECUTION_FIELDS)})
     return tuple(sorted(shared.items()))
@@ -157,9 +159,63 @@ class _Member:
         self.status, self.error = "ok", ""
 
 
-def train_packed(configs: list[RunConfig], progress: bool = False, *, data: OfflineData | None = None) -> list[RunResult]:
+def pack_checkpoint_path(configs: list[RunConfig]) -> Path | None:
+    """One file for the whole pack, named by its members' run ids (`checkpoint_every`/`_dir` are shared)."""
+    cfg = configs[0]
+    if not (cfg.checkpoint_dir and cfg.checkpoint_every):
+        return None
+    ids = hashlib.sha256(" ".join(c.run_id() for c in configs).encode()).hexdigest()[:16]
+    return Path(cfg.checkpoint_dir) / f"pack-{ids}.pt"
+
+
+def _checkpoint(packed: PackedAgent, members: list[_Member], step: int) -> dict:
+    return {
+        "run_ids": [m.cfg.run_id() for m in members],
+        "step": step,
+        # a member that left the pack keeps its last parameters (as RunResult.agent) in its own entry
+        "members": [
+            {
+                "rows": m.rows,
+                "status": m.status,
+                "generator": m.generator.get_state(),
+                "agent": m.agent.state_dict() if m.status != "ok" else None,
+            }
+            for m in members
+        ],
+        "params": {n: p.detach() for n, p in packed.params.items()},
+        "buffers": packed.buffers,
+        "optimizer": packed.optimizer.state_dict(),
+    }
+
+
+def _restore(packed: PackedAgent, members: list[_Member], payload: dict) -> int:
+    ids = [m.cfg.run_id() for m in members]
+    if payload["run_ids"] != ids:
+        raise ValueError(f"pack checkpoint belongs to runs {payload['run_ids']}, not {ids}")
+    for m, saved in zip(members, payload["members"], strict=True):
+        m.rows, m.status = list(saved["rows"]), saved["status"]
+        m.generator.set_state(saved["generator"])
+        if saved["agent"] is not None:
+            m.agent.load_state_dict(saved["agent"])
+    going = [i for i, m in enumerate(members) if m.status == "ok"]
+    if going and len(going) < len(members):
+        packed.keep(going)
+    with torch.no_grad():
+        for name, p in packed.params.items():
+            p.copy_(payload["params"][name])  # through the agents' views too
+        for name, b in packed.buffers.items():
+            b.copy_(payload["buffers"][name])
+    packed.optimizer.load_state_dict(payload["optimizer"])
+    packed.updates = int(payload["step"])
+    return packed.updates
+
+
+def train_packed(
+    configs: list[RunConfig], progress: bool = False, *, data: OfflineData | None = None, stop_at: int | None = None
+) -> list[RunResult]:
     """Train `configs` (equal pack_key) as one packed task; one RunResult per config, in order,
-    each as `train(cfg)` would return it."""
+    each as `train(cfg)` would return it, resuming from the pack's checkpoint as `train` does.
+    `stop_at`: stop the members still training as `interrupted` at the first checkpoint at or after it."""
     keys = {pack_key(c) for c in configs}
     if len(keys) != 1:
         raise ValueError("train_packed: the configs differ in more than seed, alpha and expectile (see pack_key)")
@@ -179,10 +235,13 @@ def train_packed(configs: list[RunConfig], progress: bool = False, *, data: Offl
             agent.fit(data)
             members.append(_Member(cfg, agent, device))
     packed = PackedAgent([m.agent for m in members])
+    ckpt = pack_checkpoint_path(configs)
+    start = _restore(packed, members, torch.load(ckpt, weights_only=True, map_location=device)) if ckpt and ckpt.exists() else 0
     env = task.make_env()  # evaluations reset it by seed, so members can share it
-    bar = tqdm(total=cfg0.num_updates, disable=not progress, leave=False, unit="upd", desc=f"{cfg0.task} pack of {len(configs)}")
+    desc = f"{cfg0.task} pack of {len(configs)}"
+    bar = tqdm(total=cfg0.num_updates, initial=start, disable=not progress, leave=False, unit="upd", desc=desc)
     try:
-        _loop(packed, members, data, env, reference, bar)
+        _loop(packed, members, data, env, reference, bar, start, ckpt, stop_at)
     except Exception as exc:  # a crash fails the members still training; finished ones keep their status
         for m in members:
             if m.status == "ok":
@@ -190,34 +249,51 @@ def train_packed(configs: list[RunConfig], progress: bool = False, *, data: Offl
     finally:
         bar.close()
         env.close()
+    if ckpt and ckpt.exists() and all(m.status in ("ok", "diverged") for m in members):
+        ckpt.unlink()  # finished: the rows hold it (a failed or interrupted pack resumes from it)
     prov = run_provenance(task, data)
     seconds = time.perf_counter() - started
     return [RunResult(m.cfg, m.status, m.rows, prov, m.error, agent=m.agent, wall_seconds=seconds, pack_size=len(configs)) for m in members]
 
 
-def _loop(packed: PackedAgent, members: list[_Member], data: OfflineData, env, reference: str | None, bar: tqdm) -> None:
+def _loop(
+    packed: PackedAgent,
+    members: list[_Member],
+    data: OfflineData,
+    env,
+    reference: str | None,
+    bar: tqdm,
+    start: int,
+    ckpt: Path | None,
+    stop_at: int | None,
+) -> None:
     cfg = members[0].cfg
-    active = list(members)  # members[i] of the pack is packed.agents[i]
+    active = [m for m in members if m.status == "ok"]  # active[i] is packed.agents[i]
     window_start, window_steps = time.perf_counter(), 0
-    for step in range(1, cfg.num_updates + 1):
+    for step in range(start + 1, cfg.num_updates + 1):
+        if not active:
+            return
         batch = sample_members(data, [m.generator for m in active], cfg.batch_sequences, cfg.sequence_length)
         metrics = packed.update(batch)
         window_steps += 1
         log, do_eval = due(cfg, step, cfg.num_updates)
-        if not (log or do_eval):
-            continue
-        rows = metric_rows(metrics, step, "offline", window_steps / (time.perf_counter() - window_start))
-        going = []
-        for i, (m, row) in enumerate(zip(active, rows, strict=True)):
-            m.rows.append(row)
-            if close_row(row, m.cfg, do_eval, env, m.agent.actor, reference, data.obs.device):
-                m.status = "diverged"
-            else:
-                going.append(i)
-        if len(going) < len(active):
-            if not going:
-                return
-            packed.keep(going)
+        if log or do_eval:
+            rows = metric_rows(metrics, step, "offline", window_steps / (time.perf_counter() - window_start))
+            going = []
+            for i, (m, row) in enumerate(zip(active, rows, strict=True)):
+                m.rows.append(row)
+                if close_row(row, m.cfg, do_eval, env, m.agent.actor, reference, data.obs.device):
+                    m.status = "diverged"
+                else:
+                    going.append(i)
+            if going and len(going) < len(active):
+                packed.keep(going)
             active = [active[i] for i in going]
-        bar.update(window_steps)
-        window_start, window_steps = time.perf_counter(), 0
+            bar.update(window_steps)
+            window_start, window_steps = time.perf_counter(), 0
+        if ckpt and active and step % cfg.checkpoint_every == 0 and step < cfg.num_updates:
+            save_checkpoint(ckpt, _checkpoint(packed, members, step))
+            if stop_at is not None and step >= stop_at:
+                for m in active:
+                    m.status = "interrupted"
+                return

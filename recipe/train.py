@@ -95,7 +95,7 @@ def checkpoint_path(cfg: RunConfig) -> Path | None:
     return Path(cfg.checkpoint_dir) / f"{cfg.run_id()}.pt" if cfg.checkpoint_dir else None
 
 
-def _save(path: Path, payload: dict) -> None:
+def save_checkpoint(path: Path, payload: dict) -> None:
     atomic_write(path, lambda tmp: torch.save(payload, tmp))  # a crash leaves the previous checkpoint intact
 
 
@@ -317,7 +317,7 @@ def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> st
             window_start, window_steps = time.perf_counter(), 0
         # Online state is reproducible only between episodes (the environment cannot be saved).
         if checkpoint_due and not last and (not online or run.collector.at_episode_start):
-            _save(ckpt, run.checkpoint(phase))
+            save_checkpoint(ckpt, run.checkpoint(phase))
             checkpoint_due = False
             if stop_at is not None and step >= stop_at:
                 return "interrupted"

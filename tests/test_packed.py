@@ -70,6 +70,29 @@ def test_a_diverging_member_ends_alone_and_leaves_the_others_unchanged():
         _assert_same_run(packed[k], train(configs[k]))
 
 
+def test_an_interrupted_pack_resumes_from_its_checkpoint_to_the_rows_of_one_left_alone(tmp_path):
+    # Member 1 diverges at update 20, before the checkpoint at 30: the resumed pack must keep it out.
+    ckpt = dict(checkpoint_every=30, checkpoint_dir=str(tmp_path))
+    configs = [_quick(seed=0, **ckpt), _quick(seed=1, alpha=1e38, **ckpt), _quick(seed=2, alpha=0.5, **ckpt)]
+    assert len({pack_key(c) for c in configs}) == 1 and pack_key(configs[0])[0] != "alone"  # checkpoints pack
+    first = train_packed(configs, stop_at=30)
+    assert [r.status for r in first] == ["interrupted", "diverged", "interrupted"]
+    assert [r["step"] for r in first[0].rows] == [20, 30]  # stopped at the checkpoint, after its row
+    (saved,) = tmp_path.glob("pack-*.pt")
+    payload = torch.load(saved, weights_only=True)
+    true_loss, payload["members"][0]["rows"][0]["loss"] = payload["members"][0]["rows"][0]["loss"], -123.0
+    torch.save(payload, saved)
+    resumed = train_packed(configs)
+    assert resumed[0].rows[0]["loss"] == -123.0  # its first rows came from the checkpoint: resumed, not restarted
+    resumed[0].rows[0]["loss"] = true_loss
+    assert not saved.exists()  # finished: the rows hold it
+    for result, alone in zip(resumed, train_packed(configs), strict=True):
+        _assert_same_run(result, alone)
+        for p, q in zip(result.agent.parameters(), alone.agent.parameters(), strict=True):
+            torch.testing.assert_close(p, q, rtol=0, atol=0)  # the same process and kernels: bit for bit
+    assert [r.status for r in resumed] == ["ok", "diverged", "ok"]
+
+
 def test_a_nan_in_one_member_does_not_reach_the_others_parameters():
     spec = CONTINUOUS
     data = random_data(spec)
