@@ -13,8 +13,8 @@ from recipe.config import RunConfig
 from recipe.train import RunResult, train
 
 
-def _failed(cfg: RunConfig) -> RunResult:
-    return RunResult(config=cfg, status="failed", rows=[], provenance={"code_version": "", "dataset_checksum": ""})
+def _failed(cfg: RunConfig, pack_size: int = 1) -> RunResult:
+    return RunResult(config=cfg, status="failed", rows=[], provenance={"code_version": "", "dataset_checksum": ""}, pack_size=pack_size)
 
 
 USER_ERRORS = (ValueError, FileNotFoundError, ImportError)  # a missing or mismatched dataset: said in one line
@@ -33,12 +33,11 @@ def execute(configs: list[RunConfig]) -> list[Finished]:
         from recipe.packed import train_packed
 
         try:
-            results = train_packed(configs)
+            results, error = train_packed(configs), ""
         except Exception as exc:
-            error = _error(exc)
-            return [finished(_failed(cfg), time.perf_counter() - start, error) for cfg in configs]
-        seconds = (time.perf_counter() - start) / len(configs)
-        return [finished(result, seconds) for result in results]
+            results, error = [_failed(cfg, len(configs)) for cfg in configs], _error(exc)
+        share = (time.perf_counter() - start) / len(configs)  # each run's share of the pack's wall time
+        return [finished(result, share, error) for result in results]
     (cfg,) = configs
     try:
         result, error = train(cfg), ""

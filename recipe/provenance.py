@@ -27,8 +27,7 @@ def code_version() -> str:
     try:
         out = _git("describe", "--always", "--abbrev=12")
         if out.returncode == 0 and out.stdout.strip():
-            dirty = _git("diff", "--quiet", "HEAD", "--", *CODE).returncode == 1
-            return out.stdout.strip() + ("-dirty" if dirty else "")
+            return out.stdout.strip() + ("-dirty" if code_changes()["code_changes"] else "")
     except (OSError, subprocess.SubprocessError):
         pass
     try:
