@@ -14,16 +14,28 @@ from jobs.store import Finished, ResultsStore
 from recipe.config import RunConfig
 
 
-def make_packs(configs: list[RunConfig], pack: int) -> list[list[RunConfig]]:
-    """Groups of up to `pack` runs that can share one computation graph (recipe.packed.pack_key)."""
-    if pack <= 1:
+def make_packs(configs: list[RunConfig], pack: int | str, cores: int | None = None, progress: bool = False) -> list[list[RunConfig]]:
+    """Groups of up to `pack` runs that can share one computation graph (recipe.packed.pack_key);
+    `pack="auto"`: as many as packing measured faster on this machine, per structure
+    (recipe.autopack, with the `cores` each task gets)."""
+    if pack != "auto" and int(pack) <= 1:
         return [[cfg] for cfg in configs]
     from recipe.packed import pack_key
 
     groups: dict[tuple, list[RunConfig]] = defaultdict(list)
     for cfg in configs:
         groups[pack_key(cfg)].append(cfg)
-    return [group[i : i + pack] for group in groups.values() for i in range(0, len(group), pack)]
+    sizes = {}
+    if pack == "auto":
+        from recipe.autopack import pack_size
+
+        measured = tqdm(groups.items(), desc="pack sizes", unit="structure", disable=not progress or len(groups) < 2, leave=False)
+        sizes = {key: pack_size(group, cores) for key, group in measured}
+    out = []
+    for key, group in groups.items():
+        k = sizes.get(key) or int(pack)
+        out += [group[i : i + k] for i in range(0, len(group), k)]
+    return out
 
 
 class Driver:
@@ -88,14 +100,14 @@ class Driver:
 
 
 def run_grid(
-    configs: list[RunConfig], pool, store: ResultsStore, pack: int = 1, progress: bool = True, retry: frozenset[str] = frozenset()
+    configs: list[RunConfig], pool, store: ResultsStore, pack: int | str = 1, progress: bool = True, retry: frozenset[str] = frozenset()
 ) -> dict[str, float]:
     """Train `configs` (`retry`: run_ids of failed runs trained again on purpose); a run another
     driver has claimed is left to it (counted as `elsewhere`)."""
     driver = Driver(pool, store, total=len(configs), progress=progress)
     elsewhere = 0
     try:
-        for p in make_packs(configs, pack):
+        for p in make_packs(configs, pack, getattr(pool, "cores", None), progress):
             while driver.full:
                 driver.collect()
             mine = [c for c in p if driver.claims.take(c.run_id(), again=c.run_id() in retry)]

@@ -20,13 +20,10 @@ from recipe.config import RunConfig
 
 
 def _task(configs: list[dict], cpus: float, running_dir: str) -> list[Finished]:
-    """Runs inside a Ray worker: one thread per CPU it was given (oversubscribed OpenMP threads
-    slow small models down by an order of magnitude)."""
-    import torch
-
+    """Runs inside a Ray worker: at most one thread per CPU it was given (oversubscribed OpenMP
+    threads slow small models down by an order of magnitude), one for small networks (recipe.machine)."""
     from jobs.serial import execute
 
-    torch.set_num_threads(max(1, int(cpus)))
     pack = [RunConfig(**c) for c in configs]
     # Which process runs what, for the worker-kill test and a curious user; best effort, since
     # on another node the driver's folder may not exist.
@@ -38,7 +35,7 @@ def _task(configs: list[dict], cpus: float, running_dir: str) -> list[Finished]:
     except OSError:
         markers = []
     try:
-        return execute(pack)
+        return execute(pack, cores=max(1, int(cpus)))
     finally:
         for marker in markers:
             marker.unlink(missing_ok=True)
@@ -68,6 +65,7 @@ class RayPool:
         self._remote = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=retries, retry_exceptions=False)(_task)
         self.capacity = max_concurrent or max(1, int(ray.cluster_resources().get("CPU", 1) // cpus))
         self._cpus, self._running_dir, self._retries = cpus, str(running_dir), retries
+        self.cores = max(1, int(cpus))  # what a task's threads may use (recipe.machine)
         self._timeout_s = timeout_s
         self._refs: dict = {}
         self._started: dict = {}  # ref -> when it was submitted

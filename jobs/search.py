@@ -141,7 +141,8 @@ class _SearchRun:
                 if run_id not in self.owners:
                     todo.append(cfg)
                 self.owners.setdefault(run_id, []).append(trial)
-        self.queue.extend(make_packs(todo, self.spec.pack))  # a trial's seeds share one graph: they pack together
+        # a trial's seeds share one graph: they pack together
+        self.queue.extend(make_packs(todo, self.spec.pack, getattr(self.driver.pool, "cores", None)))
 
     def record(self, trial: _Trial, run_id: str, status: str, value: float) -> None:
         from optuna.trial import TrialState

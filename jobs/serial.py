@@ -25,22 +25,23 @@ def _error(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}" if isinstance(exc, USER_ERRORS) else traceback.format_exc()
 
 
-def execute(configs: list[RunConfig]) -> list[Finished]:
-    """Train the pack; a crash is a failed run with its error (setup errors such as a missing
-    dataset are results of the study too, and are never retried)."""
+def execute(configs: list[RunConfig], cores: int | None = None) -> list[Finished]:
+    """Train the pack on at most `cores` cores (default: this process's); a crash is a failed run
+    with its error (setup errors such as a missing dataset are results of the study too, and are
+    never retried)."""
     start = time.perf_counter()
     if len(configs) > 1:  # the seam for packed training (one task, K runs sharing one graph)
         from recipe.packed import train_packed
 
         try:
-            results, error = train_packed(configs), ""
+            results, error = train_packed(configs, cores=cores), ""
         except Exception as exc:
             results, error = [_failed(cfg, len(configs)) for cfg in configs], _error(exc)
         share = (time.perf_counter() - start) / len(configs)  # each run's share of the pack's wall time
         return [finished(result, share, error) for result in results]
     (cfg,) = configs
     try:
-        result, error = train(cfg), ""
+        result, error = train(cfg, cores=cores), ""
     except Exception as exc:
         result, error = _failed(cfg), _error(exc)
     return [finished(result, time.perf_counter() - start, error)]
@@ -56,6 +57,7 @@ class SerialPool:
     never returns to Python cannot be interrupted here: the Ray pool kills such a worker."""
 
     capacity = 1
+    cores = None  # a pack here uses this process's cores
 
     def __init__(self, timeout_s: float | None = None) -> None:
         self._queue: deque[list[RunConfig]] = deque()

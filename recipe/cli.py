@@ -18,7 +18,32 @@ def _config_help() -> str:
         doc = " ".join((f.description or "").split())
         registered = f" Registered: {', '.join(AXES[name].names())}." if name in AXES else ""
         lines.append(f"  {name} (default {f.default!r}): {doc}{registered}")
-    return "\n".join(lines)
+    return "\n".join([*lines, "", *_task_defaults_help()])
+
+
+def _task_defaults_help() -> list[str]:
+    """Each task's own defaults (over the global ones above; paper_scale=true drops its sizes)."""
+    from recipe.config import SIZE_FIELDS
+    from recipe.tasks import get_task, task_names
+
+    lines = ["task defaults (over the defaults above; paper_scale=true keeps the paper's sizes, key=value wins over both):"]
+    for name in task_names():
+        defaults = get_task(name).defaults
+        sizes = [f"{k}={defaults[k]}" for k in SIZE_FIELDS if k in defaults]
+        others = [f"{k}={v}" for k, v in defaults.items() if k not in SIZE_FIELDS]
+        lines.append(f"  {name}: {' '.join(sizes) or '(the global defaults)'}" + (f"; also {' '.join(others)}" if others else ""))
+    return lines
+
+
+class _TrainHelp(argparse.RawDescriptionHelpFormatter):
+    """`recipe train --help`: the config keys' epilog is built only when the help is shown (it
+    imports the config and the tasks, which the other commands need not)."""
+
+    def add_text(self, text):
+        super().add_text(_config_help() if text == _CONFIG_KEYS else text)
+
+
+_CONFIG_KEYS = "{config keys}"
 
 
 def _jsonable(value):
@@ -660,9 +685,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="recipe", description="Offline multi-agent RL: the paper's design space as one trainer.")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser(
-        "train", help="one run from key=value settings", epilog=_config_help(), formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    p = sub.add_parser("train", help="one run from key=value settings", epilog=_CONFIG_KEYS, formatter_class=_TrainHelp)
     p.add_argument("overrides", nargs="*", metavar="key=value")
     p.add_argument("--json", action="store_true", help="last line of stdout: the run's summary as JSON")
     p.add_argument("--out", metavar="FILE.parquet", help="write the run's metric rows to Parquet")
@@ -794,6 +817,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=0, help="torch threads (default: torch's own choice)")
     p.add_argument("--device", default="auto", choices=["auto", "cpu", "cuda"])
     p.add_argument("--pack", type=int, default=16, help="members K of the packed measurement")
+    p.add_argument(
+        "--study", action="store_true", help="the study-size regime (2 x 64, 8 x 10, one thread): solo, compiled, packed, packed + compiled"
+    )
     p.set_defaults(func=cmd_bench)
 
     args = parser.parse_args(argv)

@@ -3,10 +3,11 @@
 Every option is checked when the config is built: a design axis against its registry
 (recipe/options.py: the option files of recipe/decompose/, value/, extract/, normalize/), the rest
 as Literals, so a wrong value is refused with the field name and the allowed values. Defaults are
-layered: the global defaults below, then the task's own (`recipe.tasks`), then the chosen
-decomposition's normalization (the paper's recipe), then what the user passed. `run_id()` hashes
-only the options that apply (an option declares the fields only it reads), so an expectile given
-to a TD run cannot make a second copy of the same run.
+layered: the global defaults below (the paper's sizes), then the task's own (`recipe.tasks`: an
+environment task's study size, unless paper_scale), then the chosen decomposition's normalization
+(the paper's recipe), then what the user passed. `run_id()` hashes only the options that apply
+(an option declares the fields only it reads), so an expectile given to a TD run cannot make a
+second copy of the same run.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import json
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
 from recipe.options import AXES, DECOMPOSITIONS, EXTRACTIONS, NORMALIZATIONS, STABILIZERS, SUB_OPTIONS, VALUE_LEARNING
 
@@ -34,6 +35,8 @@ Precision = Literal["fp32", "bf16"]
 EXECUTION_FIELDS = frozenset(
     {"device", "checkpoint_dir", "policy_every", "policy_dir", "compile", "cuda_graphs", "tracking", "tracking_dir"}
 )
+# The sizes a task's defaults may set below the paper's (the global defaults); paper_scale keeps the paper's.
+SIZE_FIELDS = ("hidden_dim", "hidden_layers", "batch_sequences", "sequence_length", "mixer_embed_dim", "hypernet_hidden_dim")
 ONLINE_FIELDS = ("env_steps_per_update", "learning_starts", "exploration_noise", "buffer_capacity")
 # The fields run_id always hashes (every field as of 2026-12-14). A field added since enters the
 # hash only when set away from its default, so adding an option keeps every run_id, and every
@@ -55,7 +58,14 @@ class RunConfig(BaseModel):
 
     # --- what is learned from what
     task: str = "two_step_game"
-    """Task name (`recipe.tasks.task_names()`; so far: two_step_game)."""
+    """Task name (`recipe.tasks.task_names()`): two_step_game; MA-MuJoCo 2ant, 3hopper, 6halfcheetah and
+    mamujoco:<Scenario>:<agent_conf>; MPE simple_spread, simple_spread_discrete; SMAX 3m, 2s3z,
+    terran_5_vs_5, zerg_5_vs_5. Each task brings its own defaults (`recipe train --help` lists them)."""
+    paper_scale: bool = False
+    """false: the task's size defaults apply (environment tasks: the study size, 2 x 64 networks (2ant:
+    2 x 128), batches of 8 x 10, mixer 16 / hypernetworks 64); true: the paper's sizes, the global
+    defaults (4 x 512, 32 x 20, 32 / 128). Sizes given explicitly win either way. Not part of run_id
+    (the sizes it resolves to are)."""
     dataset: str = ""
     """Dataset of the task; empty = the task's default dataset."""
     dataset_size: int = Field(0, ge=0)
@@ -208,7 +218,10 @@ class RunConfig(BaseModel):
         from recipe.tasks import get_task  # late: tasks import envs, which import nothing of ours back
 
         task = get_task(data.get("task", cls.model_fields["task"].default))
-        merged = {**task.defaults, **data}
+        defaults = task.defaults
+        if _is_true(data.get("paper_scale", False)):
+            defaults = {k: v for k, v in defaults.items() if k not in SIZE_FIELDS}
+        merged = {**defaults, **data}
         if not merged.get("dataset"):
             merged["dataset"] = task.default_dataset
         needs_data = merged.get("mode", "offline") != "online"
@@ -260,6 +273,7 @@ class RunConfig(BaseModel):
             values.pop("dataset")
         for key in EXECUTION_FIELDS:
             values.pop(key)
+        values.pop("paper_scale")  # how the sizes were chosen, not what runs: the resolved sizes are hashed
         for key in [k for k in values if k not in RUN_ID_FIELDS]:  # newer options, at their default
             if values[key] == type(self).model_fields[key].default:
                 values.pop(key)
@@ -272,6 +286,15 @@ class RunConfig(BaseModel):
     @property
     def batch_size(self) -> int:
         return self.batch_sequences * self.sequence_length
+
+
+def _is_true(value: Any) -> bool:
+    """paper_scale as pydantic reads a bool (`paper_scale=true` from the command line); a bad value is
+    refused by the field's own check after this."""
+    try:
+        return TypeAdapter(bool).validate_python(value)
+    except ValidationError:
+        return False
 
 
 def default_normalization(decomposition: str) -> str | None:

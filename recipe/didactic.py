@@ -8,7 +8,8 @@ import torch
 
 from recipe.config import RunConfig
 from recipe.envs.two_step import STATE_NAMES
-from recipe.train import RunResult, train
+from recipe.packed import train_packed
+from recipe.train import RunResult
 
 # The two-step game's learned Q_tot in a results store: q_tot_<state>_<u_A><u_B> (states 0 = s1, 1 = safe, 2 = risky).
 Q_TOT_COLUMNS = [f"q_tot_{s}_{a}{b}" for s in range(3) for a in (0, 1) for b in (0, 1)]
@@ -53,11 +54,15 @@ def run_didactic(seeds: int = 5, value_learning: str = "td", progress: bool = Tr
     out = {}
     for decomposition in ("vdn", "mix"):
         payoffs, matrices = [], []
-        for seed in range(seeds):
-            cfg = RunConfig(task="two_step_game", decomposition=decomposition, value_learning=value_learning, seed=seed, **overrides)
-            result = train(cfg, progress=progress)
+        configs = [
+            RunConfig(task="two_step_game", decomposition=decomposition, value_learning=value_learning, seed=seed, **overrides)
+            for seed in range(seeds)
+        ]
+        # The seeds differ only in seed: one packed task trains them together (recipe.packed), each
+        # member as it trains alone up to float rounding; 2.5x faster than one after another here.
+        for result in train_packed(configs, progress=progress):
             if result.status != "ok":
-                raise RuntimeError(f"{decomposition} seed {seed} ended {result.status}: {result.error}")
+                raise RuntimeError(f"{decomposition} seed {result.config.seed} ended {result.status}: {result.error}")
             payoffs.append(result.summary()["eval_return_mean"])
             matrices.append(q_tot_matrices(result))
         m = np.stack(matrices)

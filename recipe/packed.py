@@ -28,8 +28,10 @@ from recipe.batch import Batch
 from recipe.build import resolve_device
 from recipe.config import EXECUTION_FIELDS, RunConfig
 from recipe.data.offline import OfflineData
+from recipe.evaluate import EvalEnvs
+from recipe.machine import run_threads
 from recipe.options import AXES
-from recipe.train import RunResult, close_row, due, metric_rows, open_run, run_provenance, save_checkpoint, score_key, train
+from recipe.train import RunResult, close_rows, due, metric_rows, open_run, run_provenance, save_checkpoint, score_key, train
 
 # What may differ between the members of one pack: per-member tensors (alpha, expectile) or state.
 MEMBER_FIELDS = ("seed", "alpha", "expectile")
@@ -211,16 +213,27 @@ def _restore(packed: PackedAgent, members: list[_Member], payload: dict) -> int:
 
 
 def train_packed(
-    configs: list[RunConfig], progress: bool = False, *, data: OfflineData | None = None, stop_at: int | None = None
+    configs: list[RunConfig],
+    progress: bool = False,
+    *,
+    data: OfflineData | None = None,
+    stop_at: int | None = None,
+    cores: int | None = None,
 ) -> list[RunResult]:
     """Train `configs` (equal pack_key) as one packed task; one RunResult per config, in order,
     each as `train(cfg)` would return it, resuming from the pack's checkpoint as `train` does.
-    `stop_at`: stop the members still training as `interrupted` at the first checkpoint at or after it."""
+    `stop_at`: stop the members still training as `interrupted` at the first checkpoint at or after it.
+    `cores`: as for `train` (a pack's threads follow one member's size)."""
     keys = {pack_key(c) for c in configs}
     if len(keys) != 1:
         raise ValueError("train_packed: the configs differ in more than seed, alpha and expectile (see pack_key)")
     if len(configs) == 1 or next(iter(keys))[0] == "alone":
-        return [train(cfg, data=data, progress=progress) for cfg in configs]
+        return [train(cfg, data=data, progress=progress, stop_at=stop_at, cores=cores) for cfg in configs]
+    with run_threads(configs[0], cores):
+        return _train_packed(configs, progress, data, stop_at)
+
+
+def _train_packed(configs: list[RunConfig], progress: bool, data: OfflineData | None, stop_at: int | None) -> list[RunResult]:
     started = time.perf_counter()
     cfg0 = configs[0]
     device = resolve_device(cfg0.device)
@@ -237,18 +250,19 @@ def train_packed(
     packed = PackedAgent([m.agent for m in members])
     ckpt = pack_checkpoint_path(configs)
     start = _restore(packed, members, torch.load(ckpt, weights_only=True, map_location=device)) if ckpt and ckpt.exists() else 0
-    env = task.make_env()  # evaluations reset it by seed, so members can share it
+    envs = EvalEnvs(task.make_env)  # one copy per episode of the members' evaluations, kept between them
+    envs.take(len(configs) * cfg0.eval_episodes)
     desc = f"{cfg0.task} pack of {len(configs)}"
     bar = tqdm(total=cfg0.num_updates, initial=start, disable=not progress, leave=False, unit="upd", desc=desc)
     try:
-        _loop(packed, members, data, env, reference, bar, start, ckpt, stop_at)
+        _loop(packed, members, data, envs, reference, bar, start, ckpt, stop_at)
     except Exception as exc:  # a crash fails the members still training; finished ones keep their status
         for m in members:
             if m.status == "ok":
                 m.status, m.error = "failed", f"{type(exc).__name__}: {exc}"
     finally:
         bar.close()
-        env.close()
+        envs.close()
     if ckpt and ckpt.exists() and all(m.status in ("ok", "diverged") for m in members):
         ckpt.unlink()  # finished: the rows hold it (a failed or interrupted pack resumes from it)
     prov = run_provenance(task, data)
@@ -260,7 +274,7 @@ def _loop(
     packed: PackedAgent,
     members: list[_Member],
     data: OfflineData,
-    env,
+    envs: EvalEnvs,
     reference: str | None,
     bar: tqdm,
     start: int,
@@ -279,13 +293,14 @@ def _loop(
         log, do_eval = due(cfg, step, cfg.num_updates)
         if log or do_eval:
             rows = metric_rows(metrics, step, "offline", window_steps / (time.perf_counter() - window_start))
-            going = []
-            for i, (m, row) in enumerate(zip(active, rows, strict=True)):
+            for m, row in zip(active, rows, strict=True):
                 m.rows.append(row)
-                if close_row(row, m.cfg, do_eval, env, m.agent.actor, reference, data.obs.device):
+            # the members due evaluate together (one that diverged is not evaluated)
+            diverged = close_rows(rows, [m.cfg for m in active], do_eval, envs, [m.agent.actor for m in active], reference, data.obs.device)
+            for m, d in zip(active, diverged, strict=True):
+                if d:
                     m.status = "diverged"
-                else:
-                    going.append(i)
+            going = [i for i, d in enumerate(diverged) if not d]
             if going and len(going) < len(active):
                 packed.keep(going)
             active = [active[i] for i in going]

@@ -21,8 +21,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from recipe.data.offline import OfflineData
-from recipe.data.store import is_dataset, load_dataset, load_meta, meta_sizes
+from recipe.data.offline import OfflineData, cached
+from recipe.data.store import files_version, is_dataset, load_meta, meta_sizes, open_dataset
 from recipe.data.vault import TimeLimitEnds, in_vault, read_vault, vault_header
 from recipe.envs.base import EnvSpec, MultiAgentEnv
 
@@ -48,7 +48,7 @@ class Task:
     layouts: tuple[Layout, ...]  # the first is the default, and the one built tiers are recorded in
     load_dataset: Callable[[str, int], OfflineData] | None = None  # (quality, size: 0 = full) -> data
     datasets: tuple[str, ...] = ()
-    defaults: dict = field(default_factory=dict)
+    defaults: dict = field(default_factory=dict)  # config defaults of its runs (sizes: see STUDY_SIZE; paper_scale drops them)
     layout: str = ""  # the layout this Task object presents ("" = the first)
     discrete_control: bool = False  # drawn in the report's discrete-control figure (SMAC-style maps, discrete MPE)
     smac_tiers: bool = False  # built tiers named as OG-MARL's SMAC datasets (good, medium, poor, replay)
@@ -123,8 +123,8 @@ class Task:
             return self.load_dataset(quality, size)
         if size:
             raise ValueError(f"dataset_size: {size} applies to built tiers only, not to '{name}'")
-        steps, meta = _read(self.name, name, self.current.time_limit)
-        return OfflineData.from_steps(steps, {**meta, "layout": self.current.name})
+        data = _read(self.name, name, self.current.time_limit)
+        return dataclasses.replace(data, metadata={**data.metadata, "layout": self.current.name})
 
     def dataset(self, name: str, size: int = 0) -> OfflineData:
         """The dataset, read under this layout's rules, refused if its sizes are not this layout's."""
@@ -204,12 +204,14 @@ def _header(name: str) -> dict:
     return {}
 
 
-def _read(task: str, name: str, time_limit: TimeLimitEnds | None) -> tuple[dict, dict]:
+def _read(task: str, name: str, time_limit: TimeLimitEnds | None) -> OfflineData:
+    """A dataset folder or vault quality, read once per process while its files stay the same."""
     folder = _folder(name)
     if is_dataset(folder):
-        return load_dataset(folder)
+        return open_dataset(folder)
     if in_vault(folder):
-        return read_vault(folder, time_limit=time_limit)
+        key = ("vault", str(folder.resolve()), time_limit)
+        return cached(key, files_version(folder), lambda: OfflineData.from_steps(*read_vault(folder, time_limit=time_limit)))
     raise ValueError(f"dataset: task '{task}' has no dataset '{name}'; give a built tier, a published name or a dataset path")
 
 
@@ -237,21 +239,38 @@ def _built(name: str, make_env: Callable[[], MultiAgentEnv]) -> Callable[[str], 
         from recipe.data.build import build, reference, reference_key
         from recipe.scores import register_reference
 
-        steps, meta = load_dataset(build(name, quality, make_env, size=size))
+        data = open_dataset(build(name, quality, make_env, size=size))  # read once per process while its files stay the same
         ref = reference(name, make_env)
         if ref is not None:
             key = reference_key(name)
             register_reference(key, *ref, source="marl-recipe built tiers (medium_replay min, expert max)")
-            meta["reference_key"] = key
-        return OfflineData.from_steps(steps, meta)
+            data.metadata["reference_key"] = key
+        return data
 
     return load
+
+
+# The study size: what every committed small study (sweeps/small/*.yaml) trains its environment tasks
+# at, and what a run on a 2-core CPU can finish: 2 x 64 networks, batches of 8 x 10, mixer embedding
+# 16 and hypernetworks 64; 2ant 2 x 128 (sweeps/small/svn_long.yaml, mixer_stability_2ant.yaml). The
+# paper's sizes are RunConfig's global defaults (4 x 512, 32 x 20, 32 / 128): `paper_scale=true`.
+STUDY_SIZE = {
+    "*": dict(hidden_dim=64, hidden_layers=2, batch_sequences=8, sequence_length=10, mixer_embed_dim=16, hypernet_hidden_dim=64),
+    "2ant": dict(hidden_dim=128),
+}
+
+
+def study_size(name: str) -> dict:
+    """The size defaults of environment task `name` (STUDY_SIZE's common entry and the task's own)."""
+    return {**STUDY_SIZE["*"], **STUDY_SIZE.get(name, {})}
 
 
 def _env_task(name: str, *layouts: Layout) -> Task:
     from recipe.data.build import qualities
 
-    return Task(name=name, layouts=layouts, load_dataset=_built(name, layouts[0].make_env), datasets=qualities(name))
+    return Task(
+        name=name, layouts=layouts, load_dataset=_built(name, layouts[0].make_env), datasets=qualities(name), defaults=study_size(name)
+    )
 
 
 def _two_step_game(name: str) -> Task:

@@ -24,8 +24,9 @@ from recipe.build import resolve_device
 from recipe.config import RunConfig
 from recipe.data.offline import OfflineData
 from recipe.data.replay import ReplayBuffer
-from recipe.evaluate import evaluate
+from recipe.evaluate import EvalEnvs, evaluate_many
 from recipe.io import atomic_write
+from recipe.machine import run_threads
 from recipe.online import Collector
 from recipe.policy import save_policy
 from recipe.provenance import provenance
@@ -105,7 +106,8 @@ class _Run:
     def __init__(self, cfg: RunConfig, task: Task, data: OfflineData | None, device: torch.device):
         self.cfg, self.task, self.device = cfg, task, device
         self.data = data
-        self.eval_env = task.make_env()
+        self.eval_envs = EvalEnvs(task.make_env)  # one copy per evaluation episode, kept between evaluations
+        self.eval_envs.take(cfg.eval_episodes)
         with torch.random.fork_rng(devices=[device] if device.type == "cuda" else []):
             torch.manual_seed(cfg.seed)
             self.agent = Agent(cfg, task.spec).to(device)
@@ -157,14 +159,22 @@ class _Run:
     def close(self) -> None:
         if self.tracker is not None:
             self.tracker.close()
-        self.eval_env.close()
+        self.eval_envs.close()
         if self.collector is not None:
             self.collector.env.close()
 
 
-def train(cfg: RunConfig, *, data: OfflineData | None = None, progress: bool = False, stop_at: int | None = None) -> RunResult:
+def train(
+    cfg: RunConfig, *, data: OfflineData | None = None, progress: bool = False, stop_at: int | None = None, cores: int | None = None
+) -> RunResult:
     """Run `cfg` to the end (or resume it from its checkpoint). `stop_at`: stop as `interrupted`
-    at the first checkpoint written at or after that update, as a preempted job would."""
+    at the first checkpoint written at or after that update, as a preempted job would. `cores`: the
+    cores this run may use (default: the process's), of which it takes what its size gains from."""
+    with run_threads(cfg, cores):
+        return _train(cfg, data, progress, stop_at)
+
+
+def _train(cfg: RunConfig, data: OfflineData | None, progress: bool, stop_at: int | None) -> RunResult:
     started = time.perf_counter()
     device = resolve_device(cfg.device)
     plan = phases(cfg)
@@ -233,11 +243,16 @@ def run_provenance(task: Task, data: OfflineData | None) -> dict[str, str]:
     return {**base, "env_layout": task.current.name, "score_reference": score_key(task, data) or "", "dataset_version": str(version)}
 
 
-def evaluate_run(env, actor, cfg: RunConfig, reference: str | None, device: torch.device) -> dict[str, float]:
-    """One evaluation of a run, with its wall time (`eval_seconds`; the summary adds them up)."""
+def evaluate_runs(
+    envs: EvalEnvs, actors: list, configs: list[RunConfig], reference: str | None, device: torch.device
+) -> list[dict[str, float]]:
+    """One evaluation of runs of one task (a run alone, or a pack's members), all their episodes
+    stepping together, each with its share of the wall time (`eval_seconds`; the summary adds them up)."""
     started = time.perf_counter()
-    out = evaluate(env, actor, cfg.eval_episodes, seed=cfg.seed * 100_003, device=device, task=reference)
-    return {**out, "eval_seconds": time.perf_counter() - started}
+    seeds = [cfg.seed * 100_003 for cfg in configs]
+    outs = evaluate_many(envs, actors, configs[0].eval_episodes, seeds, device, task=reference)  # a pack shares eval_episodes
+    share = (time.perf_counter() - started) / len(configs)
+    return [{**out, "eval_seconds": share} for out in outs]
 
 
 def due(cfg: RunConfig, step: int, end: int) -> tuple[bool, bool]:
@@ -254,13 +269,18 @@ def metric_rows(metrics: Metrics, step: int, phase: str, speed: float) -> list[d
     return [{"step": step, "phase": phase, **dict(zip(names, v, strict=True)), "updates_per_second": speed} for v in values]
 
 
-def close_row(row: dict[str, Any], cfg: RunConfig, evaluate_now: bool, env, actor, reference: str | None, device) -> bool:
-    """True if the run diverged at this row (it is not evaluated then); else evaluate it when due."""
-    if _diverged(row, cfg.divergence_bound):
-        return True
-    if evaluate_now:
-        row.update(evaluate_run(env, actor, cfg, reference, device))
-    return False
+def close_rows(
+    rows: list[dict[str, Any]], configs: list[RunConfig], evaluate_now: bool, envs: EvalEnvs, actors: list, reference, device
+) -> list[bool]:
+    """Which runs diverged at these rows (they are not evaluated then); the others are evaluated
+    together when due (rows[k], configs[k] and actors[k] are run k's)."""
+    diverged = [_diverged(row, cfg.divergence_bound) for row, cfg in zip(rows, configs, strict=True)]
+    going = [k for k, d in enumerate(diverged) if not d]
+    if evaluate_now and going:
+        outs = evaluate_runs(envs, [actors[k] for k in going], [configs[k] for k in going], reference, device)
+        for k, out in zip(going, outs, strict=True):
+            rows[k].update(out)
+    return diverged
 
 
 def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> str:
@@ -301,7 +321,7 @@ def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> st
                 if finished:
                     row["train_return_mean"] = sum(finished) / len(finished)
             run.rows.append(row)
-            diverged = close_row(row, cfg, do_eval, run.eval_env, agent.actor, score_key(run.task, run.data), run.device)
+            (diverged,) = close_rows([row], [cfg], do_eval, run.eval_envs, [agent.actor], score_key(run.task, run.data), run.device)
             if run.tracker is not None:
                 run.tracker.log(row)
             if diverged:

@@ -12,7 +12,7 @@
 # Mix runs at the recipe's normalization (SVN), the others at the actor remedy (which neither
 # algorithm's loss reads). 1M updates, 5 seeds.
 name: compatibility
-fixed: {mode: offline, num_updates: 1000000, eval_every: 50000, eval_episodes: 10, omiga_alpha: 10.0, flow_steps: 10}
+fixed: {paper_scale: true, mode: offline, num_updates: 1000000, eval_every: 50000, eval_episodes: 10, omiga_alpha: 10.0, flow_steps: 10}
 zip:  # every entry names the same keys (a spec rule)
   - - {decomposition: lin, value_learning: omiga, extraction: omiga, alpha: 1.0, lr: 5.0e-4, hidden_dim: 256, hidden_layers: 2,
        hypernet_hidden_dim: 64, critic_heads: 1, critic_layernorm: false, batch_sequences: 128, sequence_length: 1}

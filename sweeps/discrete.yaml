@@ -5,7 +5,7 @@
 # (`recipe data build 3m good`; `pip install -e '.[smax]'`). The paper does not say which value
 # learning and extraction its bars use: TD with AWR is our choice (AWR is its stable extraction).
 name: discrete
-fixed: {mode: offline, value_learning: td, extraction: awr, alpha: 1.0, num_updates: 1000000, eval_every: 50000,
+fixed: {paper_scale: true, mode: offline, value_learning: td, extraction: awr, alpha: 1.0, num_updates: 1000000, eval_every: 50000,
         eval_episodes: 10, log_every: 5000}
 grid:
   decomposition: [cen, mix, vdn, dec]

@@ -7,6 +7,7 @@
 # The paper does not list its alpha and expectile values: these are ours.
 name: figure_main
 fixed:
+  paper_scale: true  # the paper's sizes: 4 x 512 networks, batches of 32 x 20, mixer 32 / hypernetworks 128
   mode: offline
   num_updates: 500000
   eval_every: 50000

@@ -5,7 +5,7 @@
 # (online training needs the dataset's own environment, and OMIGA's observations, 113 wide on
 # 2ant, match no gymnasium-robotics v5 environment, whose are 63).
 name: offline_to_online
-fixed: {mode: offline_to_online, value_learning: td, alpha: 1.0, num_updates: 500000, online_updates: 500000,
+fixed: {paper_scale: true, mode: offline_to_online, value_learning: td, alpha: 1.0, num_updates: 500000, online_updates: 500000,
         eval_every: 50000, eval_episodes: 10, log_every: 5000}
 grid:
   decomposition: [mix, vdn]

@@ -11,7 +11,7 @@
     exclude: [{decomposition: dec, extraction: awr}]  # a run matching every key is dropped
     seeds: 8                                         # 0..7, or a list
     resources: {cpus: 1, gpus: 0}
-    pack: 1                                          # runs per task that share one graph (speed)
+    pack: auto                                       # runs per task that share one graph: auto (measured), or N
     search:                                          # optional: Optuna picks these per design cell
       trials: 16                                     #   trials per cell, each over every seed
       params: {alpha: {low: 0.03, high: 10, log: true}, expectile: {low: 0.5, high: 0.99}}
@@ -155,7 +155,7 @@ class SweepSpec(BaseModel):
     exclude: list[dict[str, Any]] = []
     seeds: int | list[int] = 1
     resources: Resources = Resources()
-    pack: int = Field(1, ge=1)
+    pack: Annotated[int, Field(ge=1)] | Literal["auto"] = "auto"  # runs per task sharing one graph; auto: as many as measured faster here
     search: Search | None = None
     _path: str = PrivateAttr("")  # the file it was read from, for error messages
 

@@ -92,4 +92,4 @@ def test_an_option_added_later_keeps_every_run_id_until_it_is_used():
 def test_run_ids_are_pinned():
     # Every results store keys its runs by these ids: a change here orphans every stored run.
     assert RunConfig().run_id() == "699f31c6a29a26ca"
-    assert RunConfig(task="2ant", dataset="medium").run_id() == "ddbca2b0c383166a"
+    assert RunConfig(task="2ant", dataset="medium", paper_scale=True).run_id() == "ddbca2b0c383166a"  # the paper's sizes

@@ -9,8 +9,14 @@ observation and is never sampled.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import hashlib
+import os
+import threading
 import warnings
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -21,25 +27,38 @@ from recipe.batch import Batch
 STEP_FIELDS = ("obs", "state", "actions", "legal", "rewards", "terminated", "truncated")
 
 
-def _feed(digest, key: str, array: np.ndarray) -> None:
+def _feed(digests, key: str, array: np.ndarray) -> None:
     array = np.ascontiguousarray(array)
-    digest.update(f"{key}{array.shape}{array.dtype.str}".encode())
-    digest.update(array.tobytes())
+    header = f"{key}{array.shape}{array.dtype.str}".encode()
+    data = array.reshape(-1).view(np.uint8)  # the array's bytes, not copied (tobytes would copy a memory-mapped file whole)
+    for digest in digests:
+        digest.update(header)
+        digest.update(data)
 
 
 def steps_checksum(steps: dict[str, np.ndarray]) -> str:
     """sha256 over every step field's name, shape, dtype and bytes."""
     digest = hashlib.sha256()
     for key in STEP_FIELDS:
-        _feed(digest, key, steps[key])
+        _feed((digest,), key, steps[key])
     return digest.hexdigest()
 
 
 def field_checksum(key: str, array: np.ndarray) -> str:
     """sha256 of one step field, as steps_checksum sees it: a corrupt file can then be named."""
     digest = hashlib.sha256()
-    _feed(digest, key, array)
+    _feed((digest,), key, array)
     return digest.hexdigest()
+
+
+def steps_checksums(steps: dict[str, np.ndarray]) -> tuple[str, dict[str, str]]:
+    """steps_checksum and every field's field_checksum, reading each array once."""
+    whole, fields = hashlib.sha256(), {}
+    for key in STEP_FIELDS:
+        digest = hashlib.sha256()
+        _feed((whole, digest), key, steps[key])
+        fields[key] = digest.hexdigest()
+    return whole.hexdigest(), fields
 
 
 def check_steps(steps: dict[str, np.ndarray]) -> None:
@@ -122,7 +141,9 @@ class OfflineData:
     metadata: dict = field(default_factory=dict)
 
     @classmethod
-    def from_steps(cls, steps: dict[str, np.ndarray], metadata: dict | None = None) -> OfflineData:
+    def from_steps(cls, steps: dict[str, np.ndarray], metadata: dict | None = None, checksum: str | None = None) -> OfflineData:
+        """`checksum`: steps_checksum(steps) when the caller already knows it (a dataset folder's,
+        verified by recipe.data.store.load_dataset); None hashes the arrays."""
         check_steps(steps)
         terminated = np.asarray(steps["terminated"], dtype=bool)
         truncated = np.asarray(steps["truncated"], dtype=bool)
@@ -136,10 +157,10 @@ class OfflineData:
             raise ValueError("dataset has no transition with a next observation")
         with warnings.catch_warnings():  # memory-mapped arrays are read-only; the trainer never writes them
             warnings.filterwarnings("ignore", message="The given NumPy array is not writable")
-            return cls._from_checked(steps, metadata, index, next_index, can_sample, terminated)
+            return cls._from_checked(steps, metadata, index, next_index, can_sample, terminated, checksum)
 
     @classmethod
-    def _from_checked(cls, steps, metadata, index, next_index, can_sample, terminated) -> OfflineData:
+    def _from_checked(cls, steps, metadata, index, next_index, can_sample, terminated, checksum=None) -> OfflineData:
         return cls(
             obs=torch.as_tensor(steps["obs"], dtype=torch.float32),
             state=torch.as_tensor(steps["state"], dtype=torch.float32),
@@ -149,7 +170,7 @@ class OfflineData:
             terminated=torch.as_tensor(terminated, dtype=torch.float32),
             next_index=torch.as_tensor(next_index, dtype=torch.long),
             sample_positions=torch.as_tensor(index[can_sample], dtype=torch.long),
-            checksum=steps_checksum(steps),
+            checksum=checksum or steps_checksum(steps),
             metadata=dict(metadata or {}),
         )
 
@@ -182,3 +203,45 @@ class OfflineData:
             next_actions=self.actions[nxt],
             next_legal=self.legal[nxt],
         )
+
+
+CACHE_ENV = "RECIPE_DATA_CACHE"  # how many datasets a process keeps (default 2; 0: none)
+_cache: OrderedDict[Hashable, tuple[Hashable, OfflineData]] = OrderedDict()
+_cache_lock = threading.Lock()
+
+
+def cache_size() -> int:
+    return max(0, int(os.environ.get(CACHE_ENV, "2")))
+
+
+def cached(key: Hashable, version: Hashable, load: Callable[[], OfflineData]) -> OfflineData:
+    """The dataset `load()` reads, kept in this process for its next runs (a serial sweep, a Ray
+    worker's next task): a later call with the same `key` (what names it: its folder and the
+    rules it is read under) and `version` (of its files: recipe.data.store.files_version, taken
+    before reading them) shares its tensors and gets its own copy of the metadata; another version
+    reads it again. Only the last `cache_size()` datasets are kept (memory-mapped files are shared
+    with other processes through the OS page cache; a vault's converted arrays are this process's)."""
+    size = cache_size()
+    with _cache_lock:
+        hit = _cache.get(key)
+        if hit is not None and hit[0] == version:
+            _cache.move_to_end(key)
+            return _shared(hit[1])
+        _cache.pop(key, None)  # a stale version is dropped before the new one is read
+    data = load()
+    if size:
+        with _cache_lock:
+            _cache[key] = (version, data)
+            _cache.move_to_end(key)
+            while len(_cache) > size:
+                _cache.popitem(last=False)
+    return _shared(data)
+
+
+def clear_cache() -> None:
+    with _cache_lock:
+        _cache.clear()
+
+
+def _shared(data: OfflineData) -> OfflineData:
+    return dataclasses.replace(data, metadata=copy.deepcopy(data.metadata))

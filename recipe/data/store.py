@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from recipe.data.offline import STEP_FIELDS, check_steps, episode_summary, field_checksum, steps_checksum
+from recipe.data.offline import STEP_FIELDS, OfflineData, cached, check_steps, episode_summary, steps_checksums
 
 FORMAT = "marl-recipe-dataset/1"
 
@@ -21,12 +21,13 @@ FORMAT = "marl-recipe-dataset/1"
 def save_dataset(path: str | Path, steps: dict[str, np.ndarray], metadata: dict) -> dict:
     path = Path(path)
     check_steps(steps)
+    checksum, fields = steps_checksums(steps)
     meta = {
         "format": FORMAT,
         **metadata,
         **episode_summary(steps["rewards"], steps["terminated"], steps["truncated"]),
-        "checksum": steps_checksum(steps),
-        "field_checksums": {k: field_checksum(k, steps[k]) for k in STEP_FIELDS},
+        "checksum": checksum,
+        "field_checksums": fields,
         "shapes": {k: list(np.shape(steps[k])) for k in STEP_FIELDS},
     }
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -79,8 +80,9 @@ VERIFIED = ".verified"  # the sizes and mtimes of the files whose checksum was l
 
 def load_dataset(path: str | Path, mmap: bool = True, verify: bool = True) -> tuple[dict[str, np.ndarray], dict]:
     """The arrays (memory-mapped) and meta.json of a dataset folder. Each file must load with the
-    shape meta.json says; with `verify`, their checksums must match meta.json's, checked once per
-    version of the files (their sizes and mtimes, kept in `.verified`). CorruptDataset otherwise."""
+    shape meta.json says; with `verify`, their checksums must match meta.json's (each field's, and
+    `checksum`, the arrays' steps_checksum), checked once per version of the files (their sizes and
+    mtimes, kept in `.verified`). CorruptDataset otherwise."""
     path = Path(path)
     meta = load_meta(path)
     steps = {}
@@ -107,13 +109,47 @@ def _verify(path: Path, steps: dict[str, np.ndarray], meta: dict) -> None:
     except (FileNotFoundError, json.JSONDecodeError):
         pass
     fields = meta.get("field_checksums")
+    checksum, found = steps_checksums(steps)
     if fields:
         for key in STEP_FIELDS:
-            if field_checksum(key, steps[key]) != fields[key]:
+            if found[key] != fields[key]:
                 raise CorruptDataset(f"dataset file {path / f'{key}.npy'} does not match the checksum in {path / 'meta.json'}")
-    elif meta.get("checksum") and steps_checksum(steps) != meta["checksum"]:
+    if meta.get("checksum") and checksum != meta["checksum"]:
         raise CorruptDataset(f"dataset {path}: its .npy files do not match the checksum in meta.json (one of them changed)")
     try:
         (path / VERIFIED).write_text(json.dumps(record))
     except OSError:  # a read-only cache: verified again next time
         pass
+
+
+def files_version(path: str | Path) -> tuple:
+    """What changes when a folder's files do: the inode, size and mtime of each file under it (the
+    hidden ones, such as `.verified`, aside). Cheap: it stats, reads nothing."""
+    path = Path(path)
+    out = []
+    folders = [path]
+    while folders:
+        folder = folders.pop()
+        with os.scandir(folder) as entries:
+            for entry in entries:
+                if entry.name.startswith("."):
+                    continue
+                if entry.is_dir():
+                    folders.append(Path(entry.path))
+                else:
+                    st = entry.stat()
+                    out.append((os.path.relpath(entry.path, path), st.st_ino, st.st_size, st.st_mtime_ns))
+    return (path.stat().st_ino, *sorted(out))
+
+
+def open_dataset(path: str | Path) -> OfflineData:
+    """A dataset folder as OfflineData, read once per process while its files stay the same
+    (recipe.data.offline.cached); its checksum is meta.json's, which load_dataset verified (or
+    found stamped in `.verified`), not the arrays hashed again: the same string."""
+    path = Path(path)
+
+    def load() -> OfflineData:
+        steps, meta = load_dataset(path)
+        return OfflineData.from_steps(steps, meta, checksum=meta.get("checksum"))
+
+    return cached(("dataset", str(path.resolve())), files_version(path), load)

@@ -10,12 +10,19 @@ identity there; Humanoid's [-0.4, 0.4] is not). Where agents drive different num
 MuJoCo writes MUJOCO_LOG.TXT into the working directory on a warning (HalfCheetah-v5's model
 raises a deprecation warning when compiled): while a model is built here, MuJoCo's warnings go to
 this module's logger instead; a warning raised later by the simulation still writes the file.
+
+`enable_fast_steps()` (what evaluation copies use) steps the body directly: each agent's
+observation is a fixed gather of the body's own observation (the global state), so one index map
+computed once replaces gymnasium-robotics' per-step, per-agent build_obs, and one more maps the
+agents' actions onto the actuators. Only for configurations whose TimeSteps
+tests/test_evaluate_vectorized.py proves equal to the default path's, bit for bit (the paper's).
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
+from typing import NamedTuple
 
 import numpy as np
 
@@ -99,11 +106,26 @@ def _check_names(scenario: str, agent_conf: str) -> None:
         ) from None
 
 
+class _IndexMaps(NamedTuple):
+    """enable_fast_steps()'s maps: agent rows[m]'s action cols[m] drives actuator actuators[m] within
+    [low[m], high[m]]; agent i's observation is padded[gather[i]], padded = the state and one zero."""
+
+    rows: np.ndarray
+    cols: np.ndarray
+    actuators: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    gather: np.ndarray
+    padded: np.ndarray
+
+
 class MaMuJoCo(ParallelEnvAdapter):
     """`MaMuJoCo("Ant", "2x4")`; extra keyword arguments go to `mamujoco_v1.parallel_env` (e.g.
     `gym_env=gymnasium.make("Ant-v4")`, `local_categories=...` for v4 bodies)."""
 
     def __init__(self, scenario: str, agent_conf: str, agent_obsk: int = 1, **env_kwargs) -> None:
+        self._fast: _IndexMaps | None = None
+        self._env_kwargs = dict(env_kwargs)
         _check_names(scenario, agent_conf)
         from gymnasium_robotics import mamujoco_v1
 
@@ -136,14 +158,18 @@ class MaMuJoCo(ParallelEnvAdapter):
     def __repr__(self) -> str:
         return f"MaMuJoCo({self.scenario!r}, {self.agent_conf!r}, agent_obsk={self.agent_obsk})"
 
-    def env_actions(self, actions: np.ndarray) -> dict[str, np.ndarray]:
-        """[N, A] in [-1, 1] (clipped) -> {agent: action in its Box bounds}, linearly."""
+    def _checked(self, actions: np.ndarray) -> np.ndarray:
         a = np.asarray(actions, dtype=np.float64)
         n, dim = self.spec.n_agents, self.spec.action_dim
         if a.shape != (n, dim):
             raise ValueError(f"{self!r}: actions must have shape {(n, dim)}, got {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError(f"{self!r}: actions must be finite, got {a}")
+        return a
+
+    def env_actions(self, actions: np.ndarray) -> dict[str, np.ndarray]:
+        """[N, A] in [-1, 1] (clipped) -> {agent: action in its Box bounds}, linearly."""
+        a = self._checked(actions)
         return {
             agent: to_box(a[i, : self.action_dims[i]], self._low[i], self._high[i]).astype(np.float32)
             for i, agent in enumerate(self.agents)
@@ -157,6 +183,52 @@ class MaMuJoCo(ParallelEnvAdapter):
             state=np.asarray(self.env.state(), dtype=np.float32),
             legal=self._legal.copy(),
             rewards=r,
+            terminated=bool(terminated),
+            truncated=bool(truncated),
+        )
+
+    def enable_fast_steps(self) -> bool:
+        """Step with index maps from now on (see the module docstring), where proven: the paper's
+        tasks at agent_obsk 1 with no other env arguments. True if enabled. The pettingzoo env's own
+        step() is bypassed then (its `agents` list is not emptied at an episode's end)."""
+        env = self.env
+        if self._fast is not None:
+            return True
+        proven = (self.scenario, self.agent_conf) in PAPER_TASKS.values() and self.agent_obsk == 1 and not self._env_kwargs
+        if not proven or env.observation_factorization is None:
+            return False
+        pairs = [(i, j, node.act_ids) for i, part in enumerate(env.agent_action_partitions) for j, node in enumerate(part)]
+        rows, cols, actuators = np.array(pairs).T
+        if sorted(actuators.tolist()) != list(range(env.single_agent_env.action_space.shape[0])):
+            return False
+        gather = np.full((self.spec.n_agents, self.spec.obs_dim), self.spec.state_dim)  # the padding reads the zero
+        for i, agent in enumerate(self.agents):
+            index = np.asarray(env.observation_factorization[agent])  # gymnasium-robotics' own map of the state
+            gather[i, : len(index)] = index
+        low = np.array([self._low[i][j] for i, j in zip(rows, cols, strict=True)])
+        high = np.array([self._high[i][j] for i, j in zip(rows, cols, strict=True)])
+        self._fast = _IndexMaps(rows, cols, actuators, low, high, gather, np.zeros(self.spec.state_dim + 1))
+        return True
+
+    def step(self, actions: np.ndarray) -> TimeStep:
+        if self._fast is None:
+            return super().step(actions)
+        if not self._running:
+            raise RuntimeError(f"{self!r}: call reset() before step() (and again after the episode ends)")
+        m = self._fast
+        flat = np.empty(len(m.actuators))  # what map_local_actions_to_global_action makes of env_actions(actions)
+        clipped = np.minimum(np.maximum(self._checked(actions)[m.rows, m.cols], -1.0), 1.0)  # np.clip's values, faster on a few
+        flat[m.actuators] = (m.low + (clipped + 1.0) * 0.5 * (m.high - m.low)).astype(np.float32)  # to_box's formula
+        state, reward, terminated, truncated, _ = self.env.single_agent_env.step(flat)
+        self._running = not (terminated or truncated)
+        m.padded[:-1] = state
+        rewards = np.empty(self.spec.n_agents, np.float32)
+        rewards.fill(reward)
+        return TimeStep(
+            obs=m.padded[m.gather].astype(np.float32),
+            state=np.asarray(state, dtype=np.float32),
+            legal=self._legal.copy(),
+            rewards=rewards,
             terminated=bool(terminated),
             truncated=bool(truncated),
         )

@@ -3,8 +3,8 @@
 # 3 evaluation episodes. 2 agents: where the README first credited SVN with Mix's stability.
 name: mixer_stability_2ant
 fixed: {mode: offline, task: 2ant, dataset: expert, value_learning: td, extraction: brac, alpha: 1.0,
-        hidden_dim: 128, hidden_layers: 2, batch_sequences: 8, num_updates: 40000, log_every: 500,
-        eval_every: 5000, eval_episodes: 3}
+        hidden_dim: 128, hidden_layers: 2, batch_sequences: 8, sequence_length: 20, mixer_embed_dim: 32, hypernet_hidden_dim: 128,
+        num_updates: 40000, log_every: 500, eval_every: 5000, eval_episodes: 3}
 zip:  # every entry names the same keys (a spec rule)
   - - {decomposition: cen, normalization: actor, critic_optimizer: adam, mixer_stabilizer: none}
     - {decomposition: vdn, normalization: actor, critic_optimizer: adam, mixer_stabilizer: none}

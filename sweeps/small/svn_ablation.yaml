@@ -6,7 +6,8 @@
 # (500K), 3 seeds (8), 3 evaluation episodes (10).
 name: svn_ablation
 fixed: {task: 2ant, dataset: expert, value_learning: td, extraction: brac, alpha: 1.0, hidden_dim: 128, hidden_layers: 2,
-        batch_sequences: 8, num_updates: 10000, log_every: 250, eval_every: 2500, eval_episodes: 3}
+        batch_sequences: 8, sequence_length: 20, mixer_embed_dim: 32, hypernet_hidden_dim: 128, num_updates: 10000, log_every: 250,
+        eval_every: 2500, eval_episodes: 3}
 zip:  # every entry names the same keys (a spec rule)
   - - {decomposition: mix, normalization: none, freeze_mixer: false}
     - {decomposition: mix, normalization: actor, freeze_mixer: false}

@@ -4,8 +4,8 @@
 # 8 x 20 (32 x 20), 2 seeds (8), 3 evaluation episodes (10).
 name: svn_long
 fixed: {task: 2ant, dataset: expert, decomposition: mix, value_learning: td, extraction: brac, alpha: 1.0,
-        hidden_dim: 128, hidden_layers: 2, batch_sequences: 8, num_updates: 40000, log_every: 500,
-        eval_every: 5000, eval_episodes: 3}
+        hidden_dim: 128, hidden_layers: 2, batch_sequences: 8, sequence_length: 20, mixer_embed_dim: 32, hypernet_hidden_dim: 128,
+        num_updates: 40000, log_every: 500, eval_every: 5000, eval_episodes: 3}
 grid:
   normalization: [none, svn]
 seeds: 2

@@ -1,0 +1,117 @@
+"""`pack: auto`: how many runs of one structure to train as one packed task, measured on the
+machine at hand rather than assumed. Packing K small runs shares out each update's fixed cost
+(Python, dispatch, small kernels); on a CPU, wide networks gain nothing from it (their matmuls
+already fill the cores) and lose cache. Which side a structure falls on depends on the CPU, so it
+is timed: the structure's own update alone, and K of them packed, on random batches of the task's
+shapes, with the threads its runs will get. A few seconds per structure, then cached on disk per
+CPU, torch version, threads and structure (`<cache>/speed/pack.json`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import torch
+
+from recipe.agent import Agent
+from recipe.config import RunConfig
+from recipe.machine import cpu, run_threads, threads_for
+
+MAX_PACK = 16  # past 16 members the aggregate rate of 2 x 64 runs stopped growing (recipe bench --study)
+GAIN = 1.15  # packing must beat runs one after another by this much to be chosen (timing noise)
+SLOW_UPDATE_S = 0.1  # an update this slow has no fixed cost worth sharing: not measured packed
+STRUCTURE_FIELDS = (
+    "decomposition", "value_learning", "extraction", "normalization", "mixer_stabilizer", "hidden_dim", "hidden_layers",
+    "batch_sequences", "sequence_length", "critic_heads", "critic_layernorm", "mixer_embed_dim", "hypernet_hidden_dim",
+    "precision", "compile", "device", "actor_every",
+)  # fmt: skip
+
+
+def _cache_file() -> Path:
+    from recipe.data.build import cache_dir
+
+    return cache_dir().parent / "speed" / "pack.json"
+
+
+def _key(cfg: RunConfig, spec, members: int, threads: int) -> str:
+    c = cpu()
+    parts = {
+        "cpu": c["cpu_model"],
+        "units": c["cpu_units"],
+        "torch": torch.__version__,
+        "threads": threads,
+        "members": members,
+        "shape": [spec.n_agents, spec.obs_dim, spec.state_dim, spec.action_dim, spec.discrete],
+        **{f: getattr(cfg, f) for f in STRUCTURE_FIELDS},
+    }
+    return json.dumps(parts, sort_keys=True)
+
+
+def _rate(update, seconds: float) -> tuple[float, float]:
+    """(updates per second, seconds of one update) over at least `seconds`, after two warm-up updates."""
+    update()
+    update()
+    start, n = time.perf_counter(), 0
+    while n < 3 or time.perf_counter() - start < seconds:
+        update()
+        n += 1
+    per = (time.perf_counter() - start) / n
+    return 1.0 / per, per
+
+
+def measure(cfg: RunConfig, spec, members: int, seconds: float = 0.4) -> dict:
+    """Aggregate updates/s of one run alone and of `members` packed (random batches of the spec's shapes)."""
+    from recipe.bench import random_data
+    from recipe.build import resolve_device
+    from recipe.packed import PackedAgent, sample_members
+
+    device = resolve_device(cfg.device)
+    data = random_data(spec, 5_000).to(device)
+    solo_cfg = cfg.model_copy(update={"compile": False})
+    torch.manual_seed(0)
+    agent = Agent(solo_cfg, spec).to(device)
+    gen = torch.Generator(device=device).manual_seed(0)
+    solo, per_update = _rate(lambda: agent.update(data.sample(cfg.batch_sequences, cfg.sequence_length, gen)), seconds)
+    out = {"solo": solo, "packed": None}
+    if members > 1 and per_update < SLOW_UPDATE_S:
+        agents = [Agent(solo_cfg.model_copy(update={"seed": s}), spec).to(device) for s in range(members)]
+        packed = PackedAgent(agents)
+        gens = [torch.Generator(device=device).manual_seed(s) for s in range(members)]
+        rate, _ = _rate(lambda: packed.update(sample_members(data, gens, cfg.batch_sequences, cfg.sequence_length)), seconds)
+        out["packed"] = members * rate
+    return out
+
+
+def pack_size(group: list[RunConfig], cores: int | None = None) -> int:
+    """Members per pack for runs that can share one graph (equal pack_key): all of them (at most
+    MAX_PACK) if packing them measured GAIN times faster than one after another here, else 1."""
+    from recipe.packed import pack_key
+    from recipe.tasks import get_task
+
+    cfg = group[0]
+    if len(group) < 2 or pack_key(cfg)[0] == "alone":
+        return 1
+    members = min(len(group), MAX_PACK)
+    spec = get_task(cfg.task).resolve(cfg.layout, cfg.dataset if cfg.mode != "online" else "").spec
+    threads = threads_for(cfg, cores)
+    key = _key(cfg, spec, members, threads)
+    file = _cache_file()
+    try:
+        cache = json.loads(file.read_text())
+    except (OSError, json.JSONDecodeError):
+        cache = {}
+    if key not in cache:
+        with run_threads(cfg, cores):
+            cache[key] = measure(cfg, spec, members)
+        try:
+            file.parent.mkdir(parents=True, exist_ok=True)
+            tmp = file.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(json.dumps(cache, indent=1))
+            os.replace(tmp, file)
+        except OSError:  # a read-only cache: measured again next time
+            pass
+    got = cache[key]
+    return members if got["packed"] is not None and got["packed"] >= GAIN * got["solo"] else 1
