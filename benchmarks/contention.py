@@ -18,9 +18,11 @@ import time
 
 CHILD = r"""
 import json, os, statistics, sys, time
+policy = os.environ.get("OMP_WAIT_POLICY", "default")  # what libgomp reads when torch loads it (old: unset)
 chosen = sys.argv[1] == "new"
 if chosen:
     import recipe  # noqa: F401  sets OMP_WAIT_POLICY=PASSIVE before torch loads libgomp, which reads it once
+    policy = os.environ["OMP_WAIT_POLICY"]
 import torch  # old: loaded first, so libgomp keeps its default (spinning) wait, as before issue 25
 from recipe import bench as B
 from recipe.agent import Agent
@@ -42,7 +44,7 @@ while time.perf_counter() < end:
         agent.update(data.sample(8, 10, g))
         n += 1
     rates.append(n / (time.perf_counter() - start))
-print(json.dumps({"threads": torch.get_num_threads(), "wait_policy": os.environ.get("OMP_WAIT_POLICY", "default"),
+print(json.dumps({"threads": torch.get_num_threads(), "wait_policy": policy,
                   "updates_per_s": statistics.median(rates)}))
 """
 

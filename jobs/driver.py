@@ -4,6 +4,7 @@ running, ETA). Grid studies and Optuna searches both run through it."""
 
 from __future__ import annotations
 
+import errno
 import time
 from collections import defaultdict
 
@@ -95,7 +96,11 @@ class Driver:
         self.pool.close()
         self.claims.stop()  # runs abandoned in flight: given back, a resume takes them at once
         self._bar.close()
-        self.store.compact()
+        try:
+            self.store.compact()
+        except OSError as exc:  # a full disk: what is committed stays as it is; the next run compacts
+            if exc.errno != errno.ENOSPC:
+                raise
         return {**self.counts, "seconds": round(time.perf_counter() - self._start, 2)}
 
 

@@ -11,15 +11,17 @@ Compaction keeps readers fast: 16,384 one-row files take pandas ~19 s, one file 
 the fresh `<run_id>.parquet` files into one `part-<batch>.parquet`: write the part hidden, move the
 fresh files into `.compacting/<batch>/`, rename the part into place, delete the batch folder. A
 crash at any step is repaired by `recover()` (the batch folder is put back unless its part exists),
-so no run is lost or doubled. Every read first repairs an interrupted compaction (waiting for one
-in progress: it holds the lock), so no command sees a run missing or twice. Each table is compacted
+so no run is lost or doubled. A read never writes: it waits for a compaction in progress (readers
+share its lock) and reads an interrupted one as it stands, so no command sees a run missing or
+twice, and a read-only copy of a store reads as the original. Each table is compacted
 on its own: a stop between the runs part and the curves part leaves fresh curves files that the
-next compaction merges (a curves file is a leftover copy only if its rows are in a curves part).
+next compaction merges (a fresh file is its run's latest commit, and replaces that run's rows in a part).
 Committed rows are never rewritten except by `compact(merge_parts=True)`. A run stored twice
 (retried after a failure) reads as its latest row (`finished_at`).
 
-A file no reader can parse (a crash of the disk, a copy cut short) is moved into
-`<results>/quarantine/<table>/` with a warning naming it; its runs count as missing.
+A file no reader can parse (a crash of the disk, a copy cut short) is skipped by reads with a
+warning naming it, and moved into `<results>/quarantine/<table>/` by the next write (a run or a
+compaction); its runs count as missing.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.dataset as ds
 import pyarrow.fs as pafs
 import pyarrow.parquet as pq
@@ -157,14 +160,14 @@ class ResultsStore:
 
     def read_table(self, name: str, columns: list[str] | None = None) -> tuple[pa.Table | None, int]:
         """Every visible file of one table (`runs` or `curves`) as one table with the union of their
-        columns, and how many files; None when there is none. An interrupted compaction is repaired
-        first; an unreadable file is quarantined; a file moved by a compaction between the listing
-        and the read makes it list again."""
-        if self._compacting.exists():
-            self.recover()
-        folder = self.root / name
+        columns, and how many files; None when there is none. A read never writes, so a read-only
+        store reads too: it waits for a compaction in progress (a shared lock), reads an
+        interrupted one as it stands (the files it moved aside count until its part exists), and
+        skips an unreadable file with a warning naming it (a write quarantines it)."""
+        skipped: set[Path] = set()
         for _attempt in range(5):
-            files = self.files(folder)
+            with self._shared_lock():
+                files = [f for f in self.files(self.root / name) + self._moved_aside(name) if f not in skipped]
             if not files:
                 return None, 0
             try:
@@ -172,16 +175,46 @@ class ResultsStore:
                 schema = factory.inspect(promote_options="permissive")  # every file's schema, unified
                 present = [c for c in columns if c in schema.names] if columns else None
                 return factory.finish(schema).to_table(columns=present), len(files)  # rows in file order
-            except FileNotFoundError:
+            except FileNotFoundError:  # a compaction moved a file between the listing and the read: list again
                 continue
             except (pa.ArrowInvalid, OSError):
-                self._quarantine(files)
-        raise RuntimeError(f"{folder}: its files kept changing while being read")
+                for f in files:
+                    try:
+                        pq.read_table(f)
+                    except FileNotFoundError:
+                        continue
+                    except (pa.ArrowInvalid, OSError) as exc:
+                        skipped.add(f)
+                        warnings.warn(f"unreadable results file {f} skipped ({exc}); its runs count as missing", stacklevel=3)
+        raise RuntimeError(f"{self.root / name}: its files kept changing while being read")
 
-    def _quarantine(self, files: list[Path]) -> None:
-        """Move every file of `files` that cannot be read whole into quarantine/, naming it."""
-        for f in files:
-            self._read_or_quarantine(f)
+    @contextmanager
+    def _shared_lock(self) -> Iterator[None]:
+        """Readers share the compaction lock (a compactor holds it alone); where no compaction ever
+        ran there is no lock file, and a reader creates none."""
+        try:
+            handle = open(self.root / ".lock")  # noqa: SIM115 - read-only: works on a read-only store
+        except OSError:
+            yield
+            return
+        with handle:
+            fcntl.flock(handle, fcntl.LOCK_SH)
+            try:
+                yield
+            finally:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
+    def _moved_aside(self, name: str) -> list[Path]:
+        """Files of `name` that an interrupted compaction moved into `.compacting/` and whose part
+        was never committed: they are still the store's (recovery puts them back)."""
+        if not self._compacting.is_dir():
+            return []
+        out = []
+        for batch in sorted(self._compacting.iterdir()):
+            moved = batch / name
+            if moved.is_dir() and not (self.root / name / f"part-{batch.name}.parquet").exists():
+                out += sorted(p for p in moved.glob("*.parquet") if not p.name.startswith((".", "_")))
+        return out
 
     def _read_or_quarantine(self, f: Path, columns: list[str] | None = None) -> pa.Table | None:
         """The file's table; None if it is gone or unreadable (then moved into quarantine/, with a warning)."""
@@ -251,39 +284,42 @@ class ResultsStore:
             self._recover()
             return {folder.name: self._compact(folder, min_files, merge_parts) for folder in (self.runs_dir, self.curves_dir)}
 
-    def _part_ids(self, folder: Path) -> set[str]:
-        ids: set[str] = set()
-        for f in (f for f in self.files(folder) if f.name.startswith("part-")):
-            table = self._read_or_quarantine(f, ["run_id"])
-            ids |= set(table.column("run_id").to_pylist()) if table is not None else set()
-        return ids
-
     def _compact(self, folder: Path, min_files: int, merge_parts: bool) -> int:
-        """This table's fresh files (and with `merge_parts` its parts) into one part. A fresh file
-        whose rows are all in this table's parts is a leftover copy (dropped)."""
-        sources = [f for f in self.files(folder) if merge_parts or not f.name.startswith("part-")]
-        if len(sources) < min_files:
+        """This table's fresh files (and with `merge_parts` its parts) into one part. A fresh file is
+        a run's latest commit (a file is named by its run id, and a commit replaces it whole), so a
+        run it holds that a part holds too was run again (--retry-failed, a lost run retried): the
+        part is rewritten without that run's older rows, as reads take the latest row."""
+        files = self.files(folder)
+        fresh = [f for f in files if not f.name.startswith("part-")]
+        if len(fresh if not merge_parts else files) < min_files:
             return 0
-        tables, seen, read = [], set() if merge_parts else self._part_ids(folder), []
-        for f in sources:
+        fresh_tables = {f: t for f in fresh if (t := self._read_or_quarantine(f)) is not None}  # unreadable: quarantined
+        rerun = {i for t in fresh_tables.values() for i in t.column("run_id").to_pylist()}
+        tables, read = [], list(fresh_tables)
+        for f in (f for f in files if f.name.startswith("part-")):
+            ids = self._read_or_quarantine(f, ["run_id"])
+            if ids is None or not (merge_parts or rerun & set(ids.column("run_id").to_pylist())):
+                continue
             table = self._read_or_quarantine(f)
-            if table is None:  # unreadable: quarantined
+            if table is None:
                 continue
             read.append(f)
-            ids = set(table.column("run_id").to_pylist())
-            if ids <= seen:  # a leftover copy of a run already compacted
-                continue
-            seen |= ids
-            tables.append(table)
+            keep = pc.invert(pc.is_in(table.column("run_id"), value_set=pa.array(sorted(rerun), pa.string())))
+            tables.append(table.filter(keep))
+        tables += fresh_tables.values()
         sources = read
-        if not tables:  # every source repeats a compacted run
+        tables = [t for t in tables if t.num_rows]
+        if not tables:
             for f in sources:
                 f.unlink()
             return len(sources)
         batch = uuid.uuid4().hex[:12]
         hidden = folder / f".part-{batch}.tmp"
+        merged = pa.concat_tables(tables, promote_options="permissive")
+        if folder == self.runs_dir:
+            merged = latest_rows(merged)  # merged parts of an older store may repeat a run
         with open(hidden, "wb") as sink:
-            pq.write_table(pa.concat_tables(tables, promote_options="permissive"), sink)
+            pq.write_table(merged, sink)
             sink.flush()
             os.fsync(sink.fileno())
         os.chmod(hidden, SHARED_MODE)

@@ -386,7 +386,8 @@ def _jsonable(value: Any) -> Any:
 
 
 STUDY_KS = (4, 16, 32)
-JAX_STUDY_UPDATES_PER_S = {"2ant": 234.0}  # the paper's public JAX code, 2 x 64, 8 x 10, one thread, on the machine of the README's table
+# The paper's public JAX code at 2 x 64, 8 x 10, one thread: the median of 3 on the README's AMD EPYC (AVX2).
+JAX_STUDY_UPDATES_PER_S = {"2ant": 233.0}
 
 
 def study_config(shape: str, device: str = "cpu", **execution: Any) -> RunConfig:

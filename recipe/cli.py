@@ -208,6 +208,7 @@ def _dataset_info(target: str, task_name: str | None = None, layout: str | None 
 
     import numpy as np
 
+    from recipe.data.offline import STEP_FIELDS
     from recipe.data.store import is_dataset, load_meta, meta_sizes
     from recipe.data.vault import in_vault, vault_info
 
@@ -227,6 +228,9 @@ def _dataset_info(target: str, task_name: str | None = None, layout: str | None 
             raise ValueError(f"'{target}' is neither a dataset folder nor a name TASK/QUALITY")
         path = build(task_name, quality, get_task(task_name).make_env, size=size)
     meta = load_meta(path)
+    missing = [f"{k}.npy" for k in STEP_FIELDS if not (path / f"{k}.npy").is_file()]
+    if missing:
+        raise FileNotFoundError(f"dataset {path}: missing {', '.join(missing)} (meta.json alone is not a dataset)")
     terminated, truncated = (np.load(path / f"{k}.npy", mmap_mode="r") for k in ("terminated", "truncated"))
     return {
         "path": str(path),
@@ -451,10 +455,14 @@ def cmd_data(args: argparse.Namespace) -> int:
 
 def _load_study(args: argparse.Namespace):
     """The spec, its runs (for a search: those of the trials asked so far) and its results store."""
+    from pathlib import Path
+
     from jobs.store import ResultsStore
-    from sweeps.spec import expand, load_spec
+    from sweeps.spec import SpecError, expand, load_spec
 
     spec = load_spec(args.spec, max_runs=args.max_runs)
+    if args.results and Path(args.results).exists() and not Path(args.results).is_dir():
+        raise SpecError(f"--results {args.results}: is a file; give a results folder (default results/{spec.name})")
     store = ResultsStore(args.results or f"results/{spec.name}")
     if spec.search:
         from jobs.search import known_runs
@@ -531,10 +539,19 @@ def _tracked(cfg, store, track: bool):
     return cfg
 
 
+def _run_bytes(store) -> float:
+    """What one committed run takes on disk in this store (its runs and curves files), on average."""
+    files = [f for d in (store.runs_dir, store.curves_dir) for f in store.files(d) if not f.name.startswith("part-")]
+    runs = max(1, len([f for f in files if f.parent == store.runs_dir]))
+    return sum(f.stat().st_size for f in files) / runs if files else 0.0
+
+
 def cmd_sweep_run(args: argparse.Namespace) -> int:
     """Run what is missing (with --retry-failed, also what failed or was lost); exit 3 if the study
     has failed or lost runs, 130 if interrupted."""
+    import errno
     import shlex
+    import shutil
     import signal
 
     from jobs.driver import run_grid
@@ -564,6 +581,18 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
         resume += ["--executor", "serial"] if args.executor == "serial" else []
         print(f"\n{spec.name}: interrupted; committed runs are kept, `{shlex.join(resume)}` resumes", file=sys.stderr)
         return 130
+    except OSError as exc:
+        if exc.errno != errno.ENOSPC:
+            raise
+        resume = ["recipe", "sweep", "run", args.spec, "--results", str(store.root)]
+        resume += ["--executor", "serial"] if args.executor == "serial" else []
+        free = shutil.disk_usage(store.root).free
+        print(
+            f"\n{spec.name}: no space left on the device of {store.root} ({free / 1e6:.1f} MB free; a run commits about "
+            f"{_run_bytes(store) / 1e3:.0f} KB); committed runs are kept: free some space, then `{shlex.join(resume)}` resumes",
+            file=sys.stderr,
+        )
+        return 1
     runs = _load_study(args)[1] if spec.search else runs
     states, after = _states(spec, runs, store)
     ran = sum(counts.get(k, 0) for k in ("ok", "diverged", "failed", "lost"))
@@ -576,7 +605,8 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     failures = _failures(store, states)
     _say_failures(failures, after["failed"] + after["lost"])
     if failures:
-        print(f"  fix the cause, then `recipe sweep run {args.spec} --results {store.root} --retry-failed`", file=sys.stderr)
+        serial = " --executor serial" if args.executor == "serial" else ""
+        print(f"  fix the cause, then `recipe sweep run {args.spec} --results {store.root}{serial} --retry-failed`", file=sys.stderr)
     print(json.dumps({"name": spec.name, "ran": ran, **counts, **after, "failures": failures}))
     return 3 if failures else 0
 

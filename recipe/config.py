@@ -54,7 +54,8 @@ RUN_ID_FIELDS = frozenset(
 
 
 class RunConfig(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid", use_attribute_docstrings=True)
+    # allow_inf_nan=False: alpha=inf or lr=nan is refused naming the field, like any other bad value
+    model_config = ConfigDict(frozen=True, extra="forbid", use_attribute_docstrings=True, allow_inf_nan=False)
 
     # --- what is learned from what
     task: str = "two_step_game"

@@ -31,7 +31,18 @@ from recipe.data.offline import OfflineData
 from recipe.evaluate import EvalEnvs
 from recipe.machine import run_threads
 from recipe.options import AXES
-from recipe.train import RunResult, close_rows, due, metric_rows, open_run, run_provenance, save_checkpoint, score_key, train
+from recipe.train import (
+    RunResult,
+    close_rows,
+    due,
+    load_checkpoint,
+    metric_rows,
+    open_run,
+    run_provenance,
+    save_checkpoint,
+    score_key,
+    train,
+)
 
 # What may differ between the members of one pack: per-member tensors (alpha, expectile) or state.
 MEMBER_FIELDS = ("seed", "alpha", "expectile")
@@ -40,8 +51,8 @@ MEMBER_FIELDS = ("seed", "alpha", "expectile")
 def pack_key(cfg: RunConfig) -> tuple:
     """Configs with equal keys can train as one packed task."""
     own_draws = not all(registry[getattr(cfg, axis)].packs for axis, registry in AXES.items())
-    if cfg.mode != "offline" or cfg.policy_every or own_draws or cfg.critic_optimizer != "adam":
-        return ("alone", cfg.run_id())  # online runs, policy snapshots, own random draws, two optimizers: per run
+    if cfg.mode != "offline" or cfg.policy_every or own_draws or cfg.critic_optimizer != "adam" or cfg.tracking != "none":
+        return ("alone", cfg.run_id())  # online runs, policy snapshots, own draws, two optimizers, live tracking: per run
     shared = {k: v for k, v in cfg.active().items() if k not in MEMBER_FIELDS}
     shared.update({k: getattr(cfg, k) for k in sorted(EXECUTION_FIELDS)})
     return tuple(sorted(shared.items()))
@@ -249,7 +260,8 @@ def _train_packed(configs: list[RunConfig], progress: bool, data: OfflineData | 
             members.append(_Member(cfg, agent, device))
     packed = PackedAgent([m.agent for m in members])
     ckpt = pack_checkpoint_path(configs)
-    start = _restore(packed, members, torch.load(ckpt, weights_only=True, map_location=device)) if ckpt and ckpt.exists() else 0
+    payload = load_checkpoint(ckpt, device)
+    start = _restore(packed, members, payload) if payload is not None else 0
     envs = EvalEnvs(task.make_env)  # one copy per episode of the members' evaluations, kept between them
     envs.take(len(configs) * cfg0.eval_episodes)
     desc = f"{cfg0.task} pack of {len(configs)}"

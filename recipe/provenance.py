@@ -1,4 +1,4 @@
-"""What produced a result: code version, library versions, dataset checksum."""
+"""What produced a result: code version, library versions, dataset checksum, CPU, BLAS and threads."""
 
 from __future__ import annotations
 
@@ -51,6 +51,29 @@ def code_changes() -> dict[str, str]:
     return {"code_changes": " ".join(paths.stdout.split()), "code_diff_sha": hashlib.sha256(diff.stdout.encode()).hexdigest()[:12]}
 
 
+@functools.cache
+def blas() -> str:
+    """The BLAS torch's matmuls run on (MKL, OpenBLAS, ...), as torch's build reports it."""
+    import torch
+
+    for line in torch.__config__.show().splitlines():
+        for key in ("BLAS_INFO=", "LAPACK_INFO="):
+            if key in line:
+                return line.split(key, 1)[1].split(",")[0].strip()
+    return "unknown"
+
+
+def machine() -> dict[str, str]:
+    """The CPU and BLAS a run computed on, and its threads: results reproduce bit for bit only on
+    the same CPU kind with the same threads (the README says by how much they differ across kinds)."""
+    import torch
+
+    from recipe.machine import cpu
+
+    c = cpu()
+    return {"cpu_model": str(c["cpu_model"]), "cpu_units": str(c["cpu_units"]), "blas": blas(), "threads": str(torch.get_num_threads())}
+
+
 def provenance(dataset_checksum: str) -> dict[str, str]:
     libs = {}
     for name in LIBRARIES:
@@ -59,4 +82,4 @@ def provenance(dataset_checksum: str) -> dict[str, str]:
         except metadata.PackageNotFoundError:
             libs[f"version_{name}"] = "absent"
     code = {"code_version": code_version(), **code_changes()}
-    return {**code, "dataset_checksum": dataset_checksum, "python": platform.python_version(), **libs}
+    return {**code, "dataset_checksum": dataset_checksum, "python": platform.python_version(), **libs, **machine()}

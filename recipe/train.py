@@ -11,7 +11,9 @@ rollouts with a fresh replay buffer, as the paper does it].
 from __future__ import annotations
 
 import math
+import os
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -94,6 +96,23 @@ def _diverged(row: dict[str, Any], bound: float) -> bool:
 
 def checkpoint_path(cfg: RunConfig) -> Path | None:
     return Path(cfg.checkpoint_dir) / f"{cfg.run_id()}.pt" if cfg.checkpoint_dir else None
+
+
+def load_checkpoint(path: Path | None, device: torch.device) -> dict | None:
+    """The checkpoint at `path`, or None: there is none, or it cannot be loaded (a file cut short,
+    say), and is then moved aside to `<name>.corrupt` with a warning so the run starts again from
+    update 0 rather than failing on it at every retry."""
+    if path is None or not path.exists():
+        return None
+    try:
+        return torch.load(path, weights_only=True, map_location=device)
+    except Exception as exc:  # noqa: BLE001 - unpickling errors have no common type
+        aside = path.with_name(path.name + ".corrupt")
+        os.replace(path, aside)
+        warnings.warn(
+            f"checkpoint {path} cannot be loaded ({type(exc).__name__}: {exc}); moved to {aside}; starting from update 0", stacklevel=2
+        )
+        return None
 
 
 def save_checkpoint(path: Path, payload: dict) -> None:
@@ -181,7 +200,8 @@ def _train(cfg: RunConfig, data: OfflineData | None, progress: bool, stop_at: in
     task, data = open_run(cfg, data)
     run = _Run(cfg, task, data.to(device) if data is not None else None, device)
     ckpt = checkpoint_path(cfg)
-    resumed_phase = run.restore(torch.load(ckpt, weights_only=True, map_location=device)) if ckpt and ckpt.exists() else None
+    payload = load_checkpoint(ckpt, device)
+    resumed_phase = run.restore(payload) if payload is not None else None
     status, error = "ok", ""
     bar = tqdm(
         total=plan[-1][1],

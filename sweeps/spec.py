@@ -167,6 +167,13 @@ class SweepSpec(BaseModel):
                     raise ValueError(f"search.params.{key}: also set by the grid or `fixed`; a key is either searched or given")
         return self
 
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if v in (".", ".."):  # results/<name> would be results/ itself or the current folder
+            raise ValueError(f"'{v}' is not a study name: give one path component, e.g. design_space")
+        return v
+
     @field_validator("fixed")
     @classmethod
     def _fixed(cls, v: dict[str, Any]) -> dict[str, Any]:

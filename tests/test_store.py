@@ -86,11 +86,14 @@ def test_a_crash_at_any_step_of_a_compaction_loses_and_doubles_nothing(tmp_path,
     assert len(pd.read_parquet(store.curves_dir)) == 12
 
 
-def test_a_leftover_copy_of_a_compacted_run_is_read_once_and_dropped(tmp_path):
+def test_a_run_committed_again_after_compaction_is_read_once_and_replaces_its_compacted_rows(tmp_path):
     store = _fill(tmp_path, range(3))
     store.compact()
-    store.commit(_run(1))  # the same run committed again (a resumed straggler)
+    again = _run(1, best_eval_normalized_mean=99.0)  # the same run committed again (retried): the latest commit is the run
+    store.commit(again)
     assert sorted(store.statuses()) == sorted(_run(s).run_id for s in range(3))
     assert store.read_runs().num_rows == 3
-    assert store.compact(min_files=1) == {"runs": 1, "curves": 1}
-    assert len(pd.read_parquet(store.runs_dir)) == 3 and len(pd.read_parquet(store.curves_dir)) == 6
+    assert store.compact(min_files=1) == {"runs": 2, "curves": 2}  # the fresh files and the part they supersede
+    runs = pd.read_parquet(store.runs_dir)
+    assert len(runs) == 3 and len(pd.read_parquet(store.curves_dir)) == 6 and len(store.files(store.runs_dir)) == 1
+    assert runs.set_index("run_id").loc[again.run_id, "best_eval_normalized_mean"] == 99.0

@@ -89,7 +89,7 @@ def test_runs_hidden_by_a_killed_compaction_are_seen_by_every_command_and_never_
     assert len(load(root).curves) == 2 * RUNS
 
 
-def test_an_unreadable_results_file_is_quarantined_named_and_counted_missing(tmp_path):
+def test_an_unreadable_results_file_is_skipped_by_reads_quarantined_by_writes_and_counted_missing(tmp_path):
     spec, root = _setup(tmp_path)
     assert _write_and_kill(spec, root, "never") == 0  # all committed and compacted
     store = ResultsStore(root)
@@ -98,10 +98,11 @@ def test_an_unreadable_results_file_is_quarantined_named_and_counted_missing(tmp
     (root / "curves" / "0123456789abcdef.parquet").write_bytes(b"garbage")
     status = _cli("sweep", "status", str(spec), "--results", str(root), "--json")
     assert status.returncode == 0, status.stderr
-    assert str(victim) in status.stderr and "quarantine" in status.stderr
-    assert (root / "quarantine" / "runs" / victim.name).is_file() and not victim.exists()
+    assert str(victim) in status.stderr and "skipped" in status.stderr
+    assert victim.exists() and not (root / "quarantine").exists()  # a read never writes
     assert _last_json(status)["done"] == RUNS  # the junk file held no run of the study
-    assert _cli("sweep", "compact", str(root)).returncode == 0
+    assert _cli("sweep", "compact", str(root)).returncode == 0  # a write: moves it aside, naming it
+    assert (root / "quarantine" / "runs" / victim.name).is_file() and not victim.exists()
     assert len(load(root).runs) == RUNS and len(store.read_runs(["run_id"])) == RUNS
 
 

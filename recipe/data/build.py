@@ -175,8 +175,13 @@ def build(task_name: str, quality: str, make_env, force: bool = False, size: int
     path = dataset_path(task_name, quality, size)
     if is_dataset(path) and not force:
         try:
-            load_dataset(path)  # verified once per version of its files
-            return path
+            _, meta = load_dataset(path)  # verified once per version of its files
+            expected = {"source": "marl-recipe build", "task": task_name, "quality": quality, "dataset_version": tier_version(task_name)}
+            meta.setdefault("dataset_version", 1)  # builds before tiers had versions
+            wrong = {k: meta.get(k) for k, v in expected.items() if meta.get(k) != v}
+            if not wrong:
+                return path
+            warnings.warn(f"{path} is not the build of {task_name}/{quality} (its meta.json says {wrong}): rebuilding it", stacklevel=2)
         except CorruptDataset as exc:
             warnings.warn(f"{exc}: rebuilding {task_name}/{quality}", stacklevel=2)
     if quality in spec.get("combined", {}):

@@ -124,6 +124,9 @@ def subsample(
     their original order."""
     if (transitions is None) == (n_episodes is None):
         raise ValueError("subsample: give exactly one of --transitions N and --episodes N")
+    for flag, n in (("--transitions", transitions), ("--episodes", n_episodes)):
+        if n is not None and n < 1:
+            raise ValueError(f"subsample: {flag} must be at least 1, got {n}")
     if by_return not in BY_RETURN:
         raise ValueError(f"--by-return: '{by_return}' is not one of {', '.join(BY_RETURN)}")
     starts, ends, returns = episodes(steps)
@@ -188,6 +191,11 @@ def combine(parts: list[dict[str, np.ndarray]]) -> tuple[dict[str, np.ndarray], 
 def write(out: str | Path, steps: dict[str, np.ndarray], tool: str, sources: list[tuple[str, dict, dict]], **details) -> dict:
     """Save `steps` in our format with provenance: the tool, its arguments and each source's name,
     checksum and own metadata (task, quality, layout, dataset version where it has them)."""
+    from recipe.data.build import cache_dir
+
+    cache, target = cache_dir().resolve(), Path(out).resolve()
+    if target == cache or cache in target.parents:  # the built tiers and downloads are the project's, by content
+        raise ValueError(f"--out {out}: inside the dataset cache {cache} (built tiers, downloads); write the dataset elsewhere")
     described = []
     for name, source_steps, meta in sources:
         keep = {k: meta[k] for k in ("task", "quality", "layout", "dataset_version", "source", "environment") if k in meta}
