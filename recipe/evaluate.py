@@ -63,8 +63,10 @@ def _linear(layer: nn.Linear, x: torch.Tensor) -> torch.Tensor:
 @torch.no_grad()
 def greedy_actions(actor: Actor, obs: torch.Tensor, legal: torch.Tensor) -> np.ndarray:
     """actor.mode's action for obs [B, N, O] (up to float rounding, row by row): [B, N] ints
-    (discrete) or [B, N, A] floats. An actor of other layers than Linear and ReLU uses mode()."""
-    if not all(isinstance(layer, (nn.Linear, nn.ReLU)) for layer in actor.net):
+    (discrete) or [B, N, A] floats. An actor of other layers than Linear and ReLU (or of another
+    form, as MAC-Flow's) uses its mode(), batched."""
+    net = getattr(actor, "net", None)
+    if net is None or not all(isinstance(layer, (nn.Linear, nn.ReLU)) for layer in net):
         out = actor.mode(obs, legal)
         return (out.argmax(-1) if actor.discrete else out).cpu().numpy()
     b, n, _ = obs.shape

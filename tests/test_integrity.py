@@ -10,6 +10,7 @@ import shutil
 import subprocess
 
 import numpy as np
+import pytest
 
 from tests.test_train import _recipe
 
@@ -28,6 +29,7 @@ def _flip(file, offset_from_end: int = 64) -> None:
         f.write(bytes(b ^ 0xFF for b in data))
 
 
+@pytest.mark.slow  # over 35 s on a 2-core AVX2 machine: .ci/run's slow group
 def test_a_corrupt_built_tier_is_rebuilt_and_a_corrupt_folder_refused(tmp_path):
     built = _cli("data", "build", "simple_spread", "expert", data_dir=tmp_path)
     assert built.returncode == 0, built.stderr

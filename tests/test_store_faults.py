@@ -147,6 +147,7 @@ def _stop_sweep(spec, root, executor: str, signum: int) -> tuple[int, str]:
     return driver.returncode, err
 
 
+@pytest.mark.slow  # over 35 s on a 2-core AVX2 machine: .ci/run's slow group
 def test_sigint_says_how_to_resume_this_store(tmp_path):
     spec, root = _setup(tmp_path)
     returncode, err = _stop_sweep(spec, root, "serial", signal.SIGINT)

@@ -188,14 +188,22 @@ def combine(parts: list[dict[str, np.ndarray]]) -> tuple[dict[str, np.ndarray], 
     return {k: np.concatenate([p[k] for p in kept]) for k in STEP_FIELDS}, dropped
 
 
+def _cache_folders(cache: Path) -> set[str]:
+    """The cache's own top folders: each task's built tiers (as recipe.data.build names them) and OG-MARL's downloads."""
+    from recipe.tasks import _FACTORIES
+
+    return {"og-marl", *_FACTORIES} | {p.name for p in cache.glob("mamujoco_*")}
+
+
 def write(out: str | Path, steps: dict[str, np.ndarray], tool: str, sources: list[tuple[str, dict, dict]], **details) -> dict:
     """Save `steps` in our format with provenance: the tool, its arguments and each source's name,
     checksum and own metadata (task, quality, layout, dataset version where it has them)."""
     from recipe.data.build import cache_dir
 
     cache, target = cache_dir().resolve(), Path(out).resolve()
-    if target == cache or cache in target.parents:  # the built tiers and downloads are the project's, by content
-        raise ValueError(f"--out {out}: inside the dataset cache {cache} (built tiers, downloads); write the dataset elsewhere")
+    inside = target.relative_to(cache).parts[:1] if target == cache or cache in target.parents else None
+    if inside is not None and (not inside or inside[0] in _cache_folders(cache)):  # the built tiers and downloads are the project's
+        raise ValueError(f"--out {out}: inside the dataset cache's built tiers or downloads ({cache}); write the dataset elsewhere")
     described = []
     for name, source_steps, meta in sources:
         keep = {k: meta[k] for k in ("task", "quality", "layout", "dataset_version", "source", "environment") if k in meta}
