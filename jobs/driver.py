@@ -56,6 +56,10 @@ class Driver:
         return self.pool.in_flight >= self.pool.capacity
 
     def submit(self, pack: list[RunConfig]) -> None:
+        # Long runs checkpoint by default (recipe.train.checkpoint_every) into the store's own folder,
+        # unless the spec names one: an execution setting, so every run id stays as it is.
+        folder = str(self.store.root.absolute() / ".checkpoints")
+        pack = [c if c.checkpoint_dir else c.model_copy(update={"checkpoint_dir": folder}) for c in pack]
         self.pool.submit(pack)
         self._running += len(pack)
 

@@ -33,8 +33,11 @@ Precision = Literal["fp32", "bf16"]
 
 # Fields that say how a run is executed, not what it computes: left out of run_id.
 EXECUTION_FIELDS = frozenset(
-    {"device", "checkpoint_dir", "policy_every", "policy_dir", "compile", "cuda_graphs", "tracking", "tracking_dir"}
-)
+    {
+        "device", "checkpoint_dir", "checkpoint_interval", "policy_every", "policy_dir", "compile", "cuda_graphs", "tracking",
+        "tracking_dir",
+    }
+)  # fmt: skip
 # The sizes a task's defaults may set below the paper's (the global defaults); paper_scale keeps the paper's.
 SIZE_FIELDS = ("hidden_dim", "hidden_layers", "batch_sequences", "sequence_length", "mixer_embed_dim", "hypernet_hidden_dim")
 ONLINE_FIELDS = ("env_steps_per_update", "learning_starts", "exploration_noise", "buffer_capacity")
@@ -192,7 +195,12 @@ class RunConfig(BaseModel):
     checkpoint_every: int = Field(0, ge=0)
     """Save a resumable checkpoint every N updates (0: never)."""
     checkpoint_dir: str = ""
-    """Folder of checkpoints (<run_id>.pt); a run resumes from its checkpoint there."""
+    """Folder of checkpoints (<run_id>.pt); a run resumes from its checkpoint there (a sweep's
+    default: <results>/.checkpoints)."""
+    checkpoint_interval: int = Field(-1, ge=-1)
+    """How often a run whose checkpoint_every is 0 checkpoints into checkpoint_dir: -1 (auto) every
+    10% of its updates when it has at least 20,000, else never; 0 never; N every N updates. An
+    execution setting: not part of run_id, so turning it on keeps every stored run's id."""
     policy_every: int = Field(0, ge=0)
     """Save the actor as a behaviour policy (policy_dir/actor_<step>.pt) every N updates (0: never)."""
     policy_dir: str = ""

@@ -33,6 +33,7 @@ from recipe.machine import run_threads
 from recipe.options import AXES
 from recipe.train import (
     RunResult,
+    checkpoint_every,
     close_rows,
     due,
     load_checkpoint,
@@ -175,7 +176,7 @@ class _Member:
 def pack_checkpoint_path(configs: list[RunConfig]) -> Path | None:
     """One file for the whole pack, named by its members' run ids (`checkpoint_every`/`_dir` are shared)."""
     cfg = configs[0]
-    if not (cfg.checkpoint_dir and cfg.checkpoint_every):
+    if not (cfg.checkpoint_dir and checkpoint_every(cfg)):
         return None
     ids = hashlib.sha256(" ".join(c.run_id() for c in configs).encode()).hexdigest()[:16]
     return Path(cfg.checkpoint_dir) / f"pack-{ids}.pt"
@@ -318,7 +319,7 @@ def _loop(
             active = [active[i] for i in going]
             bar.update(window_steps)
             window_start, window_steps = time.perf_counter(), 0
-        if ckpt and active and step % cfg.checkpoint_every == 0 and step < cfg.num_updates:
+        if ckpt and active and step % checkpoint_every(cfg) == 0 and step < cfg.num_updates:
             save_checkpoint(ckpt, _checkpoint(packed, members, step))
             if stop_at is not None and step >= stop_at:
                 for m in active:

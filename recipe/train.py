@@ -94,8 +94,22 @@ def _diverged(row: dict[str, Any], bound: float) -> bool:
     return not all(math.isfinite(v) for v in values) or row.get("q_tot_abs_max", 0.0) > bound
 
 
+AUTO_CHECKPOINT_UPDATES = 20_000  # runs this long checkpoint by default: minutes of work even at the study size
+
+
+def checkpoint_every(cfg: RunConfig) -> int:
+    """Updates between checkpoints: checkpoint_every where set (part of the run's identity, as it
+    always was), else checkpoint_interval, whose auto (-1) is every 10% of a long run (0: never)."""
+    if cfg.checkpoint_every:
+        return cfg.checkpoint_every
+    if cfg.checkpoint_interval >= 0:
+        return cfg.checkpoint_interval
+    total = phases(cfg)[-1][1]
+    return total // 10 if total >= AUTO_CHECKPOINT_UPDATES else 0
+
+
 def checkpoint_path(cfg: RunConfig) -> Path | None:
-    return Path(cfg.checkpoint_dir) / f"{cfg.run_id()}.pt" if cfg.checkpoint_dir else None
+    return Path(cfg.checkpoint_dir) / f"{cfg.run_id()}.pt" if cfg.checkpoint_dir and checkpoint_every(cfg) else None
 
 
 def load_checkpoint(path: Path | None, device: torch.device) -> dict | None:
@@ -306,7 +320,7 @@ def close_rows(
 def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> str:
     cfg, agent = run.cfg, run.agent
     online = phase == "online"
-    ckpt = checkpoint_path(cfg)
+    ckpt, every = checkpoint_path(cfg), checkpoint_every(cfg)
     checkpoint_due = False
     window_start, window_steps = time.perf_counter(), 0
     while run.step < end:
@@ -331,7 +345,7 @@ def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> st
                 step,
                 cfg.extraction,
             )
-        if ckpt and cfg.checkpoint_every and step % cfg.checkpoint_every == 0:
+        if ckpt and step % every == 0:
             checkpoint_due = True
         if log or do_eval:
             (row,) = metric_rows(metrics, step, phase, window_steps / (time.perf_counter() - window_start))

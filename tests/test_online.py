@@ -42,12 +42,13 @@ class _Evil:
 
 def test_a_checkpoint_cannot_run_code(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    cfg = RunConfig(task="two_step_game", num_updates=10, device="cpu", checkpoint_dir=str(tmp_path))
-    with open(checkpoint_path(cfg), "wb") as f:
+    cfg = RunConfig(task="two_step_game", num_updates=10, device="cpu", checkpoint_dir=str(tmp_path), checkpoint_every=5)
+    ckpt = checkpoint_path(cfg)
+    with open(ckpt, "wb") as f:
         pickle.dump({"run_id": cfg.run_id(), "payload": _Evil()}, f, protocol=2)
-    with pytest.raises(pickle.UnpicklingError):
-        train(cfg)
-    assert not (tmp_path / "PWNED").exists()
+    with pytest.warns(UserWarning, match="cannot be loaded.*UnpicklingError"):  # refused, set aside, the run starts over
+        assert train(cfg).status == "ok"
+    assert not (tmp_path / "PWNED").exists() and (tmp_path / f"{ckpt.name}.corrupt").is_file()
 
 
 def test_online_training_beats_the_random_policy():

@@ -1,0 +1,70 @@
+"""Long runs checkpoint by default, outside the run id, into the store's `.checkpoints/`: a sweep
+killed mid-run (kill -9 of the driver) resumes the run from its last checkpoint to the rows an
+uninterrupted run writes, bit for bit on one machine (issue 26)."""
+
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+from analysis import load
+from recipe.config import RunConfig
+from recipe.train import AUTO_CHECKPOINT_UPDATES, TIMING_KEYS, checkpoint_every, checkpoint_path
+from tests.test_train import _recipe
+
+
+def test_long_runs_checkpoint_every_tenth_by_default_and_the_interval_is_not_identity():
+    long, short = RunConfig(num_updates=AUTO_CHECKPOINT_UPDATES), RunConfig(num_updates=AUTO_CHECKPOINT_UPDATES - 1)
+    assert checkpoint_every(long) == AUTO_CHECKPOINT_UPDATES // 10 and checkpoint_every(short) == 0
+    assert checkpoint_every(short.model_copy(update={"checkpoint_interval": 500})) == 500
+    assert checkpoint_every(long.model_copy(update={"checkpoint_interval": 0})) == 0
+    assert checkpoint_every(long.model_copy(update={"checkpoint_every": 7})) == 7  # the old field still wins
+    moved = RunConfig(num_updates=AUTO_CHECKPOINT_UPDATES, checkpoint_interval=123, checkpoint_dir="/somewhere")
+    assert moved.run_id() == long.run_id()
+    assert checkpoint_path(long) is None and checkpoint_path(moved).name == f"{long.run_id()}.pt"
+
+
+SPEC = """
+name: long
+fixed: {task: two_step_game, num_updates: 4000, log_every: 250, eval_every: 2000, hidden_dim: 16, batch_sequences: 4,
+        sequence_length: 5, checkpoint_interval: INTERVAL}
+seeds: 1
+"""
+
+
+def _sweep(spec, root, **popen) -> subprocess.Popen:
+    cmd = [*_recipe(), "sweep", "run", str(spec), "--results", str(root), "--executor", "serial", "--no-progress"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, **popen)
+
+
+def _curves(root):
+    curves = load(root).curves.sort_values("step")
+    return curves.drop(columns=[c for c in curves if c in TIMING_KEYS]).reset_index(drop=True)
+
+
+def test_a_sweep_killed_mid_run_resumes_from_the_default_checkpoint_folder(tmp_path):
+    spec = tmp_path / "long.yaml"
+    spec.write_text(SPEC.replace("INTERVAL", "400"))
+    root = tmp_path / "killed"
+    first = _sweep(spec, root, start_new_session=True)
+    folder, deadline = root / ".checkpoints", time.monotonic() + 300
+    while not any(folder.glob("*.pt")) and time.monotonic() < deadline and first.poll() is None:
+        time.sleep(0.05)
+    if first.poll() is not None:
+        pytest.fail(f"the run ended before its first checkpoint: {first.communicate()[1][-2000:]}")
+    time.sleep(0.3)  # a few hundred updates past the checkpoint: those are redone
+    os.killpg(first.pid, signal.SIGKILL)
+    first.wait()
+    (ckpt,) = folder.glob("*.pt")
+    assert ckpt.stat().st_size > 0
+    resumed = _sweep(spec, root)
+    out, err = resumed.communicate(timeout=600)
+    assert resumed.returncode == 0, err
+    assert not any(folder.glob("*.pt"))  # finished: its checkpoint is gone
+    spec.write_text(SPEC.replace("INTERVAL", "0"))  # the same run id, never checkpointed
+    alone = _sweep(spec, tmp_path / "alone")
+    assert alone.communicate(timeout=600) and alone.returncode == 0
+    assert _curves(root).equals(_curves(tmp_path / "alone"))
