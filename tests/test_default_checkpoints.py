@@ -28,7 +28,7 @@ def test_long_runs_checkpoint_every_tenth_by_default_and_the_interval_is_not_ide
 
 SPEC = """
 name: long
-fixed: {task: two_step_game, num_updates: 4000, log_every: 250, eval_every: 2000, hidden_dim: 16, batch_sequences: 4,
+fixed: {task: two_step_game, num_updates: 2000, log_every: 250, eval_every: 1000, hidden_dim: 16, batch_sequences: 4,
         sequence_length: 5, checkpoint_interval: INTERVAL}
 seeds: 1
 """
@@ -47,7 +47,7 @@ def _curves(root):
 
 def test_a_sweep_killed_mid_run_resumes_from_the_default_checkpoint_folder(tmp_path):
     spec = tmp_path / "long.yaml"
-    spec.write_text(SPEC.replace("INTERVAL", "400"))
+    spec.write_text(SPEC.replace("INTERVAL", "200"))
     root = tmp_path / "killed"
     first = _sweep(spec, root, start_new_session=True)
     folder, deadline = root / ".checkpoints", time.monotonic() + 300

@@ -54,6 +54,8 @@ def test_retry_failed_after_a_timeout_keeps_the_retried_rows_through_compaction(
     spec.write_text(SPEC.replace("TIMEOUT", "0.5"))
     first = _run(spec, store, executor)
     assert first.returncode == 3, first.stderr
+    hint = "--executor serial --retry-failed" if executor == "serial" else f"--results {store} --retry-failed"
+    assert hint in first.stderr  # the resume hint repeats the executor it needs
     assert _status(spec, store)["failed"] == 2
     _compact_all(store)  # the failed rows now live in a part, as they would in a long study
     spec.write_text(SPEC.replace("TIMEOUT", "600"))  # resources are not part of a run's identity
