@@ -425,7 +425,7 @@ def study(device_name: str = "cpu", ks: tuple[int, ...] = STUDY_KS, updates: int
         r[f"packed{k}_compiled"], r[f"packed{k}_compile_first_update_s"] = pc["aggregate_updates_per_s"], pc["first_update_s"]
         _log(f"{shape}: packed K={k} + compiled {r[f'packed{k}_compiled']:.1f} run-updates/s (compiling: {pc['first_update_s']:.1f} s)")
         # What a spec gets without tuning: pack auto over a group of 16 seeds, eager, one thread.
-        group = [base.model_copy(update={"task": _STUDY_TASKS[shape], "dataset": "medium", "seed": s}) for s in range(16)]
+        group = [base.model_copy(update={"task": shape, "dataset": "medium", "seed": s}) for s in range(16)]  # SHAPES are named by task
         auto_k = pack_size(group, cores=1)
         r["default_pack"] = auto_k
         r["default_aggregate"] = r["solo_eager"] if auto_k == 1 else r[f"packed{auto_k}"]  # auto_k is 1 or 16, both measured
@@ -447,9 +447,6 @@ def study(device_name: str = "cpu", ks: tuple[int, ...] = STUDY_KS, updates: int
         }
     )
     return out
-
-
-_STUDY_TASKS = {"2ant": "2ant", "6halfcheetah": "6halfcheetah"}
 
 
 @torch.no_grad()

@@ -11,6 +11,7 @@ import pytest
 import torch
 
 import recipe.train
+from recipe import bench
 from recipe.config import RunConfig
 from recipe.envs.mamujoco import PAPER_TASKS, MaMuJoCo
 from recipe.evaluate import EvalEnvs, episode_returns, evaluate, evaluate_many, greedy_actions, return_stats, team_reward
@@ -33,20 +34,9 @@ def _actor(spec, seed: int, hidden: int = 64, layers: int = 2) -> Actor:
     return Actor(spec.obs_dim, spec.n_agents, spec.action_dim, spec.discrete, hidden, layers)
 
 
-@torch.no_grad()
 def previous_evaluate(env, actor, episodes, seed, device, task=None) -> dict[str, float]:
     """evaluate as it was before evaluate_many: one episode after another, actor.mode per step."""
-    returns = []
-    for episode in range(episodes):
-        ts, total = env.reset(seed=seed + episode), 0.0
-        for _ in range(env.spec.episode_limit):
-            action = actor.mode(torch.as_tensor(ts.obs).unsqueeze(0), torch.as_tensor(ts.legal).unsqueeze(0))[0].numpy()
-            ts = env.step(action.argmax(-1) if env.spec.discrete else action)
-            total += float(np.mean(ts.rewards))
-            if ts.last:
-                break
-        returns.append(total)
-    return return_stats(returns, task)
+    return return_stats(bench.previous_evaluate(env, actor, episodes, seed), task)
 
 
 def _previous_evaluate_many(envs, actors, episodes, seeds, device, task=None):
