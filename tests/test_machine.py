@@ -92,7 +92,7 @@ def test_pack_auto_measures_once_per_structure_and_caches_the_choice(tmp_path, m
 
 
 def test_pack_auto_leaves_runs_that_cannot_pack_alone(tmp_path, monkeypatch):
-    monkeypatch.setenv("RECIPE_DATA_DIR", str(tmp_path))
+    monkeypatch.setenv("RECIPE_DATA_DIR", str(tmp_path / "datasets"))
     sgd = [tiny_config(seed=s, critic_optimizer="sgd") for s in range(3)]  # two optimizers: trained alone
     assert autopack.pack_size(sgd) == 1 and autopack.pack_size(sgd[:1]) == 1
-    assert not (tmp_path.parent / "speed").exists()
+    assert not (tmp_path / "speed").exists()  # nothing measured
