@@ -17,9 +17,9 @@ from collections.abc import Iterator
 
 import torch
 
-# hidden_dim x batch transitions below which one thread is fastest (measured on a
-# 2-core AMD EPYC, AVX2: 2 x 64 and 2 x 128 at 8 x 10 gain nothing from a second thread; 4 x 512 at
-# 32 x 20 runs 1.6x faster with two).
+# hidden_dim x batch transitions below which one thread is fastest. Measured on an idle 2-core
+# AMD EPYC (AVX2) with the passive wait: 2 x 64 at 8 x 10 ran 0.77x as fast with two threads, 2 x 128
+# at 8 x 20 0.97x, 2 x 256 at 32 x 20 1.46x and 4 x 512 at 32 x 20 1.81x.
 SMALL_WORK = 256 * 256
 
 
