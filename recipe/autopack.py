@@ -52,14 +52,19 @@ def _key(cfg: RunConfig, spec, members: int, threads: int) -> str:
     return json.dumps(parts, sort_keys=True)
 
 
-def _rate(update, seconds: float) -> tuple[float, float]:
-    """(updates per second, seconds of one update) over at least `seconds`, after two warm-up updates."""
+def _rate(update, seconds: float, device: torch.device) -> tuple[float, float]:
+    """(updates per second, seconds of one update) over at least `seconds`, after two warm-up updates
+    (on a GPU, waiting for the device: its kernels run after the call returns)."""
+    from recipe.bench import _sync
+
     update()
     update()
+    _sync(device)
     start, n = time.perf_counter(), 0
     while n < 3 or time.perf_counter() - start < seconds:
         update()
         n += 1
+        _sync(device)
     per = (time.perf_counter() - start) / n
     return 1.0 / per, per
 
@@ -76,13 +81,13 @@ def measure(cfg: RunConfig, spec, members: int, seconds: float = 0.4) -> dict:
     torch.manual_seed(0)
     agent = Agent(solo_cfg, spec).to(device)
     gen = torch.Generator(device=device).manual_seed(0)
-    solo, per_update = _rate(lambda: agent.update(data.sample(cfg.batch_sequences, cfg.sequence_length, gen)), seconds)
+    solo, per_update = _rate(lambda: agent.update(data.sample(cfg.batch_sequences, cfg.sequence_length, gen)), seconds, device)
     out = {"solo": solo, "packed": None}
     if members > 1 and per_update < SLOW_UPDATE_S:
         agents = [Agent(solo_cfg.model_copy(update={"seed": s}), spec).to(device) for s in range(members)]
         packed = PackedAgent(agents)
         gens = [torch.Generator(device=device).manual_seed(s) for s in range(members)]
-        rate, _ = _rate(lambda: packed.update(sample_members(data, gens, cfg.batch_sequences, cfg.sequence_length)), seconds)
+        rate, _ = _rate(lambda: packed.update(sample_members(data, gens, cfg.batch_sequences, cfg.sequence_length)), seconds, device)
         out["packed"] = members * rate
     return out
 

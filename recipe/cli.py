@@ -566,6 +566,8 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     print(f"{spec.name}: {kind}, {before['done']} done, {len(todo)} to run{note} -> {store.root}", file=sys.stderr)
     counts: dict = {}
     pool = _pool(args, spec, store) if todo or (spec.search and before["missing"]) else None
+    resume = ["recipe", "sweep", "run", args.spec, "--results", str(store.root)]  # the command that finishes the study
+    resume += ["--executor", "serial"] if args.executor == "serial" else []
     signal.signal(signal.SIGTERM, _terminate_as_interrupt)  # after Ray's start, which installs a handler of its own
     try:
         if pool is None:
@@ -577,15 +579,11 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
         else:
             counts = run_grid(todo, pool, store, pack=spec.pack, progress=not args.no_progress, retry=retried)
     except KeyboardInterrupt:
-        resume = ["recipe", "sweep", "run", args.spec, "--results", str(store.root)]
-        resume += ["--executor", "serial"] if args.executor == "serial" else []
         print(f"\n{spec.name}: interrupted; committed runs are kept, `{shlex.join(resume)}` resumes", file=sys.stderr)
         return 130
     except OSError as exc:
         if exc.errno != errno.ENOSPC:
             raise
-        resume = ["recipe", "sweep", "run", args.spec, "--results", str(store.root)]
-        resume += ["--executor", "serial"] if args.executor == "serial" else []
         free = shutil.disk_usage(store.root).free
         print(
             f"\n{spec.name}: no space left on the device of {store.root} ({free / 1e6:.1f} MB free; a run commits about "
@@ -605,8 +603,7 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     failures = _failures(store, states)
     _say_failures(failures, after["failed"] + after["lost"])
     if failures:
-        serial = " --executor serial" if args.executor == "serial" else ""
-        print(f"  fix the cause, then `recipe sweep run {args.spec} --results {store.root}{serial} --retry-failed`", file=sys.stderr)
+        print(f"  fix the cause, then `{shlex.join([*resume, '--retry-failed'])}`", file=sys.stderr)
     print(json.dumps({"name": spec.name, "ran": ran, **counts, **after, "failures": failures}))
     return 3 if failures else 0
 

@@ -296,6 +296,7 @@ def _loop(
 ) -> None:
     cfg = members[0].cfg
     active = [m for m in members if m.status == "ok"]  # active[i] is packed.agents[i]
+    every = checkpoint_every(cfg)
     window_start, window_steps = time.perf_counter(), 0
     for step in range(start + 1, cfg.num_updates + 1):
         if not active:
@@ -319,7 +320,7 @@ def _loop(
             active = [active[i] for i in going]
             bar.update(window_steps)
             window_start, window_steps = time.perf_counter(), 0
-        if ckpt and active and step % checkpoint_every(cfg) == 0 and step < cfg.num_updates:
+        if ckpt and active and step % every == 0 and step < cfg.num_updates:
             save_checkpoint(ckpt, _checkpoint(packed, members, step))
             if stop_at is not None and step >= stop_at:
                 for m in active:

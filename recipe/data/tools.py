@@ -201,9 +201,10 @@ def write(out: str | Path, steps: dict[str, np.ndarray], tool: str, sources: lis
     from recipe.data.build import cache_dir
 
     cache, target = cache_dir().resolve(), Path(out).resolve()
-    inside = target.relative_to(cache).parts[:1] if target == cache or cache in target.parents else None
-    if inside is not None and (not inside or inside[0] in _cache_folders(cache)):  # the built tiers and downloads are the project's
-        raise ValueError(f"--out {out}: inside the dataset cache's built tiers or downloads ({cache}); write the dataset elsewhere")
+    if target.is_relative_to(cache):
+        top = target.relative_to(cache).parts[:1]
+        if not top or top[0] in _cache_folders(cache):  # the built tiers and downloads are the project's
+            raise ValueError(f"--out {out}: inside the dataset cache's built tiers or downloads ({cache}); write the dataset elsewhere")
     described = []
     for name, source_steps, meta in sources:
         keep = {k: meta[k] for k in ("task", "quality", "layout", "dataset_version", "source", "environment") if k in meta}

@@ -217,8 +217,7 @@ class MaMuJoCo(ParallelEnvAdapter):
             raise RuntimeError(f"{self!r}: call reset() before step() (and again after the episode ends)")
         m = self._fast
         flat = np.empty(len(m.actuators))  # what map_local_actions_to_global_action makes of env_actions(actions)
-        clipped = np.minimum(np.maximum(self._checked(actions)[m.rows, m.cols], -1.0), 1.0)  # np.clip's values, faster on a few
-        flat[m.actuators] = (m.low + (clipped + 1.0) * 0.5 * (m.high - m.low)).astype(np.float32)  # to_box's formula
+        flat[m.actuators] = to_box(self._checked(actions)[m.rows, m.cols], m.low, m.high).astype(np.float32)
         state, reward, terminated, truncated, _ = self.env.single_agent_env.step(flat)
         self._running = not (terminated or truncated)
         m.padded[:-1] = state
