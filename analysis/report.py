@@ -5,6 +5,7 @@ which figures it skipped and why. No script, no network: a folder that opens fro
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import html
 import re
@@ -17,7 +18,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from analysis import figures, scores
-from analysis.results import Results, load
+from analysis.results import Results, load, split_by_content
 from recipe.options import AXES
 
 SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"
@@ -311,7 +312,7 @@ FIGURES: list[tuple[str, Callable[[Results], list[Section]]]] = [
 
 
 def completion(results: Results, spec_path: Path | None) -> tuple[str, pd.DataFrame | None, dict[str, int]]:
-    """Counts of done / diverged / failed (and missing / stale with the study's spec), and per
+    """Counts of done / diverged / stale / failed (and missing / not in the spec, with the study's spec), and per
     axis value how many of its runs are in each state the study has."""
     stored = results.runs.set_index("run_id")["status"]
     if spec_path is None:
@@ -323,12 +324,14 @@ def completion(results: Results, spec_path: Path | None) -> tuple[str, pd.DataFr
     if getattr(spec, "search", None):  # a search chooses its runs as it goes: no fixed list to compare with
         counts = stored.value_counts().to_dict()
         return f"{spec_path} is a search: missing runs unknown", None, {k: int(v) for k, v in counts.items()}
-    from sweeps.plan import STATES, run_states, state_counts
+    from sweeps.plan import STATES, dataset_changes, run_states, state_counts
 
     configs = expand(spec)
     axes = [*spec.axes, "seed"]
     expected = pd.DataFrame([{"run_id": c.run_id(), **{k: str(a.get(k, "-")) for k in axes}} for c in configs for a in [c.active()]])
-    states = run_states(configs, stored.to_dict())
+    recorded = [c for c in ("status", "dataset_version", "dataset_checksum") if c in results.runs]
+    rows = results.runs.set_index("run_id")[recorded].fillna("").astype(str).to_dict("index")
+    states = run_states(configs, stored.to_dict(), dataset_changes(configs, rows))
     expected["state"] = expected["run_id"].map(states)
     counts = state_counts(states, stored.to_dict())
     # A stability study's diverged runs are finished results: each state the study has gets a column.
@@ -437,6 +440,8 @@ def render_report(
         raise ValueError(f"give one --spec per results store ({len(dirs)} stores, {len(specs)} specs) or none")
     stores = [load(d) for d in dirs]
     results = stores[0] if len(stores) == 1 else _merged(stores)
+    split, split_notes = split_by_content(results.runs)  # one dataset name, two contents: never one bar
+    results = dataclasses.replace(results, runs=split)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     spec_paths = [Path(sp) if sp else _find_spec(store.root) for sp, store in zip(specs, stores, strict=True)]
@@ -462,7 +467,7 @@ def render_report(
     for name in _linked_figures(out / "index.html") - drawn:
         (out / name).unlink(missing_ok=True)
     state, per_axis, counts = _completions(stores, spec_paths)
-    page = _page(results, sections, skipped, state, per_axis, counts)
+    page = _page(results, sections, skipped, state, per_axis, counts, split_notes)
     (out / "index.html").write_text(page)
     return {
         "index": str(out / "index.html"),
@@ -476,11 +481,11 @@ def render_report(
 
 CSS = """body{font-family:system-ui,sans-serif;max-width:1400px;margin:2em auto;padding:0 1em;color:#333F48}
 h1,h2{color:#BF5700} img{max-width:100%;border:1px solid #ddd} table.data{border-collapse:collapse;font-size:12px;margin:.5em 0}
-table.data td,table.data th{padding:2px 8px;border-bottom:1px solid #eee;text-align:right} .skipped{color:#9A9A9A}
+table.data td,table.data th{padding:2px 8px;border-bottom:1px solid #eee;text-align:right} .skipped{color:#9A9A9A} .warning{color:#BF5700}
 details{margin:.5em 0} pre{background:#F5F4F0;padding:.5em}"""
 
 
-def _page(results: Results, sections: list[Section], skipped, state, per_axis, counts) -> str:
+def _page(results: Results, sections: list[Section], skipped, state, per_axis, counts, split_notes: list[str]) -> str:
     from recipe.provenance import code_version
 
     esc = html.escape
@@ -488,6 +493,9 @@ def _page(results: Results, sections: list[Section], skipped, state, per_axis, c
         f"<!doctype html><html><head><meta charset='utf-8'><title>Report: {esc(str(results.root))}</title>",
         f"<style>{CSS}</style></head><body><h1>Report of {esc(str(results.root))}</h1>",
     ]
+    for note in split_notes:
+        warning = f"<b>Warning</b>: {esc(note)} (a changed tier or dataset: see Datasets below)."
+        parts.append(f"<p class='warning' id='datasets-split'>{warning}</p>")
     summary = ", ".join(f"{k} {v}" for k, v in counts.items())
     parts.append(f"<h2>Completion</h2><p id='completion'>{esc(summary)} &mdash; {esc(state)}.</p>")
     if per_axis is not None:
@@ -530,9 +538,7 @@ def _page(results: Results, sections: list[Section], skipped, state, per_axis, c
         versions = runs[runs["dataset_version"] != ""].groupby(["task", "dataset"])["dataset_version"].unique()
         if len(versions):
             shown = "; ".join(f"{t}/{d}: v{', v'.join(sorted(v))}" for (t, d), v in versions.items())
-            mixed = any(len(v) > 1 for v in versions)
-            note = " Warning: a dataset name here covers more than one version of its tiers." if mixed else ""
-            parts.append(f"<p>Built tiers used: {esc(shown)}.{note}</p>")
+            parts.append(f"<p>Built tiers used: {esc(shown)}.</p>")
         parts.append(f"<details><summary>{heading}</summary>{_table(checksums.reset_index())}</details>")
     parts.append("</body></html>")
     return "\n".join(parts)

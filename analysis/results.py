@@ -1,7 +1,8 @@
 """Read a results store (jobs/store.py) into two pandas DataFrames.
 
 `runs`: one row per finished run (every RunConfig field as a column, status, timings, final and
-best evaluation, provenance, the two-step game's Q_tot). `curves`: one row per logged step.
+best evaluation, provenance, the two-step game's Q_tot, and `dataset_content`: which data it trained
+on, recipe.data.identity). `curves`: one row per logged step.
 
 The store's files are `<run_id>.parquet` (one run) or `part-<id>.parquet` (many runs, after
 compaction); names starting with '.' or '_' are being written or hidden and are skipped. Files
@@ -49,6 +50,40 @@ def with_config_defaults(runs: pd.DataFrame) -> pd.DataFrame:
     return runs
 
 
+def with_dataset_content(runs: pd.DataFrame) -> pd.DataFrame:
+    """`dataset_content`: one label per content each run trained on (recipe.data.identity.content_key:
+    `v2` for a built tier's version, else its checksum's first digits; "" for an online run)."""
+    from recipe.data.identity import content_key
+
+    if "dataset_checksum" not in runs or runs.empty:
+        return runs.assign(dataset_content="")
+    versions = runs["dataset_version"].fillna("").astype(str) if "dataset_version" in runs else pd.Series("", index=runs.index)
+    keys = pd.DataFrame({"task": runs["task"], "version": versions, "checksum": runs["dataset_checksum"].fillna("").astype(str)})
+    labels = {k: "" if k[2] in ("", "online") else content_key(*k) for k in set(keys.itertuples(index=False, name=None))}
+    return runs.assign(dataset_content=[labels[k] for k in keys.itertuples(index=False, name=None)])
+
+
+def split_by_content(runs: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
+    """A dataset name whose runs trained on different data reads as one dataset per content
+    (`medium [v1]`, `medium [v2]`), so no figure or table averages them; and one line per name split."""
+    if "dataset_content" not in runs or runs.empty:
+        return runs, []
+    offline = runs["dataset_content"] != ""
+    contents = runs[offline].groupby(["task", "dataset"])["dataset_content"].unique()
+    mixed = contents[contents.map(len) > 1]
+    if mixed.empty:
+        return runs, []
+    runs = runs.copy()
+    notes = []
+    for (task, dataset), labels in mixed.items():
+        rows = offline & (runs["task"] == task) & (runs["dataset"] == dataset)
+        runs.loc[rows, "dataset"] = runs.loc[rows, "dataset"] + " [" + runs.loc[rows, "dataset_content"] + "]"
+        counts = runs[rows].groupby("dataset_content").size()
+        shown = ", ".join(f"{k}: {n} runs" for k, n in counts.items())
+        notes.append(f"{task}/{dataset}: runs trained on {len(labels)} different datasets ({shown}), drawn apart")
+    return runs, notes
+
+
 def _empty_runs() -> pd.DataFrame:
     return pd.DataFrame({"run_id": pd.Series(dtype="str"), "status": pd.Series(dtype="str")})
 
@@ -61,7 +96,7 @@ def load(path: str | Path) -> Results:
     store = ResultsStore(root)
     (runs_table, runs_files), (curves_table, curves_files) = store.read_table("runs"), store.read_table("curves")
     before = runs_table.num_rows if runs_table is not None else 0
-    runs = with_config_defaults(latest_rows(runs_table).to_pandas()) if runs_table is not None else _empty_runs()
+    runs = with_dataset_content(with_config_defaults(latest_rows(runs_table).to_pandas())) if runs_table is not None else _empty_runs()
     if curves_table is not None:
         curves = curves_table.to_pandas()
         # Curves of a run whose runs row is not yet committed are not a result yet.

@@ -480,13 +480,23 @@ def _planned(spec, runs) -> int:
     return len(cells(spec)) * spec.search.trials * len(spec.seed_list)
 
 
-def _states(spec, runs, store) -> tuple[dict[str, str], dict[str, int]]:
-    """run_id -> done | failed | diverged | missing, and the counts (sweeps/plan.py)."""
-    from sweeps.plan import run_states, state_counts
+def _states(spec, runs, store) -> tuple[dict[str, str], dict[str, int], dict[str, str]]:
+    """run_id -> done | diverged | stale | failed | lost | missing, the counts, and run_id -> why a
+    stale run's dataset changed (sweeps/plan.py)."""
+    from sweeps.plan import dataset_changes, run_states, state_counts
 
-    stored = {run_id: entry["status"] for run_id, entry in store.statuses().items()}
-    states = run_states(runs, stored)
-    return states, state_counts(states, stored, _planned(spec, runs))
+    rows = store.statuses(extra=("dataset_version", "dataset_checksum"))
+    stored = {run_id: entry["status"] for run_id, entry in rows.items()}
+    changed = dataset_changes(runs, rows)
+    states = run_states(runs, stored, changed)
+    return states, state_counts(states, stored, _planned(spec, runs)), changed
+
+
+def _say_stale(changed: dict[str, str]) -> None:
+    from sweeps.plan import stale_reasons
+
+    for why, n in stale_reasons(changed).items():
+        print(f"  stale  {n} run{'s' * (n != 1)}: {why}", file=sys.stderr)
 
 
 def _axis_values(spec, runs) -> dict[str, list[str]]:
@@ -547,8 +557,9 @@ def _run_bytes(store) -> float:
 
 
 def cmd_sweep_run(args: argparse.Namespace) -> int:
-    """Run what is missing (with --retry-failed, also what failed or was lost); exit 3 if the study
-    has failed or lost runs, 130 if interrupted."""
+    """Run what is missing (with --retry-failed, also what failed or was lost; with --rerun-stale,
+    what finished on a dataset that has changed since, else exit 2 before running anything); exit 3
+    if the study has failed or lost runs, 130 if interrupted."""
     import errno
     import shlex
     import shutil
@@ -557,17 +568,26 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     from jobs.driver import run_grid
 
     spec, runs, store = _load_study(args)
-    states, before = _states(spec, runs, store)
+    states, before, changed = _states(spec, runs, store)
+    resume = ["recipe", "sweep", "run", args.spec, "--results", str(store.root)]  # the command that finishes the study
+    resume += ["--executor", "serial"] if args.executor == "serial" else []
+    if changed and not args.rerun_stale:  # training on would mix two datasets' results under one name
+        print(f"{spec.name}: {len(changed)} stored runs trained on a dataset that has since changed:", file=sys.stderr)
+        _say_stale(changed)
+        print(f"  nothing was run; `{shlex.join([*resume, '--rerun-stale'])}` trains them again on today's data", file=sys.stderr)
+        return 2
+    if changed and spec.search:
+        print(f"{spec.name}: a search's trials were told their values on the old data; start it again in a new --results", file=sys.stderr)
+        return 2
     wanted = ("missing", "failed", "lost") if args.retry_failed else ("missing",)
+    wanted += ("stale",) if args.rerun_stale else ()
     todo = [_tracked(r, store, args.track) for r in runs if states[r.run_id()] in wanted]
     kind = f"search of {spec.search.trials} trials per cell" if spec.search else f"{len(runs)} runs"
     retried = frozenset(r.run_id() for r in todo if states[r.run_id()] != "missing")
-    note = f" (of them {len(retried)} failed or lost, retried)" if retried else ""
+    note = f" (of them {len(retried)} failed, lost or stale, run again)" if retried else ""
     print(f"{spec.name}: {kind}, {before['done']} done, {len(todo)} to run{note} -> {store.root}", file=sys.stderr)
     counts: dict = {}
     pool = _pool(args, spec, store) if todo or (spec.search and before["missing"]) else None
-    resume = ["recipe", "sweep", "run", args.spec, "--results", str(store.root)]  # the command that finishes the study
-    resume += ["--executor", "serial"] if args.executor == "serial" else []
     signal.signal(signal.SIGTERM, _terminate_as_interrupt)  # after Ray's start, which installs a handler of its own
     try:
         if pool is None:
@@ -592,7 +612,7 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
         )
         return 1
     runs = _load_study(args)[1] if spec.search else runs
-    states, after = _states(spec, runs, store)
+    states, after, _ = _states(spec, runs, store)
     ran = sum(counts.get(k, 0) for k in ("ok", "diverged", "failed", "lost"))
     print(
         f"{spec.name}: ran {ran} ({counts.get('ok', 0)} ok, {counts.get('diverged', 0)} diverged, {counts.get('failed', 0)} failed, "
@@ -622,8 +642,10 @@ def cmd_sweep_compact(args: argparse.Namespace) -> int:
 
 def cmd_sweep_status(args: argparse.Namespace) -> int:
     """Completion per factor: for every value of every axis, how many of its runs are done."""
+    from sweeps.plan import stale_reasons
+
     spec, runs, store = _load_study(args)
-    states, totals = _states(spec, runs, store)
+    states, totals, changed = _states(spec, runs, store)
     matrix: dict[str, dict[str, dict[str, int]]] = {}
     for key, values in _axis_values(spec, runs).items():
         for r, value in zip(runs, values, strict=True):
@@ -632,12 +654,14 @@ def cmd_sweep_status(args: argparse.Namespace) -> int:
             cell["done"] += states[r.run_id()] == "done"
     failures = _failures(store, states, most=10**9)
     if args.json:
-        print(json.dumps({"name": spec.name, "total": _planned(spec, runs), **totals, "matrix": matrix, "failures": failures}))
+        summary = {"name": spec.name, "total": _planned(spec, runs), **totals, "stale_reasons": stale_reasons(changed)}
+        print(json.dumps({**summary, "matrix": matrix, "failures": failures}))
         return 0
     others = ", ".join(f"{k} {v}" for k, v in totals.items() if k != "done")
     print(f"{spec.name}: {totals['done']}/{_planned(spec, runs)} done ({others}) in {store.root}")
     for key, cells in matrix.items():
         print(f"  {key:<16} " + "  ".join(f"{v} {c['done']}/{c['total']}" for v, c in cells.items()))
+    _say_stale(changed)
     _say_failures(failures[:10], len(failures))
     return 0
 
@@ -647,17 +671,22 @@ def cmd_sweep_plan(args: argparse.Namespace) -> int:
     import collections
     import time
 
+    from sweeps.plan import stale_reasons
+
     start = time.perf_counter()
     spec, runs, store = _load_study(args)
-    _, totals = _states(spec, runs, store)
+    _, totals, changed = _states(spec, runs, store)
     counts = {key: dict(collections.Counter(values)) for key, values in _axis_values(spec, runs).items()}
-    summary = {"name": spec.name, "total": _planned(spec, runs), **totals, "counts": counts, "plan_seconds": time.perf_counter() - start}
+    stale = stale_reasons(changed)
+    summary = {"name": spec.name, "total": _planned(spec, runs), **totals, "stale_reasons": stale, "counts": counts}
+    summary["plan_seconds"] = time.perf_counter() - start
     if args.json:
         print(json.dumps(summary))
     else:
         print(f"{spec.name}: {_planned(spec, runs)} runs ({', '.join(f'{k} {v}' for k, v in totals.items())}) in {store.root}")
         for key, values in summary["counts"].items():
             print(f"  {key:<16} " + "  ".join(f"{v}: {n}" for v, n in values.items()))
+        _say_stale(changed)
     return 0
 
 
@@ -813,6 +842,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--address", help="an existing Ray cluster (default: RAY_ADDRESS, else an embedded local Ray)")
     p.add_argument("--max-concurrent", type=int, help="runs in flight at once (default: as many as the CPUs allow)")
     p.add_argument("--retry-failed", action="store_true", help="also rerun the runs that failed or were lost (after fixing the cause)")
+    p.add_argument("--rerun-stale", action="store_true", help="also train again the runs whose dataset has changed since")
     p.add_argument("--track", action="store_true", help="live TensorBoard curves of every run under RESULTS/tensorboard")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_sweep_run)

@@ -3,27 +3,58 @@ how far a study is (`recipe sweep plan / status / run`, the report's completion)
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Iterable, Mapping
+from typing import Any
 
 from recipe.config import RunConfig
 
-STATES = ("done", "diverged", "failed", "lost", "missing")  # lost: its worker died every time it was tried
+# lost: its worker died every time it was tried; stale: it finished on a dataset that has since changed
+STATES = ("done", "diverged", "stale", "failed", "lost", "missing")
 
 
-def run_states(runs: Iterable[RunConfig], stored: Mapping[str, str]) -> dict[str, str]:
-    """run_id -> done | failed | diverged | lost | missing, from the stored status of each run_id (ok is
-    done). A run's code version is in its provenance: a new commit does not undo finished runs."""
+def dataset_changes(runs: Iterable[RunConfig], stored: Mapping[str, Mapping[str, Any]]) -> dict[str, str]:
+    """run_id -> why its stored result is on other data than its dataset holds now (recipe.data.identity),
+    for each finished run (done or diverged) whose recorded dataset checksum or tier version differs."""
+    from recipe.data.identity import now, recorded_version
+
+    contents: dict[tuple, Any] = {}
+    changes = {}
+    for run in runs:
+        row = stored.get(run.run_id())
+        if row is None or row.get("status") not in ("ok", "diverged") or run.mode == "online":
+            continue
+        key = (run.task, run.dataset, run.dataset_size)
+        if key not in contents:
+            contents[key] = now(*key)
+        checksum = str(row.get("dataset_checksum") or "")
+        why = contents[key].change(recorded_version(run.task, str(row.get("dataset_version") or ""), checksum), checksum)
+        if why:
+            changes[run.run_id()] = f"{run.task}/{run.dataset}: {why}"
+    return changes
+
+
+def run_states(runs: Iterable[RunConfig], stored: Mapping[str, str], changed: Mapping[str, str] | None = None) -> dict[str, str]:
+    """run_id -> done | diverged | stale | failed | lost | missing, from the stored status of each run_id
+    (ok is done) and `changed` (dataset_changes: those are stale). A run's code version is in its
+    provenance: a new commit does not undo finished runs; a changed dataset does."""
     states = {}
     for run in runs:
         status = stored.get(run.run_id())
-        states[run.run_id()] = "missing" if status is None else ("done" if status == "ok" else status)
+        state = "missing" if status is None else ("done" if status == "ok" else status)
+        states[run.run_id()] = "stale" if changed and run.run_id() in changed else state
     return states
 
 
 def state_counts(states: Mapping[str, str], stored: Mapping[str, str], planned: int | None = None) -> dict[str, int]:
     """How many runs are in each state, with `missing` = planned minus the rest (a search plans
-    more runs than it has chosen) and `stale` = stored runs the study no longer has."""
+    more runs than it has chosen) and `not_in_spec` = stored runs the study no longer has."""
     counts = {k: sum(v == k for v in states.values()) for k in STATES if k != "missing"}
     counts["missing"] = (len(states) if planned is None else planned) - sum(counts.values())
-    counts["stale"] = len(set(stored) - set(states))
+    counts["not_in_spec"] = len(set(stored) - set(states))
     return counts
+
+
+def stale_reasons(changed: Mapping[str, str]) -> dict[str, int]:
+    """Each reason runs are stale, with how many runs it covers."""
+    return dict(Counter(changed.values()))

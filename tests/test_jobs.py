@@ -56,7 +56,7 @@ def test_run_resume_and_extend(tmp_path):
     status = _sweep(tmp_path, "status", "3")  # a third seed planned, not run
     assert status["matrix"]["seed"] == {"0": {"done": 2, "total": 2}, "1": {"done": 2, "total": 2}, "2": {"done": 0, "total": 2}}
     assert status["matrix"]["decomposition"]["mix"] == {"done": 2, "total": 3}
-    assert _sweep(tmp_path, "plan", "1")["stale"] == 2  # the second seed's runs are no longer in the spec
+    assert _sweep(tmp_path, "plan", "1")["not_in_spec"] == 2  # the second seed's runs are no longer in the spec
 
 
 def test_a_failed_run_is_stored_with_its_error_exits_3_and_retry_failed_reruns_it_once_fixed(tmp_path):

@@ -124,7 +124,7 @@ seeds: 2
     summary = render_report(tmp_path / "store", tmp_path / "report", spec=spec)
     statistics = ["aggregates_decomposition", "aggregates_extraction", "improvement", "profiles"]
     assert summary["rendered"] == ["main", *statistics, "learning_curves"]
-    assert summary["completion"] == {"done": 5, "diverged": 0, "failed": 1, "lost": 0, "missing": 2, "stale": 0}
+    assert summary["completion"] == {"done": 5, "diverged": 0, "failed": 1, "stale": 0, "lost": 0, "missing": 2, "not_in_spec": 0}
     page = (tmp_path / "report" / "index.html").read_text()
     for label in ("(b) didactic Q_tot matrices", "(c) SVN analysis curves", "(d) discrete control", "(e) offline-to-online"):
         assert label in page.split("Skipped (data absent)")[1]
@@ -169,7 +169,8 @@ def test_several_stores_render_as_one_report_with_each_stores_completion(tmp_pat
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert summary["completion"]["failed"] == len(configs) + 2
     page = (tmp_path / "out" / "index.html").read_text()
-    assert "a: done 0, diverged 0, failed 6, lost 0, missing 0" in page and "b: done 0, diverged 0, failed 2, lost 0, missing 4" in page
+    assert "a: done 0, diverged 0, stale 0, failed 6, lost 0, missing 0" in page
+    assert "b: done 0, diverged 0, stale 0, failed 2, lost 0, missing 4" in page
     assert main(["report", str(tmp_path / "a"), str(tmp_path / "b")]) == 2  # several stores need --out
 
 
