@@ -105,6 +105,7 @@ def run_row(result: RunResult, seconds: float, error: str = "") -> dict[str, Any
         "steps": summary["steps"],
         "seconds": seconds,  # a packed run's share: its pack's wall time over pack_size
         "pack_size": summary["pack_size"],
+        "resumed_from": summary["resumed_from"],  # where its last attempt picked up its checkpoint (0: from the start)
         "eval_seconds": _number(summary.get("eval_seconds")),
         "updates_per_second": summary["updates_per_second"],
         "eval_return_mean": _number(summary.get("eval_return_mean")),

@@ -280,7 +280,10 @@ def _train_packed(configs: list[RunConfig], progress: bool, data: OfflineData | 
         ckpt.unlink()  # finished: the rows hold it (a failed or interrupted pack resumes from it)
     prov = run_provenance(task, data)
     seconds = time.perf_counter() - started
-    return [RunResult(m.cfg, m.status, m.rows, prov, m.error, agent=m.agent, wall_seconds=seconds, pack_size=len(configs)) for m in members]
+    return [
+        RunResult(m.cfg, m.status, m.rows, prov, m.error, agent=m.agent, wall_seconds=seconds, pack_size=len(configs), resumed_from=start)
+        for m in members
+    ]
 
 
 def _loop(

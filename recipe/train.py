@@ -48,6 +48,7 @@ class RunResult:
     agent: Agent | None = field(default=None, repr=False)
     wall_seconds: float = float("nan")  # of this train() call (of the whole pack for packed runs)
     pack_size: int = 1  # runs trained together in one packed task (recipe.packed)
+    resumed_from: int = 0  # the update its checkpoint held when this call started (0: from the start)
 
     @property
     def run_id(self) -> str:
@@ -71,6 +72,7 @@ class RunResult:
         out["eval_seconds"] = float(sum(r.get("eval_seconds", 0.0) for r in self.rows))
         out["wall_seconds"] = self.wall_seconds
         out["pack_size"] = self.pack_size
+        out["resumed_from"] = self.resumed_from
         if self.error:
             out["error"] = self.error
         out.update({k: v for k, v in last.items() if k not in out})
@@ -216,6 +218,7 @@ def _train(cfg: RunConfig, data: OfflineData | None, progress: bool, stop_at: in
     ckpt = checkpoint_path(cfg)
     payload = load_checkpoint(ckpt, device)
     resumed_phase = run.restore(payload) if payload is not None else None
+    resumed_from = run.step
     status, error = "ok", ""
     bar = tqdm(
         total=plan[-1][1],
@@ -250,6 +253,7 @@ def _train(cfg: RunConfig, data: OfflineData | None, progress: bool, stop_at: in
         error=error,
         agent=run.agent,
         wall_seconds=time.perf_counter() - started,
+        resumed_from=resumed_from,
     )
 
 
