@@ -64,9 +64,10 @@ def _compare(a: pd.DataFrame, b: pd.DataFrame) -> dict:
         if rel.max() > worst:
             worst, worst_key = float(rel.max()), col
     evals = both.dropna(subset=["eval_return_mean_a"])
-    eval_rel = ((evals["eval_return_mean_a"] - evals["eval_return_mean_b"]).abs() / evals["eval_return_mean_a"].abs().clip(lower=1e-6)).max()
+    x, y = evals["eval_return_mean_a"], evals["eval_return_mean_b"]
+    eval_rel = float(((x - y).abs() / x.abs().clip(lower=1e-6)).max())
     identical = sum(v == 0.0 for v in per_run.values())
-    return {"runs": len(per_run), "bit_identical_runs": identical, "max_relative": worst, "in": worst_key, "max_relative_eval_return": float(eval_rel)}
+    return {"runs": len(per_run), "bit_identical_runs": identical, "max_relative": worst, "in": worst_key, "max_relative_eval_return": eval_rel}
 
 
 def main() -> None:
