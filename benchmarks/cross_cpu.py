@@ -67,7 +67,7 @@ def _compare(a: pd.DataFrame, b: pd.DataFrame) -> dict:
     x, y = evals["eval_return_mean_a"], evals["eval_return_mean_b"]
     eval_rel = float(((x - y).abs() / x.abs().clip(lower=1e-6)).max())
     identical = sum(v == 0.0 for v in per_run.values())
-    return {"runs": len(per_run), "bit_identical_runs": identical, "max_relative": worst, "in": worst_key, "max_relative_eval_return": eval_rel}
+    return {"runs": len(per_run), "bit_identical_runs": identical, "max_relative": worst, "in": worst_key, "max_relative_eval": eval_rel}
 
 
 def main() -> None:
