@@ -312,7 +312,8 @@ def select_tiers(
     and write tiers.json (a new dataset version) with the chosen snapshots beside it.
 
     MA-MuJoCo / MPE names: expert = the best snapshot; medium = the snapshot before it whose return
-    is closest to half the expert's (above the random policy's); medium_replay = the run's replay
+    is nearest the midpoint of the random policy's and the expert's (half the expert's normalized
+    score, for returns of any sign), refused if it is not above random; medium_replay = the run's replay
     buffer up to medium: `learning_starts` random steps, then each snapshot for the
     `policy_every` environment steps it collected (one environment step per update);
     medium_expert = both. `size`: transitions per expert / medium tier. SMAC-style maps get
@@ -326,9 +327,17 @@ def select_tiers(
     before = [s for s in steps if s < best] or [best]
     name = lambda s: f"actor_{s:08d}.pt"  # noqa: E731
     previous = tiers_of(task_name)
+    # Medium: halfway between the random policy and the expert, which holds for returns of any sign
+    # (half the expert's return would be below random for an MPE expert of -24 against random -25.8).
+    target = random_return + 0.5 * (eval_returns[best] - random_return)
+    medium = min(before, key=lambda s: abs(eval_returns[s] - target))
+    if not eval_returns[medium] > random_return:
+        raise ValueError(
+            f"select_tiers {task_name}: the snapshot nearest the midpoint {target:.4g} (update {medium}, return "
+            f"{eval_returns[medium]:.4g}) is not above the random policy's return {random_return:.4g}; no medium tier "
+            "(train the behaviour run longer, or evaluate more snapshots)"
+        )
     if smac_style:
-        target = random_return + 0.5 * (eval_returns[best] - random_return)
-        medium = min(before, key=lambda s: abs(eval_returns[s] - target))
         tiers = {
             "good": {"policies": [name(best)], "episodes": size, "noise": 0.05},
             "medium": {"policies": [name(medium)], "episodes": size, "noise": 0.05},
@@ -337,9 +346,6 @@ def select_tiers(
         }
         combined = {}
     else:
-        half = 0.5 * eval_returns[best]  # half the expert's return; halfway from random where that is not above random
-        target = half if half > random_return else random_return + 0.5 * (eval_returns[best] - random_return)
-        medium = min(before, key=lambda s: abs(eval_returns[s] - target))
         every = int(training.get("policy_every") or (steps[1] - steps[0] if len(steps) > 1 else steps[0]))
         warmup = int(training.get("learning_starts", 0))
         noise = float(training.get("exploration_noise", 0.1))
