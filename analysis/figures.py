@@ -190,9 +190,7 @@ VARIANT_COLOURS = {
     "mix + actor-side remedy": "#D4A017",  # not RUNNER_UP: its pale peach vanished as a thin line
     "mix + SVN only (no actor remedy)": "#7B3294",
     "mix + SVN": BEST,
-    "cen": DARK_GREY,
-    "vdn": DARK_BLUE,
-    "dec": "#7A9A5A",
+    **{o.name: o.colour for o in DECOMPOSITIONS.options() if o.name != "mix"},  # each decomposition's own colour
     "mix + no normalization, frozen mixer": "#CC0000",  # dashed: the paper's public code never trains its mixer
     "mix + SVN, frozen mixer": BEST,
 }  # in the order the legend lists them

@@ -24,7 +24,7 @@ from pathlib import Path
 import pandas as pd
 
 from analysis.results import Results
-from recipe.config import EXECUTION_FIELDS, RunConfig
+from recipe.config import EXECUTION_FIELDS, RunConfig, flagged
 
 CELL = ("decomposition", "value_learning", "extraction", "normalization")
 PER_RUN = {"task", "dataset", "seed", "layout", *EXECUTION_FIELDS}
@@ -141,7 +141,8 @@ def beside_ours(runs: pd.DataFrame, baseline: pd.DataFrame) -> pd.DataFrame:
         for algorithm, g in group.groupby("algorithm"):
             mean = g["episode_return"].mean()
             rows.append({"task": task, "source": "baseline", "method": algorithm, "episode_return": mean, "runs": len(g)})
-        per_setting = mine.groupby([*CELL, "alpha", "expectile"], dropna=False)["best_eval_return_mean"].agg(["mean", "size"])
+        settings = [*CELL, *(k for k in flagged("tunable") if k in mine)]
+        per_setting = mine.groupby(settings, dropna=False)["best_eval_return_mean"].agg(["mean", "size"])
         for cell, g in per_setting.reset_index().groupby(list(CELL)):  # the best hyperparameters of each cell
             best = g.loc[g["mean"].idxmax()]
             row = {"task": task, "source": "marl-recipe", "method": "+".join(cell)}

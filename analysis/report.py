@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 
 from analysis import figures, scores
 from analysis.results import Results, load, split_by_content
-from recipe.options import AXES
+from recipe.options import AXES, EXTRACTIONS
 
 SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"
 
@@ -248,7 +248,7 @@ def discrete_section(results: Results) -> list[Section]:
     return [Section("discrete", "Discrete control", figures.discrete_figure(best), caption, [("Bars", _table(best))])]
 
 
-PRIOR_ALGORITHMS = {"omiga": "OMIGA", "macflow": "MAC-Flow"}  # extractions that stand for a published algorithm (issue 17)
+PRIOR_ALGORITHMS = {o.name: o.stands_for for o in EXTRACTIONS.options() if o.stands_for}  # an extraction's published algorithm
 
 
 def compatibility_section(results: Results) -> list[Section]:

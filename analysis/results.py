@@ -45,7 +45,9 @@ def with_config_defaults(runs: pd.DataFrame) -> pd.DataFrame:
 
     runs = runs.copy()
     for name, field in RunConfig.model_fields.items():
-        if name in runs and field.default is not None and runs[name].isna().any():
+        if name not in runs and len(runs):  # a field added since (an option's new param): every row ran at its default
+            runs[name] = field.default
+        elif name in runs and field.default is not None and runs[name].isna().any():
             runs[name] = runs[name].astype(object).where(runs[name].notna(), field.default).infer_objects()
     return runs
 

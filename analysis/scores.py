@@ -33,12 +33,14 @@ import pandas as pd
 from rliable import library as rl_library
 from rliable import metrics as rl_metrics
 
-from recipe.config import RunConfig, default_normalization
+from recipe.config import RunConfig, default_normalization, flagged
 from recipe.options import AXES
 
 COMBINATION = ["decomposition", "value_learning", "extraction"]
 DESIGN = [*COMBINATION, "normalization"]  # what a cell is; hyperparameters are chosen within it
-HYPERPARAMETERS = ["alpha", "expectile"]  # expectile is constant (the default) for TD and SARSA runs
+# The fields declared tunable (alpha, expectile, an option's tunable params); each is constant (its
+# default) in the runs of options that do not read it.
+HYPERPARAMETERS = list(flagged("tunable"))
 
 
 @dataclass(frozen=True)
@@ -208,13 +210,8 @@ def aggregates(
     return pd.DataFrame(rows)
 
 
-COMPARISONS = (  # (axis, X, Y): P(X > Y)
-    *(("decomposition", "mix", other) for other in ("cen", "vdn", "dec")),
-    ("extraction", "awr", "brac"),
-    ("value_learning", "td", "sarsa"),
-    ("value_learning", "td", "iql"),
-    ("value_learning", "iql", "sarsa"),
-)
+# (axis, X, Y): P(X > Y), for each option's `compared_with`
+COMPARISONS = tuple((axis, o.name, other) for axis, registry in AXES.items() for o in registry.options() for other in o.compared_with)
 
 
 def probability_of_improvement(chosen: pd.DataFrame, reps: int = 500, seed: int = 0, within: str | None = None) -> pd.DataFrame:

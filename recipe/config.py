@@ -18,9 +18,9 @@ import json
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, create_model, model_validator
 
-from recipe.options import AXES, DECOMPOSITIONS, EXTRACTIONS, NORMALIZATIONS, STABILIZERS, SUB_OPTIONS, VALUE_LEARNING
+from recipe.options import ALL, AXES, DECOMPOSITIONS, EXTRACTIONS, NORMALIZATIONS, STABILIZERS, VALUE_LEARNING, params
 
 Decomposition = Annotated[str, AfterValidator(DECOMPOSITIONS.check)]
 ValueLearning = Annotated[str, AfterValidator(VALUE_LEARNING.check)]
@@ -56,7 +56,12 @@ RUN_ID_FIELDS = frozenset(
 )  # fmt: skip
 
 
-class RunConfig(BaseModel):
+SHARED_PARAM = {"shared": True, "tunable": True, "per_member": True}  # a field several options read (an option's `reads`)
+
+
+class _RunConfig(BaseModel):
+    """The fields of RunConfig that are not an option's own (those come from the options' params)."""
+
     # allow_inf_nan=False: alpha=inf or lr=nan is refused naming the field, like any other bad value
     model_config = ConfigDict(frozen=True, extra="forbid", use_attribute_docstrings=True, allow_inf_nan=False)
 
@@ -89,20 +94,12 @@ class RunConfig(BaseModel):
     """Value decomposition (recipe/decompose/): cen (centralized critic), mix (QMIX hypernetwork mixer), vdn, dec, ..."""
     value_learning: ValueLearning = "td"
     """Bellman target (recipe/value/): td (policy action at s'), sarsa (dataset action at s'), iql (expectile V), td3 (TD, smoothed), ..."""
-    expectile: float = Field(0.7, gt=0.0, lt=1.0)
-    """IQL expectile tau (applies only to value_learning=iql)."""
-    omiga_alpha: float = Field(10.0, gt=0.0)
-    """OMIGA's regularisation weight alpha, dividing the local advantage (the authors' code: 10 for every
-    task; applies only to value_learning=omiga)."""
-    target_noise: float = Field(0.2, ge=0.0)
-    """TD3 target policy smoothing: std of the clipped noise on the next action (TD3: 0.2; applies only to value_learning=td3)."""
     extraction: Extraction = "brac"
     """Policy extraction (recipe/extract/): brac (Q + alpha * behaviour cloning), awr (exp(alpha * A) weighted BC), ..."""
-    alpha: float = Field(1.0, ge=0.0)
+    alpha: float = Field(1.0, ge=0.0, json_schema_extra=SHARED_PARAM)
     """BRAC: weight of the behaviour-cloning term. AWR: inverse temperature on the advantage.
-    MAC-Flow: weight of the distillation into the one-step actor (the authors': 1, discrete 3)."""
-    flow_steps: int = Field(10, ge=1)
-    """MAC-Flow: Euler steps integrating the flow policy (the authors' 10; applies only to extraction=macflow)."""
+    MAC-Flow: weight of the distillation into the one-step actor (the authors': 1, discrete 3).
+    In the run id only where the extraction reads it (an option's `reads`)."""
     normalization: Normalization = "svn"
     """Value-scale remedy (recipe/normalize/): none; actor (actor-side remedy); svn_only (SVN on the
     critic alone); svn (SVN plus the actor-side remedy), ... Default: the decomposition's own (svn for
@@ -130,8 +127,6 @@ class RunConfig(BaseModel):
     """Polyak coefficient of the target critic and mixer."""
     actor_every: int = Field(1, ge=1)
     """The actor is stepped every N updates, the critic every update (TD3's delayed policy updates: 2)."""
-    awr_max_weight: float = Field(100.0, gt=0.0)
-    """AWR weights are clipped at this value (applies only to extraction=awr)."""
 
     # --- online interaction (modes online and offline_to_online)
     online_updates: int = Field(500_000, ge=1)
@@ -162,8 +157,6 @@ class RunConfig(BaseModel):
     """Mixer stabilizer (recipe/stabilize/; applies only to mix): none (the paper's mixer),
     state_norm (standardised state into the hypernetworks), convex (mixing weights on the simplex:
     gain <= 1), gain_penalty (the squared excess of the mixer's gain over mixer_gain_bound)."""
-    mixer_gain_bound: float = Field(0.0, ge=0.0)
-    """Gain above which gain_penalty acts (0: the number of agents, VDN's gain)."""
     freeze_mixer: bool = False
     """Keep the mixer's hypernetworks at their initialization (applies only to mix): the paper's
     public code, by default, gives its mixer no trainable parameters; this asks whether it matters."""
@@ -252,6 +245,8 @@ class RunConfig(BaseModel):
         decomposition = merged.get("decomposition", cls.model_fields["decomposition"].default)
         if "normalization" not in merged and decomposition in DECOMPOSITIONS:
             merged["normalization"] = DECOMPOSITIONS[decomposition].default_normalization
+        for key in _unread_shared({axis: merged.get(axis, cls.model_fields[axis].default) for axis in ALL}):
+            merged.pop(key, None)  # no chosen option reads it: its default, so one run, not one per value
         return merged
 
     @model_validator(mode="after")
@@ -265,11 +260,11 @@ class RunConfig(BaseModel):
     def active(self) -> dict[str, Any]:
         """The options that change what the run computes (inapplicable ones dropped)."""
         values = self.model_dump()
-        for axis, registry in {**AXES, **SUB_OPTIONS}.items():  # an option's own fields apply only when it is chosen
-            own = set(registry[getattr(self, axis)].fields)
-            for option in registry.options():
-                for key in set(option.fields) - own:
-                    values.pop(key, None)
+        for axis, registry in ALL.items():  # an option's own fields apply only when it is chosen
+            own = set(registry[getattr(self, axis)].owned())
+            values = {k: v for k, v in values.items() if k in own or not any(k in o.owned() for o in registry.options())}
+        for key in _unread_shared({axis: getattr(self, axis) for axis in ALL}):  # as if left at its default
+            values[key] = type(self).model_fields[key].default
         if self.mode == "offline":
             for key in ONLINE_FIELDS:
                 values.pop(key)
@@ -295,6 +290,35 @@ class RunConfig(BaseModel):
     @property
     def batch_size(self) -> int:
         return self.batch_sequences * self.sequence_length
+
+
+def _unread_shared(choices: dict[str, str]) -> set[str]:
+    """The shared fields (alpha) that none of the chosen options (axis -> name) `reads`; none if a
+    name is not registered (its axis's own check refuses it)."""
+    if not all(name in ALL[axis] for axis, name in choices.items()):
+        return set()
+    return set(flagged("shared")) - {key for axis, name in choices.items() for key in ALL[axis][name].reads}
+
+
+def _option_fields() -> dict[str, Any]:
+    """Every registered option's params as RunConfig fields (recipe.options.Param)."""
+    fields = {}
+    for name, (p, owners) in params().items():
+        if name in _RunConfig.model_fields:
+            raise TypeError(f"{owners[0]}: its param '{name}' is already a RunConfig field")
+        extra = {"tunable": p.tunable, "per_member": p.per_member}
+        doc = f"{p.doc} Applies only to {' and '.join(owners)}."
+        fields[name] = (type(p.default), Field(p.default, ge=p.ge, gt=p.gt, le=p.le, lt=p.lt, description=doc, json_schema_extra=extra))
+    return fields
+
+
+RunConfig = create_model("RunConfig", __base__=_RunConfig, __module__=__name__, __doc__="One run of the study.", **_option_fields())
+
+
+def flagged(flag: str) -> tuple[str, ...]:
+    """RunConfig's fields flagged `tunable` (figures select over them), `per_member` (they may differ
+    inside one pack) or `shared` (several options read them)."""
+    return tuple(n for n, f in RunConfig.model_fields.items() if isinstance(f.json_schema_extra, dict) and f.json_schema_extra.get(flag))
 
 
 def _is_true(value: Any) -> bool:

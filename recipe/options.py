@@ -1,26 +1,51 @@
 """The design axes' registries. An option is a class in its axis's folder that says everything about
-itself (name, the config fields only it reads, figure label, colour and order, and its behaviour
-behind the axis's interface) and registers with a decorator, `@DECOMPOSITIONS.register`. The
-folder's `__init__.py` imports each option file, one line each: that line is the registration.
+itself (name, its parameters, the shared fields it reads, figure label, colour and order, what it
+stands for and is compared with, and its behaviour behind the axis's interface) and registers with
+a decorator, `@DECOMPOSITIONS.register`. The folder's `__init__.py` imports each option file, one
+line each: that line is the registration. Options outside the package (a user's, a test's) are
+modules named in $RECIPE_OPTIONS (comma separated), imported with the folders.
 
     recipe/decompose/  cen, mix, vdn, dec, ...  recipe/value/      td, sarsa, iql, td3
     recipe/extract/    brac, awr, ...           recipe/normalize/  none, actor, svn_only, svn
 
-A registry loads its folder on first use, so `recipe.config` can check a name without importing
-torch until it has to.
+An option's `params` become RunConfig fields (recipe.config builds it from every registered
+option's), in the run id only when the option is chosen; `tunable` ones are selected over in the
+figures (as alpha is), `per_member` ones may differ inside one pack (the option keeps them as
+tensors). A shared field (alpha) is in the run id only when a chosen option `reads` it.
 """
 
 from __future__ import annotations
 
 import importlib
-from typing import ClassVar
+import os
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+
+@dataclass(frozen=True)
+class Param:
+    """A setting an option owns: the RunConfig field `name` (its type that of `default`)."""
+
+    name: str
+    default: Any
+    doc: str
+    ge: float | None = None
+    gt: float | None = None
+    le: float | None = None
+    lt: float | None = None
+    tunable: bool = False  # figures take the best over its values, per cell (as alpha and expectile)
+    per_member: bool = False  # may differ between the members of one pack (held as a tensor by the option)
 
 
 class Option:
     """What every option of every axis declares."""
 
     name: ClassVar[str] = ""
-    fields: ClassVar[tuple[str, ...]] = ()  # RunConfig fields only this option reads (run_id ignores them otherwise)
+    params: ClassVar[tuple[Param, ...]] = ()  # its own settings: RunConfig fields in the run id only when it is chosen
+    fields: ClassVar[tuple[str, ...]] = ()  # other RunConfig fields only this option reads (sizes with task defaults)
+    reads: ClassVar[tuple[str, ...]] = ()  # shared fields it reads (alpha): in the run id only when a chosen option reads them
+    stands_for: ClassVar[str] = ""  # the published algorithm it reproduces, if any (the report's compatibility figure)
+    compared_with: ClassVar[tuple[str, ...]] = ()  # options of its axis the statistics test it against: P(this > that)
     label: ClassVar[str] = ""  # in figures (default: the name)
     colour: ClassVar[str] = "#9A9A9A"
     order: ClassVar[int] = 100  # position in figures and tables, then the name
@@ -30,6 +55,11 @@ class Option:
     def incompatible(cls, cfg) -> str:
         """Why this option cannot run with the rest of a RunConfig ('' when it can)."""
         return ""
+
+    @classmethod
+    def owned(cls) -> tuple[str, ...]:
+        """Every RunConfig field only this option reads: its params and its `fields`."""
+        return tuple(p.name for p in cls.params) + cls.fields
 
 
 class Registry:
@@ -51,6 +81,7 @@ class Registry:
 
     def _loaded(self) -> dict[str, type]:
         importlib.import_module(self.package)  # its __init__ imports every option file
+        _load_plugins()
         return self._options
 
     def __contains__(self, name: object) -> bool:
@@ -84,6 +115,46 @@ class Registry:
         return (option.label or option.name) if option else str(name)
 
 
+def plugin_modules() -> list[str]:
+    """Modules of options from outside the package ($RECIPE_OPTIONS, comma separated)."""
+    return [m.strip() for m in os.environ.get("RECIPE_OPTIONS", "").split(",") if m.strip()]
+
+
+_plugins_loaded = False
+
+
+def _load_plugins() -> None:
+    global _plugins_loaded
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True  # first: a plugin's own imports may ask a registry again
+    for module in plugin_modules():
+        try:
+            importlib.import_module(module)
+        except ImportError as exc:
+            raise ImportError(f"RECIPE_OPTIONS: cannot import '{module}' ({exc})") from exc
+
+
+def load_all() -> None:
+    """Import every axis's folder and the plugin modules: every option registered."""
+    for registry in ALL.values():
+        registry._loaded()
+
+
+def params() -> dict[str, tuple[Param, list[str]]]:
+    """Every registered option's params by field name, with who declares it (`value_learning=iql`;
+    one param may be several options' where they declare it alike)."""
+    load_all()
+    out: dict[str, tuple[Param, list[str]]] = {}
+    for axis, registry in ALL.items():
+        for option in registry.options():
+            for param in option.params:
+                if param.name in out and out[param.name][0] != param:
+                    raise TypeError(f"{axis}={option.name} and {out[param.name][1][0]} declare the param '{param.name}' differently")
+                out.setdefault(param.name, (param, []))[1].append(f"{axis}={option.name}")
+    return out
+
+
 DECOMPOSITIONS = Registry("decomposition", "recipe.decompose")
 VALUE_LEARNING = Registry("value_learning", "recipe.value")
 EXTRACTIONS = Registry("extraction", "recipe.extract")
@@ -92,3 +163,4 @@ AXES: dict[str, Registry] = {r.axis: r for r in (DECOMPOSITIONS, VALUE_LEARNING,
 # Options within an option: the mixer's stabilizer (recipe/stabilize/, read only by mix).
 STABILIZERS = Registry("mixer_stabilizer", "recipe.stabilize")
 SUB_OPTIONS: dict[str, Registry] = {STABILIZERS.axis: STABILIZERS}
+ALL: dict[str, Registry] = {**AXES, **SUB_OPTIONS}

@@ -26,7 +26,7 @@ from tqdm import tqdm
 from recipe.agent import Agent, Metrics, Updates
 from recipe.batch import Batch
 from recipe.build import resolve_device
-from recipe.config import EXECUTION_FIELDS, RunConfig
+from recipe.config import EXECUTION_FIELDS, RunConfig, flagged
 from recipe.data.offline import OfflineData
 from recipe.evaluate import EvalEnvs
 from recipe.machine import run_threads
@@ -45,8 +45,9 @@ from recipe.train import (
     train,
 )
 
-# What may differ between the members of one pack: per-member tensors (alpha, expectile) or state.
-MEMBER_FIELDS = ("seed", "alpha", "expectile")
+# What may differ between the members of one pack: the seed, and fields declared per_member
+# (alpha, expectile, an option's per_member params), which the options hold as per-member tensors.
+MEMBER_FIELDS = ("seed", *flagged("per_member"))
 
 
 def pack_key(cfg: RunConfig) -> tuple:

@@ -13,7 +13,7 @@ from recipe.decompose.base import Decomposition
 from recipe.extract.base import Extraction
 from recipe.nets import Actor
 from recipe.normalize.scale import EPS
-from recipe.options import EXTRACTIONS
+from recipe.options import EXTRACTIONS, Param
 from recipe.value.base import ValueLearning
 
 
@@ -50,7 +50,9 @@ def awr_loss(
 @EXTRACTIONS.register
 class AWR(Extraction):
     name, label, order = "awr", "AWR", 1
-    fields = ("awr_max_weight",)
+    compared_with = ("brac",)
+    params = (Param("awr_max_weight", 100.0, "AWR weights are clipped at this value.", gt=0.0),)
+    reads = ("alpha",)
     uses_data_q = True
 
     def loss(self, agent, batch, data_q):

@@ -29,6 +29,7 @@ def brac_loss(
 @EXTRACTIONS.register
 class BRAC(Extraction):
     name, label, order = "brac", "BRAC", 0
+    reads = ("alpha",)
 
     def loss(self, agent, batch, data_q):
         return brac_loss(batch, agent.actor, agent.critic, agent.alpha, agent.normalize_actor)

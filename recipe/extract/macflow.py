@@ -40,7 +40,7 @@ from torch import nn
 from recipe.extract.base import Extraction
 from recipe.nets import ILLEGAL_LOGIT, frozen_call, mlp, with_agent_ids
 from recipe.normalize.scale import actor_q_scale
-from recipe.options import EXTRACTIONS
+from recipe.options import EXTRACTIONS, Param
 
 
 class FlowActor(nn.Module):
@@ -115,7 +115,9 @@ def macflow_loss(agent, batch, steps: int) -> tuple[torch.Tensor, dict[str, torc
 @EXTRACTIONS.register
 class MACFlow(Extraction):
     name, label, order = "macflow", "MAC-Flow", 3
-    fields = ("flow_steps",)
+    stands_for = "MAC-Flow"
+    params = (Param("flow_steps", 10, "MAC-Flow: Euler steps integrating the flow policy (the authors' 10).", ge=1),)
+    reads = ("alpha",)
     packs = False  # its own random draws: vmap over members refuses them (recipe/packed.py)
 
     @classmethod

@@ -14,6 +14,7 @@ from recipe.options import EXTRACTIONS
 @EXTRACTIONS.register
 class OMIGAPolicy(Extraction):
     name, label, order = "omiga", "OMIGA (weighted BC)", 2
+    stands_for = "OMIGA"
 
     @classmethod
     def incompatible(cls, cfg) -> str:

@@ -8,7 +8,7 @@ import torch
 
 from recipe.decompose.base import Decomposition
 from recipe.nets import EnsembleMLP
-from recipe.options import VALUE_LEARNING
+from recipe.options import VALUE_LEARNING, Param
 from recipe.value.base import ValueLearning
 
 
@@ -21,7 +21,8 @@ def expectile_loss(diff: torch.Tensor, expectile: float | torch.Tensor) -> torch
 @VALUE_LEARNING.register
 class IQL(ValueLearning):
     name, label, order = "iql", "IQL", 2
-    fields = ("expectile",)
+    compared_with = ("sarsa",)
+    params = (Param("expectile", 0.7, "IQL expectile tau.", gt=0.0, lt=1.0, tunable=True, per_member=True),)
 
     @classmethod
     def build(cls, cfg, critic: Decomposition) -> IQL:

@@ -19,7 +19,7 @@ import copy
 import torch
 
 from recipe.nets import EnsembleMLP, with_agent_ids
-from recipe.options import DECOMPOSITIONS, VALUE_LEARNING
+from recipe.options import DECOMPOSITIONS, VALUE_LEARNING, Param
 from recipe.value.base import ValueLearning
 
 Z_CLIP = 10.0  # the authors' clamp on the exponent
@@ -28,7 +28,14 @@ Z_CLIP = 10.0  # the authors' clamp on the exponent
 @VALUE_LEARNING.register
 class OMIGA(ValueLearning):
     name, label, order = "omiga", "OMIGA", 4
-    fields = ("omiga_alpha",)
+    params = (
+        Param(
+            "omiga_alpha",
+            10.0,
+            "OMIGA's regularisation weight, dividing the local advantage (the authors': 10 on every task).",
+            gt=0.0,
+        ),
+    )
 
     @classmethod
     def incompatible(cls, cfg) -> str:

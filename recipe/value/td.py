@@ -9,6 +9,7 @@ from recipe.value.base import ValueLearning
 @VALUE_LEARNING.register
 class TD(ValueLearning):
     name, label, order = "td", "TD", 0
+    compared_with = ("sarsa", "iql")
 
     def next_actions(self, batch, actor):
         """The action Q bootstraps from at s' [B, N, A]: the policy's mode."""
