@@ -90,10 +90,9 @@ def _number(value: Any) -> float:
 
 def _task_columns(result: RunResult) -> dict[str, float]:
     """What the run's task adds to its row (the two-step game: its learned Q_tot)."""
-    from recipe.tasks import get_task
+    from recipe.didactic import task_extras
 
-    task = get_task(result.config.task)
-    return task.run_extras(result)[0] if task.run_extras else {}
+    return task_extras(result)[0]
 
 
 def run_row(result: RunResult, seconds: float, error: str = "") -> dict[str, Any]:

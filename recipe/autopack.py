@@ -55,24 +55,24 @@ def _key(cfg: RunConfig, spec, members: int, threads: int) -> str:
 def _rate(update, seconds: float, device: torch.device) -> tuple[float, float]:
     """(updates per second, seconds of one update) over at least `seconds`, after two warm-up updates
     (on a GPU, waiting for the device: its kernels run after the call returns)."""
-    from recipe.bench import _sync
+    from recipe.build import synchronize
 
     update()
     update()
-    _sync(device)
+    synchronize(device)
     start, n = time.perf_counter(), 0
     while n < 3 or time.perf_counter() - start < seconds:
         update()
         n += 1
-        _sync(device)
+        synchronize(device)
     per = (time.perf_counter() - start) / n
     return 1.0 / per, per
 
 
 def measure(cfg: RunConfig, spec, members: int, seconds: float = 0.4) -> dict:
     """Aggregate updates/s of one run alone and of `members` packed (random batches of the spec's shapes)."""
-    from recipe.bench import random_data
     from recipe.build import resolve_device
+    from recipe.data.offline import random_data
     from recipe.packed import PackedAgent, sample_members
 
     device = resolve_device(cfg.device)

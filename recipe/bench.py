@@ -34,9 +34,9 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from recipe.agent import Agent
-from recipe.build import resolve_device
+from recipe.build import resolve_device, synchronize
 from recipe.config import RunConfig
-from recipe.data.offline import OfflineData
+from recipe.data.offline import OfflineData, random_data  # noqa: F401 (random_data: benchmarks take it from here)
 from recipe.envs.base import EnvSpec
 from recipe.packed import PackedAgent, sample_members
 
@@ -48,39 +48,15 @@ NETS = {"4x512": (512, 4), "2x64": (64, 2), "2x256": (256, 2)}
 JAX_REFERENCE_UPDATES_PER_S = 3.3  # the paper's public JAX code on a 2-core machine like ours (issue 7), not measured here
 
 
-def random_data(spec: EnvSpec, steps: int, seed: int = 0) -> OfflineData:
-    """Random transitions of the spec's shapes in 1000-step episodes."""
-    rng = np.random.default_rng(seed)
-    n, o, a = spec.n_agents, spec.obs_dim, spec.action_dim
-    terminated = np.zeros(steps, bool)
-    terminated[999::1000] = True
-    return OfflineData.from_steps(
-        {
-            "obs": rng.standard_normal((steps, n, o), dtype=np.float32),
-            "state": rng.standard_normal((steps, spec.state_dim), dtype=np.float32),
-            "actions": rng.uniform(-1, 1, (steps, n, a)).astype(np.float32),
-            "legal": np.ones((steps, n, a), bool),
-            "rewards": rng.standard_normal((steps, n), dtype=np.float32),
-            "terminated": terminated,
-            "truncated": np.zeros(steps, bool),
-        }
-    )
-
-
-def _sync(device: torch.device) -> None:
-    if device.type == "cuda":
-        torch.cuda.synchronize()
-
-
 def _rates(fn, device: torch.device, calls: int, repeats: int) -> tuple[float, float]:
     """(best, median) calls per second over `repeats` windows of `calls` calls."""
     rates = []
     for _ in range(repeats):
-        _sync(device)
+        synchronize(device)
         start = time.perf_counter()
         for _ in range(calls):
             fn()
-        _sync(device)
+        synchronize(device)
         rates.append(calls / (time.perf_counter() - start))
     return max(rates), statistics.median(rates)
 
@@ -132,10 +108,10 @@ def measure_single(cfg: RunConfig, spec: EnvSpec, data: OfflineData, updates: in
     def update() -> None:
         agent.update(data.sample(cfg.batch_sequences, cfg.sequence_length, gen))
 
-    _sync(device)
+    synchronize(device)
     start = time.perf_counter()
     update()  # compiles (compile=true) or captures nothing yet; timed apart
-    _sync(device)
+    synchronize(device)
     first_s = time.perf_counter() - start
     for _ in range(warmup):
         update()
@@ -163,10 +139,10 @@ def measure_packed(cfg: RunConfig, spec: EnvSpec, data: OfflineData, k: int, upd
     def update() -> None:
         packed.update(sample_members(data, gens, cfg.batch_sequences, cfg.sequence_length))
 
-    _sync(device)
+    synchronize(device)
     start = time.perf_counter()
     update()
-    _sync(device)
+    synchronize(device)
     first_s = time.perf_counter() - start
     for _ in range(warmup):
         update()

@@ -6,6 +6,12 @@ from __future__ import annotations
 import torch
 
 
+def synchronize(device: torch.device) -> None:
+    """Wait for a GPU's queued kernels (a timing must not stop before they run); nothing on a CPU."""
+    if device.type == "cuda":
+        torch.cuda.synchronize()
+
+
 def resolve_device(name: str) -> torch.device:
     match name:
         case "auto":

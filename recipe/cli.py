@@ -73,18 +73,15 @@ def cmd_train(args: argparse.Namespace) -> int:
     except (ValueError, FileNotFoundError, ImportError) as exc:  # the dataset: missing, mismatched, unreadable
         print(f"recipe train: {exc}", file=sys.stderr)
         return 2
-    from recipe.tasks import get_task
+    from recipe.didactic import task_extras
 
     summary = {**result.summary(), "provenance": result.provenance}
-    task = get_task(cfg.task)
-    if task.run_extras:
-        columns, text = task.run_extras(result)
+    columns, text = task_extras(result)
+    if text:
         print(text)
-        summary.update(columns)
+    summary.update(columns)
     if args.out:
-        from recipe.io import write_run_parquet
-
-        print(f"rows written to {write_run_parquet(result, args.out)}", file=sys.stderr)
+        print(f"rows written to {result.to_parquet(args.out)}", file=sys.stderr)
     if args.json:
         print(json.dumps({k: _jsonable(v) for k, v in summary.items()}))
     else:

@@ -28,6 +28,14 @@ def q_tot_matrices(result: RunResult) -> np.ndarray:
     return q.reshape(3, 2, 2).cpu().numpy()
 
 
+def task_extras(result: RunResult) -> tuple[dict[str, float], str]:
+    """What a run's task adds to its row (store columns) and to `recipe train`'s printout: the
+    two-step game's Q_tot; nothing for other tasks. Here, where training lives, not in recipe.tasks,
+    which training imports."""
+    extras = EXTRAS.get(result.config.task)
+    return extras(result) if extras else ({}, "")
+
+
 def run_extras(result: RunResult) -> tuple[dict[str, float], str]:
     """The two-step game's learned Q_tot: store columns `q_tot_<state>_<u_A><u_B>` (states 0 = s1,
     1 = safe, 2 = risky; the didactic figure reads them) and the matrices as text."""
@@ -68,3 +76,6 @@ def run_didactic(seeds: int = 5, value_learning: str = "td", progress: bool = Tr
         m = np.stack(matrices)
         out[decomposition] = {"payoffs": payoffs, "q_mean": m.mean(0), "q_two_std": 2 * m.std(0)}
     return out
+
+
+EXTRAS = {"two_step_game": run_extras}  # task -> its extras

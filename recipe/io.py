@@ -2,18 +2,14 @@
 
 from __future__ import annotations
 
-import json
 import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
-
-if TYPE_CHECKING:
-    from recipe.train import RunResult
 
 
 def _shared_mode() -> int:
@@ -53,16 +49,3 @@ def rows_table(rows: list[dict[str, Any]]) -> pa.Table:
 
 def write_parquet_atomic(table: pa.Table, path: str | Path) -> Path:
     return atomic_write(path, lambda tmp: pq.write_table(table, tmp))
-
-
-def write_run_parquet(result: RunResult, path: str | Path) -> Path:
-    """One row per logged step, with run_id and status columns; the config and provenance are
-    in the file's metadata."""
-    rows = [{"run_id": result.run_id, "status": result.status, **row} for row in result.rows]
-    table = rows_table(rows) if rows else pa.table({"run_id": pa.array([], pa.string())})
-    meta = {
-        b"recipe.config": json.dumps(result.config.model_dump()).encode(),
-        b"recipe.provenance": json.dumps(result.provenance).encode(),
-        b"recipe.status": result.status.encode(),
-    }
-    return write_parquet_atomic(table.replace_schema_metadata({**(table.schema.metadata or {}), **meta}), path)

@@ -52,7 +52,6 @@ class Task:
     layout: str = ""  # the layout this Task object presents ("" = the first)
     discrete_control: bool = False  # drawn in the report's discrete-control figure (SMAC-style maps, discrete MPE)
     smac_tiers: bool = False  # built tiers named as OG-MARL's SMAC datasets (good, medium, poor, replay)
-    run_extras: Callable | None = None  # RunResult -> (extra store columns, text for `recipe train`)
 
     @property
     def current(self) -> Layout:
@@ -279,15 +278,9 @@ def _two_step_game(name: str) -> Task:
     def load(quality: str, size: int = 0) -> OfflineData:
         return OfflineData.from_steps(two_step.uniform_dataset_arrays(), {"task": name, "quality": quality, "source": "recipe"})
 
-    def extras(result):
-        from recipe.didactic import run_extras
-
-        return run_extras(result)
-
     return Task(
         name=name,
         layouts=(Layout("matrix", two_step.TwoStepGame, "the paper's two-step matrix game"),),
-        run_extras=extras,
         load_dataset=load,
         datasets=("uniform",),
         # One run takes about five seconds on 2 CPU cores. The whole dataset is 32 transitions, so a

@@ -10,6 +10,7 @@ rollouts with a fresh replay buffer, as the paper does it].
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import time
@@ -18,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import pyarrow as pa
 import torch
 from tqdm import tqdm
 
@@ -27,7 +29,7 @@ from recipe.config import RunConfig
 from recipe.data.offline import OfflineData
 from recipe.data.replay import ReplayBuffer
 from recipe.evaluate import EvalEnvs, evaluate_many
-from recipe.io import atomic_write
+from recipe.io import atomic_write, rows_table, write_parquet_atomic
 from recipe.machine import run_threads
 from recipe.online import Collector
 from recipe.policy import save_policy
@@ -53,6 +55,18 @@ class RunResult:
     @property
     def run_id(self) -> str:
         return self.config.run_id()
+
+    def to_parquet(self, path: str | Path) -> Path:
+        """One row per logged step, with run_id and status columns; the config and provenance are
+        in the file's metadata."""
+        rows = [{"run_id": self.run_id, "status": self.status, **row} for row in self.rows]
+        table = rows_table(rows) if rows else pa.table({"run_id": pa.array([], pa.string())})
+        meta = {
+            b"recipe.config": json.dumps(self.config.model_dump()).encode(),
+            b"recipe.provenance": json.dumps(self.provenance).encode(),
+            b"recipe.status": self.status.encode(),
+        }
+        return write_parquet_atomic(table.replace_schema_metadata({**(table.schema.metadata or {}), **meta}), path)
 
     def summary(self) -> dict[str, Any]:
         """The run in one flat dict: identity, status, final diagnostics and final evaluation."""

@@ -125,10 +125,9 @@ def test_dataset_with_wrong_shapes_is_refused_naming_the_field():
 
 
 def test_parquet_keeps_columns_that_only_evaluation_rows_have(tmp_path):
-    from recipe.io import write_run_parquet
 
     result = train(_quick())  # rows at 20 (no eval), 30 (eval), 40, 60 (eval)
-    table = pq.read_table(write_run_parquet(result, tmp_path / "r.parquet"))
+    table = pq.read_table(result.to_parquet(tmp_path / "r.parquet"))
     assert table.column("step").to_pylist() == [20, 30, 40, 60]
     evals = table.column("eval_return_mean").to_pylist()
     assert evals[0] is None and evals[1] is not None and evals[3] is not None

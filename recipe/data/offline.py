@@ -245,3 +245,22 @@ def clear_cache() -> None:
 
 def _shared(data: OfflineData) -> OfflineData:
     return dataclasses.replace(data, metadata=copy.deepcopy(data.metadata))
+
+
+def random_data(spec, steps: int, seed: int = 0) -> OfflineData:
+    """Random transitions of an EnvSpec's shapes in 1000-step episodes (benchmarks, pack timing)."""
+    rng = np.random.default_rng(seed)
+    n, o, a = spec.n_agents, spec.obs_dim, spec.action_dim
+    terminated = np.zeros(steps, bool)
+    terminated[999::1000] = True
+    return OfflineData.from_steps(
+        {
+            "obs": rng.standard_normal((steps, n, o), dtype=np.float32),
+            "state": rng.standard_normal((steps, spec.state_dim), dtype=np.float32),
+            "actions": rng.uniform(-1, 1, (steps, n, a)).astype(np.float32),
+            "legal": np.ones((steps, n, a), bool),
+            "rewards": rng.standard_normal((steps, n), dtype=np.float32),
+            "terminated": terminated,
+            "truncated": np.zeros(steps, bool),
+        }
+    )
