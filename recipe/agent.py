@@ -19,7 +19,6 @@ from recipe.batch import Batch
 from recipe.config import RunConfig
 from recipe.envs.base import EnvSpec
 from recipe.nets import polyak_update
-from recipe.normalize.scale import td_loss
 from recipe.optim import build_optimizer
 from recipe.options import DECOMPOSITIONS, EXTRACTIONS, NORMALIZATIONS, VALUE_LEARNING
 from recipe.value.base import bellman_target
@@ -81,8 +80,7 @@ class Agent(Updates, nn.Module):
         self.actor = extraction.build_actor(spec, cfg.hidden_dim, cfg.hidden_layers, cfg.seed)
         self.value = VALUE_LEARNING[cfg.value_learning].build(cfg, self.critic)
         self.extraction = extraction.build(cfg)
-        normalization = NORMALIZATIONS[cfg.normalization]
-        self.svn, self.normalize_actor = normalization.svn, normalization.actor
+        self.normalization = NORMALIZATIONS[cfg.normalization]  # its hooks: the critic's loss, the actor's Q and advantage
         # A tensor, not a Python float: a compiled update need not be rebuilt per alpha value.
         self.register_buffer("alpha", torch.tensor(float(cfg.alpha)))
         # Parameter lists built once (module.to() keeps the Parameter objects, so they stay valid).
@@ -108,7 +106,7 @@ class Agent(Updates, nn.Module):
             data_q = self.target_critic(batch.obs, batch.state, batch.actions).min(0).values if uses_data_q else None  # [B, K]
         q, gain = self.critic.q_and_gain(batch.obs, batch.state, batch.actions)  # [H, B, K], [H, B] or None
         return {
-            "critic": critic_loss(self.critic, q, gain, target, self.svn),
+            "critic": critic_loss(self.critic, q, gain, target, self.normalization),
             "value": self.value.loss(batch, data_q, self.target_critic),
             "actor": self.extraction.loss(self, batch, data_q),
         }
@@ -134,10 +132,10 @@ class Agent(Updates, nn.Module):
         return self.actor.mode(obs, legal)
 
 
-def critic_loss(critic, q: torch.Tensor, gain: torch.Tensor | None, target: torch.Tensor, svn: bool) -> tuple[torch.Tensor, Metrics]:
-    """The TD loss (SVN's where asked) plus the mixer stabilizer's penalty, with the mixer's gain
-    (sum over agents of dQ_tot/dQ^a; mean and max over heads and batch) as diagnostics where there is a mixer."""
-    loss, metrics = td_loss(q, target, svn)
+def critic_loss(critic, q: torch.Tensor, gain: torch.Tensor | None, target: torch.Tensor, normalization) -> tuple[torch.Tensor, Metrics]:
+    """The TD loss (the normalization's: SVN's where asked) plus the mixer stabilizer's penalty, with the mixer's
+    gain (sum over agents of dQ_tot/dQ^a; mean and max over heads and batch) as diagnostics where there is a mixer."""
+    loss, metrics = normalization.critic_loss(q, target)
     if gain is None:
         return loss, metrics
     penalty = critic.gain_penalty(gain)

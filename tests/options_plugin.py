@@ -1,13 +1,16 @@
 """Options from outside the package, added as a user adds them: this one file, registered by naming
 it in $RECIPE_OPTIONS (tests/test_option_params.py). A value learning with a tunable parameter of
-its own, and an extraction that reads no alpha."""
+its own, an extraction that reads no alpha, and a value-scale remedy of its own (no extraction
+changes for it: they call its hooks)."""
 
 from __future__ import annotations
 
 import torch
 
 from recipe.extract.base import Extraction
-from recipe.options import EXTRACTIONS, VALUE_LEARNING, Param
+from recipe.normalize.base import Normalization
+from recipe.normalize.scale import EPS, td_loss
+from recipe.options import EXTRACTIONS, NORMALIZATIONS, VALUE_LEARNING, Param
 from recipe.value.iql import IQL
 
 
@@ -39,3 +42,24 @@ class BehaviourCloning(Extraction):
     def loss(self, agent, batch, data_q):
         loss = -agent.actor.log_prob(batch.obs, batch.legal, batch.actions).mean()
         return loss, {"actor_loss": loss.detach()}
+
+
+@NORMALIZATIONS.register
+class TargetScale(Normalization):
+    """The TD loss over the detached mean square of its target; the actor's Q and advantage over
+    their detached batch std."""
+
+    name, label, colour, order = "target_scale", "target-scale remedy", "#17BECF", 9
+
+    @classmethod
+    def critic_loss(cls, q, target):
+        loss, metrics = td_loss(q, target, svn=False)
+        return loss / target.detach().pow(2).mean().clamp_min(EPS), {**metrics, "target_scale": target.detach().pow(2).mean()}
+
+    @classmethod
+    def actor_q(cls, q):
+        return q / (q.detach().std(0) + EPS)
+
+    @classmethod
+    def advantage(cls, advantage):
+        return advantage / (advantage.std(0) + EPS)

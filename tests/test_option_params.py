@@ -65,6 +65,30 @@ def test_a_plugin_option_goes_through_train_sweep_and_report(tmp_path):
     assert "Quantile IQL" in page or "qiql" in page
 
 
+REMEDY_SPEC = """
+name: remedy
+fixed: {task: two_step_game, num_updates: 200, log_every: 100, eval_every: 100, hidden_dim: 16, batch_sequences: 4, sequence_length: 5}
+grid:
+  normalization: [svn, target_scale]
+  extraction: [brac, awr]
+seeds: 2
+"""
+
+
+def test_a_normalization_remedy_from_one_file_reaches_the_critic_and_both_extractions(tmp_path):
+    for extraction in ("brac", "awr"):
+        settings = ["normalization=target_scale", f"extraction={extraction}", "num_updates=20", "log_every=10"]
+        run = _last_json(_recipe_run("train", *settings, "--json"))
+        assert run["status"] == "ok" and run["target_scale"] > 0  # its critic hook ran
+    spec, store = tmp_path / "remedy.yaml", tmp_path / "store"
+    spec.write_text(REMEDY_SPEC)
+    done = _last_json(_recipe_run("sweep", "run", str(spec), "--results", str(store), "--executor", "serial", "--no-progress"))
+    assert done["done"] == 8
+    report = _last_json(_recipe_run("report", str(store), "--spec", str(spec), "--out", str(tmp_path / "report")))
+    assert "main" in report["rendered"] and "learning_curves" in report["rendered"], report
+    assert "target-scale remedy" in (tmp_path / "report" / "index.html").read_text()
+
+
 def test_declared_params_drive_the_config_ids_packs_and_selection():
     """The package's own options declare theirs the same way, and every stored run id stays (test_task_defaults)."""
     from analysis.scores import COMPARISONS, HYPERPARAMETERS

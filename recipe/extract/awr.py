@@ -12,7 +12,6 @@ from recipe.batch import Batch
 from recipe.decompose.base import Decomposition
 from recipe.extract.base import Extraction
 from recipe.nets import Actor
-from recipe.normalize.scale import EPS
 from recipe.options import EXTRACTIONS, Param
 from recipe.value.base import ValueLearning
 
@@ -28,14 +27,12 @@ def awr_loss(
     value: ValueLearning,
     data_q: torch.Tensor,
     alpha: torch.Tensor,
-    normalize: bool,
+    normalization,
     max_weight: float,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """`data_q`: the target critic's Q of the dataset actions, min over heads [B, K] (shared with IQL's V loss)."""
     with torch.no_grad():
-        advantage = data_q - value.baseline(batch, target_critic, actor)  # [B, K]
-        if normalize:
-            advantage = (advantage - advantage.mean(0)) / (advantage.std(0) + EPS)
+        advantage = normalization.advantage(data_q - value.baseline(batch, target_critic, actor))  # [B, K]
         weights = awr_weights(advantage, alpha, max_weight)  # [B, K]; K = 1 broadcasts over agents
     log_prob = actor.log_prob(batch.obs, batch.legal, batch.actions)  # [B, N]
     loss = -(weights * log_prob).mean()
@@ -57,5 +54,5 @@ class AWR(Extraction):
 
     def loss(self, agent, batch, data_q):
         return awr_loss(
-            batch, agent.actor, agent.target_critic, agent.value, data_q, agent.alpha, agent.normalize_actor, agent.cfg.awr_max_weight
+            batch, agent.actor, agent.target_critic, agent.value, data_q, agent.alpha, agent.normalization, agent.cfg.awr_max_weight
         )
