@@ -21,7 +21,6 @@ from recipe.envs.base import EnvSpec
 from recipe.nets import polyak_update
 from recipe.optim import build_optimizer
 from recipe.options import DECOMPOSITIONS, EXTRACTIONS, NORMALIZATIONS, VALUE_LEARNING
-from recipe.value.base import bellman_target
 
 Metrics = dict[str, torch.Tensor]
 
@@ -100,7 +99,7 @@ class Agent(Updates, nn.Module):
         with torch.no_grad():
             reward = self.critic.group_rewards(batch.rewards)  # [B, K]
             next_value = self.value.next_value(batch, self.target_critic, self.actor)  # [B, K]
-            target = bellman_target(reward, batch.done, next_value, cfg.discount)
+            target = self.value.target(reward, batch, next_value, cfg.discount)
             # Target Q of the dataset actions: IQL's V and AWR's advantage both need it; computed once.
             uses_data_q = self.value.uses_data_q or self.extraction.uses_data_q
             data_q = self.target_critic(batch.obs, batch.state, batch.actions).min(0).values if uses_data_q else None  # [B, K]

@@ -19,6 +19,7 @@ import torch
 from recipe.agent import Agent
 from recipe.config import RunConfig
 from recipe.machine import cpu, run_threads, threads_for
+from recipe.options import VALUE_LEARNING
 
 MAX_PACK = 16  # past 16 members the aggregate rate of 2 x 64 runs stopped growing (recipe bench --study)
 GAIN = 1.15  # packing must beat runs one after another by this much to be chosen (timing noise)
@@ -76,7 +77,7 @@ def measure(cfg: RunConfig, spec, members: int, seconds: float = 0.4) -> dict:
     from recipe.packed import PackedAgent, sample_members
 
     device = resolve_device(cfg.device)
-    data = random_data(spec, 5_000).to(device)
+    data = VALUE_LEARNING[cfg.value_learning].prepare(random_data(spec, 5_000).to(device), cfg)  # as the run's (n-step: its view)
     solo_cfg = cfg.model_copy(update={"compile": False})
     torch.manual_seed(0)
     agent = Agent(solo_cfg, spec).to(device)

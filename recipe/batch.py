@@ -27,3 +27,4 @@ class Batch(NamedTuple):
     next_state: torch.Tensor  # [B, S]
     next_actions: torch.Tensor  # [B, N, A] the dataset's next action (SARSA)
     next_legal: torch.Tensor  # [B, N, A] bool
+    steps: torch.Tensor  # [B] float: steps a transition spans (1; an n-step target's k <= n, OfflineData.over_steps)

@@ -30,7 +30,7 @@ from recipe.config import EXECUTION_FIELDS, RunConfig, flagged
 from recipe.data.offline import OfflineData
 from recipe.evaluate import EvalEnvs
 from recipe.machine import run_threads
-from recipe.options import AXES
+from recipe.options import AXES, VALUE_LEARNING
 from recipe.train import (
     RunResult,
     checkpoint_every,
@@ -161,6 +161,7 @@ def sample_members(data: OfflineData, generators: list[torch.Generator], sequenc
         next_state=take(data.state, nxt),
         next_actions=take(data.actions, nxt),
         next_legal=take(data.legal, nxt),
+        steps=take(data.horizon, idx) if data.horizon is not None else data.terminated.new_ones(k, len(idx) // k),
     )
 
 
@@ -252,7 +253,7 @@ def _train_packed(configs: list[RunConfig], progress: bool, data: OfflineData | 
     device = resolve_device(cfg0.device)
     task, data = open_run(cfg0, data)
     reference = score_key(task, data)
-    data = data.to(device)
+    data = VALUE_LEARNING[cfg0.value_learning].prepare(data.to(device), cfg0)  # as train() prepares it for a run alone
     members = []
     for cfg in configs:
         with torch.random.fork_rng(devices=[device] if device.type == "cuda" else []):

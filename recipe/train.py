@@ -32,6 +32,7 @@ from recipe.evaluate import EvalEnvs, evaluate_many
 from recipe.io import atomic_write, rows_table, write_parquet_atomic
 from recipe.machine import run_threads
 from recipe.online import Collector
+from recipe.options import VALUE_LEARNING
 from recipe.policy import save_policy
 from recipe.provenance import provenance
 from recipe.tasks import Task, get_task
@@ -154,7 +155,7 @@ class _Run:
 
     def __init__(self, cfg: RunConfig, task: Task, data: OfflineData | None, device: torch.device):
         self.cfg, self.task, self.device = cfg, task, device
-        self.data = data
+        self.data = VALUE_LEARNING[cfg.value_learning].prepare(data, cfg) if data is not None else None  # n-step: its view
         self.eval_envs = EvalEnvs(task.make_env)  # one copy per evaluation episode, kept between evaluations
         self.eval_envs.take(cfg.eval_episodes)
         with torch.random.fork_rng(devices=[device] if device.type == "cuda" else []):

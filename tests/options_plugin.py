@@ -12,6 +12,7 @@ from recipe.normalize.base import Normalization
 from recipe.normalize.scale import EPS, td_loss
 from recipe.options import EXTRACTIONS, NORMALIZATIONS, VALUE_LEARNING, Param
 from recipe.value.iql import IQL
+from recipe.value.td import TD
 
 
 @VALUE_LEARNING.register
@@ -63,3 +64,24 @@ class TargetScale(Normalization):
     @classmethod
     def advantage(cls, advantage):
         return advantage / (advantage.std(0) + EPS)
+
+
+@VALUE_LEARNING.register
+class NStepTD(TD):
+    """TD over n steps: the dataset's rewards of up to n steps of the episode, then the policy's
+    action's value where they end (the data's over_steps view carries each transition's k)."""
+
+    name, label, order = "td_nstep", "n-step TD", 9
+    params = (Param("n_steps", 3, "Steps an n-step TD target spans before it bootstraps.", ge=1, tunable=True),)  # one data view a pack
+    compared_with = ("td",)
+
+    @classmethod
+    def incompatible(cls, cfg) -> str:
+        return "" if cfg.mode == "offline" else f"n-step targets read the dataset's episodes: mode=offline only (got '{cfg.mode}')"
+
+    @classmethod
+    def prepare(cls, data, cfg):
+        return data.over_steps(cfg.n_steps, cfg.discount)
+
+    def target(self, reward, batch, next_value, discount):
+        return reward + (discount**batch.steps * (1.0 - batch.done)).unsqueeze(-1) * next_value

@@ -139,6 +139,7 @@ class OfflineData:
     sample_positions: torch.Tensor  # [V] long: the steps that can be sampled
     checksum: str
     metadata: dict = field(default_factory=dict)
+    horizon: torch.Tensor | None = None  # [T] float: steps each transition spans (over_steps); None: one
 
     @classmethod
     def from_steps(cls, steps: dict[str, np.ndarray], metadata: dict | None = None, checksum: str | None = None) -> OfflineData:
@@ -182,7 +183,28 @@ class OfflineData:
             k: getattr(self, k).to(device)
             for k in ("obs", "state", "actions", "legal", "rewards", "terminated", "next_index", "sample_positions")
         }
-        return OfflineData(**tensors, checksum=self.checksum, metadata=self.metadata)
+        horizon = self.horizon.to(device) if self.horizon is not None else None
+        return OfflineData(**tensors, checksum=self.checksum, metadata=self.metadata, horizon=horizon)
+
+    def over_steps(self, n: int, discount: float) -> OfflineData:
+        """The same sampleable transitions as n-step ones, for an n-step target: from step t, up to n
+        steps of its episode, k of them (fewer where it terminates, or where the next step has no
+        stored next observation: a truncated end). rewards = sum_{j<k} discount^j r_{t+j};
+        terminated: whether step t+k-1 terminated; next_index: the step after it; horizon: k."""
+        t = torch.arange(len(self.terminated), device=self.terminated.device)
+        sampleable = torch.zeros_like(t, dtype=torch.bool)
+        sampleable[self.sample_positions] = True
+        last, reward, done, steps = t, self.rewards.clone(), self.terminated.clone(), torch.ones_like(self.terminated)
+        going = (done == 0) & (self.next_index != t)  # the episode goes on past this step
+        for j in range(1, n):
+            nxt = self.next_index[last]
+            step = going & sampleable[nxt]
+            reward = reward + step.unsqueeze(-1) * (discount**j) * self.rewards[nxt]
+            last = torch.where(step, nxt, last)
+            done = torch.where(step, self.terminated[nxt], done)
+            steps = steps + step
+            going = step & (self.terminated[nxt] == 0) & (self.next_index[nxt] != nxt)
+        return dataclasses.replace(self, rewards=reward, terminated=done, next_index=self.next_index[last], horizon=steps)
 
     def sample(self, sequences: int, length: int, generator: torch.Generator) -> Batch:
         """`sequences` windows of `length` consecutive sampleable steps (wrapping at the end)."""
@@ -202,6 +224,7 @@ class OfflineData:
             next_state=self.state[nxt],
             next_actions=self.actions[nxt],
             next_legal=self.legal[nxt],
+            steps=self.horizon[idx] if self.horizon is not None else self.terminated.new_ones(len(idx)),
         )
 
 

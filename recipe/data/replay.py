@@ -69,7 +69,7 @@ class ReplayBuffer:
         device = self.data["obs"].device
         starts = torch.randint(self.size, (sequences, 1), generator=generator, device=device)
         idx = ((starts + torch.arange(length, device=device)) % self.size).reshape(-1)
-        return Batch(**{k: self.data[k][idx] for k in FIELDS})
+        return Batch(**{k: self.data[k][idx] for k in FIELDS}, steps=self.data["done"].new_ones(len(idx)))  # one-step transitions
 
     def state_dict(self) -> dict:
         return {

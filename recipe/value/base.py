@@ -24,6 +24,15 @@ class ValueLearning(Option, nn.Module):
     uses_data_q = False  # whether `loss` needs the target Q of the dataset actions
 
     @classmethod
+    def prepare(cls, data, cfg):
+        """The offline data as this option's targets read it (an n-step target: OfflineData.over_steps)."""
+        return data
+
+    def target(self, reward: torch.Tensor, batch: Batch, next_value: torch.Tensor, discount: float) -> torch.Tensor:
+        """What Q regresses to, [B, K]: the one-step Bellman target from the next state's value."""
+        return bellman_target(reward, batch.done, next_value, discount)
+
+    @classmethod
     def build(cls, cfg, critic: Decomposition) -> ValueLearning:
         """The option for a RunConfig (IQL's V is shaped by the critic's value input)."""
         return cls()
