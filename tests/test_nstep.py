@@ -49,6 +49,7 @@ def _rows(path) -> pd.DataFrame:
     return rows.drop(columns=[c for c in rows if c in ("run_id", "updates_per_second", "eval_seconds")])
 
 
+@pytest.mark.slow  # subprocesses and a sweep: ~30 s on the AVX2 kind
 def test_n_step_td_is_td_at_one_step_and_sweeps_and_reports(tmp_path):
     common = ["num_updates=60", "log_every=20", "eval_every=60"]
     _recipe_run("train", "value_learning=td_nstep", "n_steps=1", *common, "--out", str(tmp_path / "n1.parquet"))

@@ -75,6 +75,7 @@ seeds: 2
 """
 
 
+@pytest.mark.slow  # 4 subprocesses and a sweep: ~35 s on the AVX2 kind
 def test_a_normalization_remedy_from_one_file_reaches_the_critic_and_both_extractions(tmp_path):
     for extraction in ("brac", "awr"):
         settings = ["normalization=target_scale", f"extraction={extraction}", "num_updates=20", "log_every=10"]
