@@ -13,6 +13,7 @@ second copy of the same run.
 from __future__ import annotations
 
 import difflib
+import functools
 import hashlib
 import json
 from pathlib import Path
@@ -261,8 +262,8 @@ class _RunConfig(BaseModel):
         """The options that change what the run computes (inapplicable ones dropped)."""
         values = self.model_dump()
         for axis, registry in ALL.items():  # an option's own fields apply only when it is chosen
-            own = set(registry[getattr(self, axis)].owned())
-            values = {k: v for k, v in values.items() if k in own or not any(k in o.owned() for o in registry.options())}
+            own, owned = registry[getattr(self, axis)].owned(), registry.owned()
+            values = {k: v for k, v in values.items() if k in own or k not in owned}
         for key in _unread_shared({axis: getattr(self, axis) for axis in ALL}):  # as if left at its default
             values[key] = type(self).model_fields[key].default
         if self.mode == "offline":
@@ -315,17 +316,21 @@ def _option_fields() -> dict[str, Any]:
 RunConfig = create_model("RunConfig", __base__=_RunConfig, __module__=__name__, __doc__="One run of the study.", **_option_fields())
 
 
+@functools.cache  # RunConfig's fields are fixed once it is built
 def flagged(flag: str) -> tuple[str, ...]:
     """RunConfig's fields flagged `tunable` (figures select over them), `per_member` (they may differ
     inside one pack) or `shared` (several options read them)."""
     return tuple(n for n, f in RunConfig.model_fields.items() if isinstance(f.json_schema_extra, dict) and f.json_schema_extra.get(flag))
 
 
+_BOOL = TypeAdapter(bool)
+
+
 def _is_true(value: Any) -> bool:
     """paper_scale as pydantic reads a bool (`paper_scale=true` from the command line); a bad value is
     refused by the field's own check after this."""
     try:
-        return TypeAdapter(bool).validate_python(value)
+        return _BOOL.validate_python(value)
     except ValidationError:
         return False
 

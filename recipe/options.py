@@ -66,8 +66,11 @@ class Registry:
     def __init__(self, axis: str, package: str):
         self.axis, self.package = axis, package
         self._options: dict[str, type] = {}
+        self._owned: frozenset[str] | None = None
+        self._imported = False
 
     def register(self, cls: type) -> type:
+        self._owned = None
         if not cls.name:
             raise TypeError(f"{cls.__name__}: an option of {self.axis} needs a name")
         if self._options.get(cls.name, cls) is not cls:
@@ -78,10 +81,19 @@ class Registry:
     def unregister(self, name: str) -> None:
         """Drop an option (tests that register a toy one)."""
         self._options.pop(name, None)
+        self._owned = None
+
+    def owned(self) -> frozenset[str]:
+        """Every field some option of this axis owns (Option.owned), kept until an option registers."""
+        if self._owned is None:
+            self._owned = frozenset(f for option in self.options() for f in option.owned())
+        return self._owned
 
     def _loaded(self) -> dict[str, type]:
-        importlib.import_module(self.package)  # its __init__ imports every option file
-        _load_plugins()
+        if not self._imported:  # once: a sweep's plan asks hundreds of thousands of times
+            importlib.import_module(self.package)  # its __init__ imports every option file
+            self._imported = True
+            _load_plugins()
         return self._options
 
     def __contains__(self, name: object) -> bool:
