@@ -95,9 +95,16 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_didactic(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from recipe.config import config_error
     from recipe.didactic import format_matrices, run_didactic
 
-    out = run_didactic(seeds=args.seeds, value_learning=args.value_learning, progress=not args.no_progress)
+    try:  # any registered value learning the two-step game's runs accept
+        out = run_didactic(seeds=args.seeds, value_learning=args.value_learning, progress=not args.no_progress)
+    except ValidationError as exc:
+        print(f"recipe didactic: {config_error(exc)}", file=sys.stderr)
+        return 2
     summary = {}
     for decomposition, res in out.items():
         payoffs = res["payoffs"]
@@ -747,7 +754,7 @@ def main(argv: list[str] | None = None) -> int:
 
     p = sub.add_parser("didactic", help="the two-step game study: VDN vs Mix over seeds, Q_tot matrices")
     p.add_argument("--seeds", type=int, default=5)
-    p.add_argument("--value-learning", default="td", choices=["td", "sarsa", "iql"])
+    p.add_argument("--value-learning", default="td", help="a registered value learning (recipe train --help lists them)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_didactic)

@@ -123,3 +123,10 @@ def test_two_options_declaring_one_param_differently_are_refused(monkeypatch):
             params()
     finally:
         VALUE_LEARNING.unregister("clash")
+
+
+def test_the_didactic_study_takes_any_registered_value_learning(capsys):
+    from recipe.cli import main
+
+    assert main(["didactic", "--value-learning", "nope", "--seeds", "1", "--no-progress"]) == 2
+    assert "unknown option 'nope'; allowed: td, sarsa, iql, td3, omiga" in capsys.readouterr().err
