@@ -39,6 +39,18 @@ def make_packs(configs: list[RunConfig], pack: int | str, cores: int | None = No
     return out
 
 
+def make_pool(executor: str, resources, store: ResultsStore, address: str | None = None, max_concurrent: int | None = None):
+    """The pool a study's packs run on: `serial` (this process) or `ray` (embedded, or the cluster at `address`)."""
+    if executor == "serial":
+        from jobs.serial import SerialPool
+
+        return SerialPool(timeout_s=resources.timeout_s)
+    from jobs.ray_executor import RayPool
+
+    limits = dict(max_concurrent=max_concurrent, timeout_s=resources.timeout_s)
+    return RayPool(store.running_dir, address=address, cpus=resources.cpus, gpus=resources.gpus, **limits)
+
+
 class Driver:
     def __init__(self, pool, store: ResultsStore, total: int, progress: bool = True, compact_every: int = 256):
         self.pool, self.store = pool, store

@@ -244,6 +244,12 @@ class ResultsStore:
         table = self.read_runs(["run_id", "status", "code_version", *extra])
         return {r.pop("run_id"): r for r in table.to_pylist()}
 
+    def bytes_per_run(self) -> float:
+        """What one committed run takes on disk here (its runs and curves files, before compaction), on average."""
+        files = [f for d in (self.runs_dir, self.curves_dir) for f in self.files(d) if not f.name.startswith("part-")]
+        runs = max(1, len([f for f in files if f.parent == self.runs_dir]))
+        return sum(f.stat().st_size for f in files) / runs if files else 0.0
+
     # --- compaction
     @contextmanager
     def _lock(self) -> Iterator[None]:

@@ -118,30 +118,10 @@ def cmd_didactic(args: argparse.Namespace) -> int:
     return 0
 
 
-def _layouts(task) -> list[dict]:
-    from recipe.scores import REFERENCES
-
-    out = []
-    for layout in task.layouts:
-        spec = task.in_layout(layout.name).spec
-        ref = REFERENCES.get(layout.reference) if layout.reference else None
-        out.append(
-            {
-                "name": layout.name,
-                "about": layout.about,
-                "obs_dim": spec.obs_dim,
-                "state_dim": spec.state_dim,
-                "action_dim": spec.action_dim,
-                "datasets": list(layout.families) + (list(task.datasets) if layout is task.layouts[0] else []),
-                "reference": ref.__dict__ if ref else None,
-            }
-        )
-    return out
-
-
 def cmd_env_info(args: argparse.Namespace) -> int:
     import time
 
+    from recipe.data.info import task_layouts
     from recipe.evaluate import random_episode_return
     from recipe.scores import REFERENCES
     from recipe.tasks import get_task
@@ -171,7 +151,7 @@ def cmd_env_info(args: argparse.Namespace) -> int:
         "random_episode_seconds": time.perf_counter() - start,
         "datasets": list(task.datasets),
         "reference": REFERENCES[reference].__dict__ if reference in REFERENCES else None,
-        "layouts": _layouts(task),
+        "layouts": task_layouts(task),
     }
     if args.json:
         print(json.dumps(info))
@@ -188,95 +168,11 @@ def cmd_env_info(args: argparse.Namespace) -> int:
     return 0
 
 
-def _recorded_task(target: str, task_name: str | None):
-    """The task a dataset belongs to: as named, as its Vault's metadata records, or its Vault's scenario."""
-    from pathlib import Path
-
-    from recipe.data.vault import in_vault, vault_header
-    from recipe.tasks import _FACTORIES, get_task
-
-    if task_name:
-        return get_task(task_name)
-    if in_vault(target) and Path(target).is_dir():
-        header = vault_header(target)
-        for name in (header.get("task"), header.get("scenario")):
-            if name in _FACTORIES:
-                return get_task(name)
-    return None
-
-
-def _dataset_info(target: str, task_name: str | None = None, layout: str | None = None, size: int = 0) -> dict:
-    """Statistics of a built name TASK/QUALITY, one of our dataset folders, or a vault quality folder;
-    a vault is read in its task's layout (time-limit ends), where the task is known."""
-    from pathlib import Path
-
-    import numpy as np
-
-    from recipe.data.offline import STEP_FIELDS
-    from recipe.data.store import is_dataset, load_meta, meta_sizes
-    from recipe.data.vault import in_vault, vault_info
-
-    path = Path(target)
-    if in_vault(target):
-        task = _recorded_task(target, task_name)
-        if task is None:
-            return {**vault_info(target), "layout": None, "scored": "unknown task: give --task to read it in its layout"}
-        task = task.resolve(layout or "auto", target)
-        return {**vault_info(target, task.current.time_limit), "task": task.name, **_scoring(task)}
-    if not is_dataset(path):
-        from recipe.data.build import build
-        from recipe.tasks import get_task
-
-        task_name, sep, quality = target.rpartition("/")
-        if not sep:
-            raise ValueError(f"'{target}' is neither a dataset folder nor a name TASK/QUALITY")
-        path = build(task_name, quality, get_task(task_name).make_env, size=size)
-    meta = load_meta(path)
-    missing = [f"{k}.npy" for k in STEP_FIELDS if not (path / f"{k}.npy").is_file()]
-    if missing:
-        raise FileNotFoundError(f"dataset {path}: missing {', '.join(missing)} (meta.json alone is not a dataset)")
-    terminated, truncated = (np.load(path / f"{k}.npy", mmap_mode="r") for k in ("terminated", "truncated"))
-    return {
-        "path": str(path),
-        **meta_sizes(meta),
-        "discrete": meta.get("environment", {}).get("discrete"),
-        "terminated_episodes": int(np.sum(terminated)),
-        "truncated_episodes": int(np.sum(truncated)),
-        **{
-            k: meta[k]
-            for k in (
-                "transitions",
-                "episodes",
-                "episode_return_mean",
-                "episode_return_std",
-                "episode_return_min",
-                "episode_return_max",
-                "episode_length_mean",
-                "checksum",
-                "task",
-                "quality",
-                "dataset_version",
-                "size",
-                "source",
-                "layout",
-            )
-            if k in meta
-        },
-    }
-
-
-def _scoring(task) -> dict:
-    from recipe.scores import REFERENCES
-
-    ref = REFERENCES.get(task.current.reference) if task.current.reference else None
-    scored = f"against {ref.source}: min {ref.min}, max {ref.max}" if ref else f"not scored (layout '{task.current.name}' has no reference)"
-    return {"layout": task.current.name, "scored": scored}
-
-
 def cmd_data_check(args: argparse.Namespace) -> int:
     from recipe.checks import check_dataset
+    from recipe.data.info import recorded_task
 
-    task = _recorded_task(args.dataset, args.task)
+    task = recorded_task(args.dataset, args.task)
     if task is None:
         raise ValueError(f"--task: which task is {args.dataset} for? (e.g. --task 2ant)")
     task = task.resolve(args.layout or "auto", args.dataset)
@@ -312,10 +208,11 @@ def _data_list(args: argparse.Namespace) -> None:
 
 def _data_build(args: argparse.Namespace) -> None:
     from recipe.data.build import build
+    from recipe.data.info import dataset_info
     from recipe.tasks import get_task
 
     path = build(args.task, args.quality, get_task(args.task).make_env, force=args.force, size=args.size)
-    print(json.dumps(_dataset_info(str(path))))
+    print(json.dumps(dataset_info(str(path))))
 
 
 def _data_record(args: argparse.Namespace) -> None:
@@ -369,28 +266,19 @@ def _data_policies(args: argparse.Namespace) -> None:
 
 
 def _data_info(args: argparse.Namespace) -> None:
-    info = _dataset_info(args.target, args.task, args.layout, args.size)
+    from recipe.data.info import dataset_info
+
+    info = dataset_info(args.target, args.task, args.layout, args.size)
     print(json.dumps(info) if args.json else "\n".join(f"{k:>20}: {v}" for k, v in info.items()))
-
-
-def _open_dataset(target: str, task_name: str | None, layout: str | None) -> tuple[dict, dict]:
-    """Steps and metadata of any dataset the project reads, a vault in its task's layout where known."""
-    from recipe.data.tools import open_steps
-    from recipe.tasks import _FACTORIES, _published
-
-    published = _published(target)
-    if task_name is None and published is not None and published[0].rsplit("/", 1)[-1] in _FACTORIES:
-        task_name = published[0].rsplit("/", 1)[-1]
-    task = _recorded_task(target, task_name)
-    return open_steps(target, task.resolve(layout or "auto", target) if task is not None else None)
 
 
 def _data_stats(args: argparse.Namespace) -> None:
     from pathlib import Path
 
+    from recipe.data.info import open_any
     from recipe.data.tools import stats, stats_figure
 
-    steps, meta = _open_dataset(args.target, args.task, args.layout)
+    steps, meta = open_any(args.target, args.task, args.layout)
     summary = {"dataset": args.target, **stats(steps, meta.get("discrete", meta.get("environment", {}).get("discrete")))}
     if args.figure:
         from recipe.io import atomic_write
@@ -413,12 +301,13 @@ def _data_stats(args: argparse.Namespace) -> None:
 
 
 def _data_subsample(args: argparse.Namespace) -> None:
+    from recipe.data.info import open_any
     from recipe.data.tools import episodes, subsample, write
 
-    steps, meta = _open_dataset(args.target, args.task, args.layout)
+    steps, meta = open_any(args.target, args.task, args.layout)
     like = None
     if args.like:
-        like_steps, _ = _open_dataset(args.like, args.task, args.layout)
+        like_steps, _ = open_any(args.like, args.task, args.layout)
         like = episodes(like_steps)[2]
     out = subsample(steps, args.transitions, args.episodes, args.by_return, like, args.seed)
     details = {k: getattr(args, k) for k in ("transitions", "episodes", "by_return", "like", "seed")}
@@ -427,9 +316,10 @@ def _data_subsample(args: argparse.Namespace) -> None:
 
 
 def _data_combine(args: argparse.Namespace) -> None:
+    from recipe.data.info import open_any
     from recipe.data.tools import combine, write
 
-    opened = [(name, *_open_dataset(name, args.task, args.layout)) for name in args.targets]
+    opened = [(name, *open_any(name, args.task, args.layout)) for name in args.targets]
     steps, dropped = combine([s for _, s, _ in opened])
     written = write(args.out, steps, "combine", opened, unfinished_transitions_left_out=dropped)
     print(json.dumps({"path": args.out, **{k: written[k] for k in ("transitions", "episodes", "episode_return_mean", "checksum")}}))
@@ -457,81 +347,11 @@ def cmd_data(args: argparse.Namespace) -> int:
         return 2
 
 
-def _load_study(args: argparse.Namespace):
-    """The spec, its runs (for a search: those of the trials asked so far) and its results store."""
-    from pathlib import Path
-
-    from jobs.store import ResultsStore
-    from sweeps.spec import SpecError, expand, load_spec
-
-    spec = load_spec(args.spec, max_runs=args.max_runs)
-    if args.results and Path(args.results).exists() and not Path(args.results).is_dir():
-        raise SpecError(f"--results {args.results}: is a file; give a results folder (default results/{spec.name})")
-    store = ResultsStore(args.results or f"results/{spec.name}")
-    if spec.search:
-        from jobs.search import known_runs
-
-        return spec, known_runs(spec, store), store
-    return spec, expand(spec), store
-
-
-def _planned(spec, runs) -> int:
-    """Runs the study will have: a search's are its cells x trials x seeds, most not chosen yet."""
-    if not spec.search:
-        return len(runs)
-    from sweeps.spec import cells
-
-    return len(cells(spec)) * spec.search.trials * len(spec.seed_list)
-
-
-def _states(spec, runs, store) -> tuple[dict[str, str], dict[str, int], dict[str, str]]:
-    """run_id -> done | diverged | stale | failed | lost | missing, the counts, and run_id -> why a
-    stale run's dataset changed (sweeps/plan.py)."""
-    from sweeps.plan import dataset_changes, run_states, state_counts
-
-    rows = store.statuses(extra=("dataset_version", "dataset_checksum"))
-    stored = {run_id: entry["status"] for run_id, entry in rows.items()}
-    changed = dataset_changes(runs, rows)
-    states = run_states(runs, stored, changed)
-    return states, state_counts(states, stored, _planned(spec, runs)), changed
-
-
 def _say_stale(changed: dict[str, str]) -> None:
     from sweeps.plan import stale_reasons
 
     for why, n in stale_reasons(changed).items():
         print(f"  stale  {n} run{'s' * (n != 1)}: {why}", file=sys.stderr)
-
-
-def _axis_values(spec, runs) -> dict[str, list[str]]:
-    """For every axis of the spec (and the seed), each run's value; "-" where it does not apply."""
-    active = [r.active() for r in runs]
-    keys = spec.axes + (list(spec.search.params) if spec.search else []) + ["seed"]
-    return {key: [str(a.get(key, "-")) for a in active] for key in keys}
-
-
-def _pool(args: argparse.Namespace, spec, store):
-    r = spec.resources
-    if args.executor == "serial":
-        from jobs.serial import SerialPool
-
-        return SerialPool(timeout_s=r.timeout_s)
-    from jobs.ray_executor import RayPool
-
-    limits = dict(max_concurrent=args.max_concurrent, timeout_s=r.timeout_s)
-    return RayPool(store.running_dir, address=args.address, cpus=r.cpus, gpus=r.gpus, **limits)
-
-
-def _failures(store, states: dict[str, str], most: int = 10) -> list[dict]:
-    """The study's failed and lost runs with the last line of their error (the first `most`)."""
-    bad = [run_id for run_id, state in states.items() if state in ("failed", "lost")]
-    if not bad:
-        return []
-    stored = store.statuses(extra=("error",))
-    return [
-        {"run_id": r, "status": states[r], "error": (str(stored[r].get("error") or "").strip().splitlines() or [""])[-1][:300]}
-        for r in bad[:most]
-    ]
 
 
 def _say_failures(failures: list[dict], total: int) -> None:
@@ -553,13 +373,6 @@ def _tracked(cfg, store, track: bool):
     return cfg
 
 
-def _run_bytes(store) -> float:
-    """What one committed run takes on disk in this store (its runs and curves files), on average."""
-    files = [f for d in (store.runs_dir, store.curves_dir) for f in store.files(d) if not f.name.startswith("part-")]
-    runs = max(1, len([f for f in files if f.parent == store.runs_dir]))
-    return sum(f.stat().st_size for f in files) / runs if files else 0.0
-
-
 def cmd_sweep_run(args: argparse.Namespace) -> int:
     """Run what is missing (with --retry-failed, also what failed or was lost; with --rerun-stale,
     what finished on a dataset that has changed since, else exit 2 before running anything); exit 3
@@ -569,10 +382,11 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     import shutil
     import signal
 
-    from jobs.driver import run_grid
+    from jobs.driver import make_pool, run_grid
+    from sweeps.plan import failures, load_study, study_states
 
-    spec, runs, store = _load_study(args)
-    states, before, changed = _states(spec, runs, store)
+    spec, runs, store = load_study(args.spec, args.results, args.max_runs)
+    states, before, changed = study_states(spec, runs, store)
     resume = ["recipe", "sweep", "run", args.spec, "--results", str(store.root)]  # the command that finishes the study
     resume += ["--executor", "serial"] if args.executor == "serial" else []
     if changed and not args.rerun_stale:  # training on would mix two datasets' results under one name
@@ -591,7 +405,11 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     note = f" (of them {len(retried)} failed, lost or stale, run again)" if retried else ""
     print(f"{spec.name}: {kind}, {before['done']} done, {len(todo)} to run{note} -> {store.root}", file=sys.stderr)
     counts: dict = {}
-    pool = _pool(args, spec, store) if todo or (spec.search and before["missing"]) else None
+    pool = (
+        make_pool(args.executor, spec.resources, store, args.address, args.max_concurrent)
+        if todo or (spec.search and before["missing"])
+        else None
+    )
     signal.signal(signal.SIGTERM, _terminate_as_interrupt)  # after Ray's start, which installs a handler of its own
     try:
         if pool is None:
@@ -611,12 +429,12 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
         free = shutil.disk_usage(store.root).free
         print(
             f"\n{spec.name}: no space left on the device of {store.root} ({free / 1e6:.1f} MB free; a run commits about "
-            f"{_run_bytes(store) / 1e3:.0f} KB); committed runs are kept: free some space, then `{shlex.join(resume)}` resumes",
+            f"{store.bytes_per_run() / 1e3:.0f} KB); committed runs are kept: free some space, then `{shlex.join(resume)}` resumes",
             file=sys.stderr,
         )
         return 1
-    runs = _load_study(args)[1] if spec.search else runs
-    states, after, _ = _states(spec, runs, store)
+    runs = load_study(args.spec, args.results, args.max_runs)[1] if spec.search else runs
+    states, after, _ = study_states(spec, runs, store)
     ran = sum(counts.get(k, 0) for k in ("ok", "diverged", "failed", "lost"))
     print(
         f"{spec.name}: ran {ran} ({counts.get('ok', 0)} ok, {counts.get('diverged', 0)} diverged, {counts.get('failed', 0)} failed, "
@@ -624,12 +442,12 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
         f"{after['failed']} failed, {after['lost']} lost, {after['missing']} missing",
         file=sys.stderr,
     )
-    failures = _failures(store, states)
-    _say_failures(failures, after["failed"] + after["lost"])
-    if failures:
+    failed_runs = failures(store, states)
+    _say_failures(failed_runs, after["failed"] + after["lost"])
+    if failed_runs:
         print(f"  fix the cause, then `{shlex.join([*resume, '--retry-failed'])}`", file=sys.stderr)
-    print(json.dumps({"name": spec.name, "ran": ran, **counts, **after, "failures": failures}))
-    return 3 if failures else 0
+    print(json.dumps({"name": spec.name, "ran": ran, **counts, **after, "failures": failed_runs}))
+    return 3 if failed_runs else 0
 
 
 def cmd_sweep_compact(args: argparse.Namespace) -> int:
@@ -646,27 +464,27 @@ def cmd_sweep_compact(args: argparse.Namespace) -> int:
 
 def cmd_sweep_status(args: argparse.Namespace) -> int:
     """Completion per factor: for every value of every axis, how many of its runs are done."""
-    from sweeps.plan import stale_reasons
+    from sweeps.plan import axis_values, failures, load_study, planned, stale_reasons, study_states
 
-    spec, runs, store = _load_study(args)
-    states, totals, changed = _states(spec, runs, store)
+    spec, runs, store = load_study(args.spec, args.results, args.max_runs)
+    states, totals, changed = study_states(spec, runs, store)
     matrix: dict[str, dict[str, dict[str, int]]] = {}
-    for key, values in _axis_values(spec, runs).items():
+    for key, values in axis_values(spec, runs).items():
         for r, value in zip(runs, values, strict=True):
             cell = matrix.setdefault(key, {}).setdefault(value, {"done": 0, "total": 0})
             cell["total"] += 1
             cell["done"] += states[r.run_id()] == "done"
-    failures = _failures(store, states, most=10**9)
+    failed_runs = failures(store, states, most=10**9)
     if args.json:
-        summary = {"name": spec.name, "total": _planned(spec, runs), **totals, "stale_reasons": stale_reasons(changed)}
-        print(json.dumps({**summary, "matrix": matrix, "failures": failures}))
+        summary = {"name": spec.name, "total": planned(spec, runs), **totals, "stale_reasons": stale_reasons(changed)}
+        print(json.dumps({**summary, "matrix": matrix, "failures": failed_runs}))
         return 0
     others = ", ".join(f"{k} {v}" for k, v in totals.items() if k != "done")
-    print(f"{spec.name}: {totals['done']}/{_planned(spec, runs)} done ({others}) in {store.root}")
+    print(f"{spec.name}: {totals['done']}/{planned(spec, runs)} done ({others}) in {store.root}")
     for key, cells in matrix.items():
         print(f"  {key:<16} " + "  ".join(f"{v} {c['done']}/{c['total']}" for v, c in cells.items()))
     _say_stale(changed)
-    _say_failures(failures[:10], len(failures))
+    _say_failures(failed_runs[:10], len(failed_runs))
     return 0
 
 
@@ -675,19 +493,19 @@ def cmd_sweep_plan(args: argparse.Namespace) -> int:
     import collections
     import time
 
-    from sweeps.plan import stale_reasons
+    from sweeps.plan import axis_values, load_study, planned, stale_reasons, study_states
 
     start = time.perf_counter()
-    spec, runs, store = _load_study(args)
-    _, totals, changed = _states(spec, runs, store)
-    counts = {key: dict(collections.Counter(values)) for key, values in _axis_values(spec, runs).items()}
+    spec, runs, store = load_study(args.spec, args.results, args.max_runs)
+    _, totals, changed = study_states(spec, runs, store)
+    counts = {key: dict(collections.Counter(values)) for key, values in axis_values(spec, runs).items()}
     stale = stale_reasons(changed)
-    summary = {"name": spec.name, "total": _planned(spec, runs), **totals, "stale_reasons": stale, "counts": counts}
+    summary = {"name": spec.name, "total": planned(spec, runs), **totals, "stale_reasons": stale, "counts": counts}
     summary["plan_seconds"] = time.perf_counter() - start
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"{spec.name}: {_planned(spec, runs)} runs ({', '.join(f'{k} {v}' for k, v in totals.items())}) in {store.root}")
+        print(f"{spec.name}: {planned(spec, runs)} runs ({', '.join(f'{k} {v}' for k, v in totals.items())}) in {store.root}")
         for key, values in summary["counts"].items():
             print(f"  {key:<16} " + "  ".join(f"{v}: {n}" for v, n in values.items()))
         _say_stale(changed)

@@ -58,3 +58,60 @@ def state_counts(states: Mapping[str, str], stored: Mapping[str, str], planned: 
 def stale_reasons(changed: Mapping[str, str]) -> dict[str, int]:
     """Each reason runs are stale, with how many runs it covers."""
     return dict(Counter(changed.values()))
+
+
+def load_study(spec_path: str, results: str | None = None, max_runs: int | None = None):
+    """The spec, its runs (for a search: those of the trials asked so far) and its results store
+    (`results`, default results/<spec name>)."""
+    from pathlib import Path
+
+    from jobs.store import ResultsStore
+    from sweeps.spec import SpecError, expand, load_spec
+
+    spec = load_spec(spec_path, max_runs=max_runs)
+    if results and Path(results).exists() and not Path(results).is_dir():
+        raise SpecError(f"--results {results}: is a file; give a results folder (default results/{spec.name})")
+    store = ResultsStore(results or f"results/{spec.name}")
+    if spec.search:
+        from jobs.search import known_runs
+
+        return spec, known_runs(spec, store), store
+    return spec, expand(spec), store
+
+
+def planned(spec, runs) -> int:
+    """Runs the study will have: a search's are its cells x trials x seeds, most not chosen yet."""
+    if not spec.search:
+        return len(runs)
+    from sweeps.spec import cells
+
+    return len(cells(spec)) * spec.search.trials * len(spec.seed_list)
+
+
+def study_states(spec, runs, store) -> tuple[dict[str, str], dict[str, int], dict[str, str]]:
+    """run_id -> done | diverged | stale | failed | lost | missing, the counts, and run_id -> why a
+    stale run's dataset changed: `plan`, `status` and `run` all count with this."""
+    rows = store.statuses(extra=("dataset_version", "dataset_checksum"))
+    stored = {run_id: entry["status"] for run_id, entry in rows.items()}
+    changed = dataset_changes(runs, rows)
+    states = run_states(runs, stored, changed)
+    return states, state_counts(states, stored, planned(spec, runs)), changed
+
+
+def axis_values(spec, runs) -> dict[str, list[str]]:
+    """For every axis of the spec (and the seed), each run's value; "-" where it does not apply."""
+    active = [r.active() for r in runs]
+    keys = spec.axes + (list(spec.search.params) if spec.search else []) + ["seed"]
+    return {key: [str(a.get(key, "-")) for a in active] for key in keys}
+
+
+def failures(store, states: Mapping[str, str], most: int = 10) -> list[dict]:
+    """The study's failed and lost runs with the last line of their error (the first `most`)."""
+    bad = [run_id for run_id, state in states.items() if state in ("failed", "lost")]
+    if not bad:
+        return []
+    stored = store.statuses(extra=("error",))
+    return [
+        {"run_id": r, "status": states[r], "error": (str(stored[r].get("error") or "").strip().splitlines() or [""])[-1][:300]}
+        for r in bad[:most]
+    ]
