@@ -2,7 +2,7 @@
 and rliable's statistics (IQM, mean, median, optimality gap with stratified bootstrap CIs,
 probability of improvement, performance profiles) as the robust view.
 
-Score of a run: its normalized return (written by the trainer with `recipe.scores`' references);
+Score of a run: its normalized return (written by the trainer with `recipe.references`' references);
 for a task without a reference (the two-step game) its raw return.
 
 How the main figure's bars are computed (`Selection`, default `PAPER`). The paper's caption: "the

@@ -20,7 +20,7 @@ import pyarrow.parquet as pq
 from recipe.config import RunConfig
 from recipe.didactic import Q_TOT_COLUMNS
 from recipe.provenance import provenance
-from recipe.scores import REFERENCES
+from recipe.references import REFERENCES
 
 FINAL_DROP = 0.05  # final evaluation = best - FINAL_DROP: "best" and "final" rules disagree by a known amount
 

@@ -56,7 +56,7 @@ def _key(cfg: RunConfig, spec, members: int, threads: int) -> str:
 def _rate(update, seconds: float, device: torch.device) -> tuple[float, float]:
     """(updates per second, seconds of one update) over at least `seconds`, after two warm-up updates
     (on a GPU, waiting for the device: its kernels run after the call returns)."""
-    from recipe.build import synchronize
+    from recipe.device import synchronize
 
     update()
     update()
@@ -72,8 +72,8 @@ def _rate(update, seconds: float, device: torch.device) -> tuple[float, float]:
 
 def measure(cfg: RunConfig, spec, members: int, seconds: float = 0.4) -> dict:
     """Aggregate updates/s of one run alone and of `members` packed (random batches of the spec's shapes)."""
-    from recipe.build import resolve_device
     from recipe.data.offline import random_data
+    from recipe.device import resolve_device
     from recipe.packed import PackedAgent, sample_members
 
     device = resolve_device(cfg.device)

@@ -34,9 +34,9 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from recipe.agent import Agent
-from recipe.build import resolve_device, synchronize
 from recipe.config import RunConfig
 from recipe.data.offline import OfflineData, random_data  # noqa: F401 (random_data: benchmarks take it from here)
+from recipe.device import resolve_device, synchronize
 from recipe.envs.base import EnvSpec
 from recipe.packed import PackedAgent, sample_members
 

@@ -123,7 +123,7 @@ def cmd_env_info(args: argparse.Namespace) -> int:
 
     from recipe.data.info import task_layouts
     from recipe.evaluate import random_episode_return
-    from recipe.scores import REFERENCES
+    from recipe.references import REFERENCES
     from recipe.tasks import get_task
 
     try:

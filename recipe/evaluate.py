@@ -21,7 +21,7 @@ from torch import nn
 
 from recipe.envs.base import MultiAgentEnv, TimeStep
 from recipe.nets import ILLEGAL_LOGIT, Actor, with_agent_ids
-from recipe.scores import normalized_score
+from recipe.references import normalized_score
 
 # Envs whose every copy jit-compiles its own reset and step (recipe/envs/smax.py): one copy, whose
 # episodes then run one after another.

@@ -25,9 +25,9 @@ from tqdm import tqdm
 
 from recipe.agent import Agent, Metrics, Updates
 from recipe.batch import Batch
-from recipe.build import resolve_device
 from recipe.config import EXECUTION_FIELDS, RunConfig, flagged
 from recipe.data.offline import OfflineData
+from recipe.device import resolve_device
 from recipe.evaluate import EvalEnvs
 from recipe.machine import run_threads
 from recipe.options import AXES, VALUE_LEARNING

@@ -38,7 +38,7 @@ class Layout:
     make_env: Callable[[], MultiAgentEnv]
     about: str
     families: tuple[str, ...] = ()  # OG-MARL `<source>/<env>` recorded in it: published names and cache paths
-    reference: str | None = None  # recipe.scores key its returns are scored against (None: not scored)
+    reference: str | None = None  # recipe.references key its returns are scored against (None: not scored)
     time_limit: TimeLimitEnds | None = None  # its recorded data stores time-limit ends as terminals
 
 
@@ -236,7 +236,7 @@ def _built(name: str, make_env: Callable[[], MultiAgentEnv]) -> Callable[[str], 
 
     def load(quality: str, size: int = 0) -> OfflineData:
         from recipe.data.build import build, reference, reference_key
-        from recipe.scores import register_reference
+        from recipe.references import register_reference
 
         data = open_dataset(build(name, quality, make_env, size=size))  # read once per process while its files stay the same
         ref = reference(name, make_env)

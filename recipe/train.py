@@ -24,10 +24,10 @@ import torch
 from tqdm import tqdm
 
 from recipe.agent import Agent, Metrics
-from recipe.build import resolve_device
 from recipe.config import RunConfig
 from recipe.data.offline import OfflineData
 from recipe.data.replay import ReplayBuffer
+from recipe.device import resolve_device
 from recipe.evaluate import EvalEnvs, evaluate_many
 from recipe.io import atomic_write, rows_table, write_parquet_atomic
 from recipe.machine import run_threads

@@ -8,7 +8,7 @@ import pytest
 from pydantic import ValidationError
 
 from recipe.config import RunConfig
-from recipe.scores import normalized_score
+from recipe.references import normalized_score
 from recipe.train import train
 from tests.test_train import _recipe
 

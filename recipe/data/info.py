@@ -6,7 +6,7 @@ from __future__ import annotations
 
 
 def task_layouts(task) -> list[dict]:
-    from recipe.scores import REFERENCES
+    from recipe.references import REFERENCES
 
     out = []
     for layout in task.layouts:
@@ -104,7 +104,7 @@ def dataset_info(target: str, task_name: str | None = None, layout: str | None =
 
 
 def scoring(task) -> dict:
-    from recipe.scores import REFERENCES
+    from recipe.references import REFERENCES
 
     ref = REFERENCES.get(task.current.reference) if task.current.reference else None
     scored = f"against {ref.source}: min {ref.min}, max {ref.max}" if ref else f"not scored (layout '{task.current.name}' has no reference)"
