@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import torch
 
-from recipe.extract.base import Extraction
 from recipe.normalize.base import Normalization
 from recipe.normalize.scale import EPS, td_loss
-from recipe.options import EXTRACTIONS, NORMALIZATIONS, VALUE_LEARNING, Param
+from recipe.options import NORMALIZATIONS, VALUE_LEARNING, Param
 from recipe.value.iql import IQL
 from recipe.value.td import TD
+from tests import toy_extraction  # noqa: F401 (its `bc`: an extraction that reads no alpha, registered by the import)
 
 
 @VALUE_LEARNING.register
@@ -32,17 +32,6 @@ class QuantileIQL(IQL):
         diff = data_q - v
         loss = (torch.where(diff < 0, 1.0 - self.expectile, self.expectile) * diff.abs()).mean()
         return loss, {"v_loss": loss.detach(), "v_mean": v.detach().mean()}
-
-
-@EXTRACTIONS.register
-class BehaviourCloning(Extraction):
-    """Plain behaviour cloning: the critic never reaches the actor, and no alpha is read."""
-
-    name, label, order = "bc", "BC", 9
-
-    def loss(self, agent, batch, data_q):
-        loss = -agent.actor.log_prob(batch.obs, batch.legal, batch.actions).mean()
-        return loss, {"actor_loss": loss.detach()}
 
 
 @NORMALIZATIONS.register

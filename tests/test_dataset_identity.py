@@ -97,7 +97,7 @@ def test_a_report_draws_two_contents_of_one_dataset_name_apart(policy_root, tmp_
     assert "id='datasets-split'" in page and f"expert [{v2}]" in page
 
 
-@pytest.mark.slow  # real processes: a build, two subsamples, a sweep (~15 s)
+@pytest.mark.slow  # real processes: a build, two subsamples, a sweep (~15 s on the AVX2 EPYC)
 def test_a_dataset_folder_whose_files_changed_is_stale_by_checksum(tmp_path, monkeypatch):
     """Real processes, a dataset given by path: rewritten in place with other transitions."""
     data = tmp_path / "data"
