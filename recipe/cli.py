@@ -169,7 +169,7 @@ def cmd_env_info(args: argparse.Namespace) -> int:
 
 
 def cmd_data_check(args: argparse.Namespace) -> int:
-    from recipe.checks import check_dataset
+    from recipe.data.check import check_dataset
     from recipe.data.info import recorded_task
 
     task = recorded_task(args.dataset, args.task)

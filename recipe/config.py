@@ -16,12 +16,12 @@ import difflib
 import functools
 import hashlib
 import json
-from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, create_model, model_validator
 
 from recipe.options import ALL, AXES, DECOMPOSITIONS, EXTRACTIONS, NORMALIZATIONS, STABILIZERS, VALUE_LEARNING, params
+from recipe.tasks import task_names, with_task_defaults
 
 Decomposition = Annotated[str, AfterValidator(DECOMPOSITIONS.check)]
 ValueLearning = Annotated[str, AfterValidator(VALUE_LEARNING.check)]
@@ -67,10 +67,10 @@ class _RunConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", use_attribute_docstrings=True, allow_inf_nan=False)
 
     # --- what is learned from what
-    task: str = "two_step_game"
-    """Task name (`recipe.tasks.task_names()`): two_step_game; MA-MuJoCo 2ant, 3hopper, 6halfcheetah and
-    mamujoco:<Scenario>:<agent_conf>; MPE simple_spread, simple_spread_discrete; SMAX 3m, 2s3z,
-    terran_5_vs_5, zerg_5_vs_5. Each task brings its own defaults (`recipe train --help` lists them)."""
+    task: str = Field(
+        "two_step_game",
+        description=f"Task name: {', '.join(task_names())}. Each task brings its own defaults (`recipe train --help` lists them).",
+    )
     paper_scale: bool = False
     """false: the task's size defaults apply (environment tasks: the study size, 2 x 64 networks (2ant:
     2 x 128), batches of 8 x 10, mixer 16 / hypernetworks 64); true: the paper's sizes, the global
@@ -218,31 +218,8 @@ class _RunConfig(BaseModel):
                 close = difflib.get_close_matches(key, list(cls.model_fields), n=1)
                 msgs.append(f"unknown config key '{key}'" + (f" (did you mean '{close[0]}'?)" if close else ""))
             raise ValueError("; ".join(msgs) + "; `recipe train --help` lists the keys")
-        from recipe.tasks import get_task  # late: tasks import envs, which import nothing of ours back
-
-        task = get_task(data.get("task", cls.model_fields["task"].default))
-        defaults = task.defaults
-        if _is_true(data.get("paper_scale", False)):
-            defaults = {k: v for k, v in defaults.items() if k not in SIZE_FIELDS}
-        merged = {**defaults, **data}
-        if not merged.get("dataset"):
-            merged["dataset"] = task.default_dataset
-        needs_data = merged.get("mode", "offline") != "online"
-        if needs_data and not task.datasets and not merged["dataset"]:
-            raise ValueError(
-                f"dataset: task '{task.name}' has no offline dataset yet; "
-                "build one (`recipe data build`), give a dataset path, or use mode=online"
-            )
-        if needs_data and not task.accepts_dataset(str(merged["dataset"])):
-            if str(merged["dataset"]).startswith(("/", ".", "~")) and not Path(str(merged["dataset"])).expanduser().exists():
-                raise ValueError(f"dataset: '{merged['dataset']}' is neither a published name nor an existing dataset folder")
-            close = difflib.get_close_matches(str(merged["dataset"]), task.datasets, n=1)
-            hint = f" (did you mean '{close[0]}'?)" if close else ""
-            raise ValueError(
-                f"dataset: '{merged['dataset']}' is not a dataset of task '{task.name}'{hint}; allowed: {', '.join(task.datasets)}"
-            )
-        if merged.get("layout", "auto") != "auto":
-            task.in_layout(str(merged["layout"]))  # refuses an unknown layout, naming the task's
+        paper_sizes = _is_true(data.get("paper_scale", False))  # the task's size defaults give way to the paper's
+        merged = with_task_defaults(data, data.get("task", cls.model_fields["task"].default), SIZE_FIELDS if paper_sizes else ())
         decomposition = merged.get("decomposition", cls.model_fields["decomposition"].default)
         if "normalization" not in merged and decomposition in DECOMPOSITIONS:
             merged["normalization"] = DECOMPOSITIONS[decomposition].default_normalization

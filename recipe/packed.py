@@ -18,7 +18,6 @@ from __future__ import annotations
 import hashlib
 import time
 from pathlib import Path
-from typing import Any
 
 import torch
 from tqdm import tqdm
@@ -29,21 +28,10 @@ from recipe.config import EXECUTION_FIELDS, RunConfig, flagged
 from recipe.data.offline import OfflineData
 from recipe.device import resolve_device
 from recipe.evaluate import EvalEnvs
+from recipe.loop import Member, Trainee, run_loop
 from recipe.machine import run_threads
 from recipe.options import AXES, VALUE_LEARNING
-from recipe.train import (
-    RunResult,
-    checkpoint_every,
-    close_rows,
-    due,
-    load_checkpoint,
-    metric_rows,
-    open_run,
-    run_provenance,
-    save_checkpoint,
-    score_key,
-    train,
-)
+from recipe.train import RunResult, checkpoint_every, load_checkpoint, open_run, run_provenance, score_key, train
 
 # What may differ between the members of one pack: the seed, and fields declared per_member
 # (alpha, expectile, an option's per_member params), which the options hold as per-member tensors.
@@ -165,16 +153,6 @@ def sample_members(data: OfflineData, generators: list[torch.Generator], sequenc
     )
 
 
-class _Member:
-    """One run of the pack: its config, sampling stream, rows and outcome."""
-
-    def __init__(self, cfg: RunConfig, agent: Agent, device: torch.device):
-        self.cfg, self.agent = cfg, agent
-        self.generator = torch.Generator(device=device).manual_seed(cfg.seed)
-        self.rows: list[dict[str, Any]] = []
-        self.status, self.error = "ok", ""
-
-
 def pack_checkpoint_path(configs: list[RunConfig]) -> Path | None:
     """One file for the whole pack, named by its members' run ids (`checkpoint_every`/`_dir` are shared)."""
     cfg = configs[0]
@@ -184,46 +162,62 @@ def pack_checkpoint_path(configs: list[RunConfig]) -> Path | None:
     return Path(cfg.checkpoint_dir) / f"pack-{ids}.pt"
 
 
-def _checkpoint(packed: PackedAgent, members: list[_Member], step: int) -> dict:
-    return {
-        "run_ids": [m.cfg.run_id() for m in members],
-        "step": step,
-        # a member that left the pack keeps its last parameters (as RunResult.agent) in its own entry
-        "members": [
-            {
-                "rows": m.rows,
-                "status": m.status,
-                "generator": m.generator.get_state(),
-                "agent": m.agent.state_dict() if m.status != "ok" else None,
-            }
-            for m in members
-        ],
-        "params": {n: p.detach() for n, p in packed.params.items()},
-        "buffers": packed.buffers,
-        "optimizer": packed.optimizer.state_dict(),
-    }
+class _Pack(Trainee):
+    """K members updated as one PackedAgent, offline (the loop is recipe.loop's, as for a run alone)."""
 
+    def __init__(self, members: list[Member], data: OfflineData, envs: EvalEnvs, reference: str | None):
+        self.members, self.data, self.eval_envs, self.reference = members, data, envs, reference
+        self.device = data.obs.device
+        self.learner = PackedAgent([m.agent for m in members])
+        self.step = 0
 
-def _restore(packed: PackedAgent, members: list[_Member], payload: dict) -> int:
-    ids = [m.cfg.run_id() for m in members]
-    if payload["run_ids"] != ids:
-        raise ValueError(f"pack checkpoint belongs to runs {payload['run_ids']}, not {ids}")
-    for m, saved in zip(members, payload["members"], strict=True):
-        m.rows, m.status = list(saved["rows"]), saved["status"]
-        m.generator.set_state(saved["generator"])
-        if saved["agent"] is not None:
-            m.agent.load_state_dict(saved["agent"])
-    going = [i for i, m in enumerate(members) if m.status == "ok"]
-    if going and len(going) < len(members):
-        packed.keep(going)
-    with torch.no_grad():
-        for name, p in packed.params.items():
-            p.copy_(payload["params"][name])  # through the agents' views too
-        for name, b in packed.buffers.items():
-            b.copy_(payload["buffers"][name])
-    packed.optimizer.load_state_dict(payload["optimizer"])
-    packed.updates = int(payload["step"])
-    return packed.updates
+    def sample(self, phase: str, active: list[Member]) -> Batch:
+        cfg = active[0].cfg
+        return sample_members(self.data, [m.generator for m in active], cfg.batch_sequences, cfg.sequence_length)
+
+    def drop(self, going: list[int]) -> None:
+        self.learner.keep(going)
+
+    def checkpoint(self, phase: str) -> dict:
+        packed = self.learner
+        return {
+            "run_ids": [m.cfg.run_id() for m in self.members],
+            "step": self.step,
+            # a member that left the pack keeps its last parameters (as RunResult.agent) in its own entry
+            "members": [
+                {
+                    "rows": m.rows,
+                    "status": m.status,
+                    "generator": m.generator.get_state(),
+                    "agent": m.agent.state_dict() if m.status != "ok" else None,
+                }
+                for m in self.members
+            ],
+            "params": {n: p.detach() for n, p in packed.params.items()},
+            "buffers": packed.buffers,
+            "optimizer": packed.optimizer.state_dict(),
+        }
+
+    def restore(self, payload: dict) -> None:
+        packed, members = self.learner, self.members
+        ids = [m.cfg.run_id() for m in members]
+        if payload["run_ids"] != ids:
+            raise ValueError(f"pack checkpoint belongs to runs {payload['run_ids']}, not {ids}")
+        for m, saved in zip(members, payload["members"], strict=True):
+            m.rows, m.status = list(saved["rows"]), saved["status"]
+            m.generator.set_state(saved["generator"])
+            if saved["agent"] is not None:
+                m.agent.load_state_dict(saved["agent"])
+        going = [i for i, m in enumerate(members) if m.status == "ok"]
+        if going and len(going) < len(members):
+            packed.keep(going)
+        with torch.no_grad():
+            for name, p in packed.params.items():
+                p.copy_(payload["params"][name])  # through the agents' views too
+            for name, b in packed.buffers.items():
+                b.copy_(payload["buffers"][name])
+        packed.optimizer.load_state_dict(payload["optimizer"])
+        self.step = packed.updates = int(payload["step"])
 
 
 def train_packed(
@@ -260,17 +254,19 @@ def _train_packed(configs: list[RunConfig], progress: bool, data: OfflineData | 
             torch.manual_seed(cfg.seed)  # initialised exactly as train() initialises the run alone
             agent = Agent(cfg, task.spec).to(device)
             agent.fit(data)
-            members.append(_Member(cfg, agent, device))
-    packed = PackedAgent([m.agent for m in members])
-    ckpt = pack_checkpoint_path(configs)
-    payload = load_checkpoint(ckpt, device)
-    start = _restore(packed, members, payload) if payload is not None else 0
+            members.append(Member(cfg, agent, torch.Generator(device=device).manual_seed(cfg.seed)))
     envs = EvalEnvs(task.make_env)  # one copy per episode of the members' evaluations, kept between them
     envs.take(len(configs) * cfg0.eval_episodes)
+    pack = _Pack(members, data, envs, reference)
+    ckpt = pack_checkpoint_path(configs)
+    payload = load_checkpoint(ckpt, device)
+    if payload is not None:
+        pack.restore(payload)
+    start = pack.step
     desc = f"{cfg0.task} pack of {len(configs)}"
     bar = tqdm(total=cfg0.num_updates, initial=start, disable=not progress, leave=False, unit="upd", desc=desc)
     try:
-        _loop(packed, members, data, envs, reference, bar, start, ckpt, stop_at)
+        run_loop(pack, "offline", cfg0.num_updates, bar, ckpt, checkpoint_every(cfg0), stop_at)
     except Exception as exc:  # a crash fails the members still training; finished ones keep their status
         for m in members:
             if m.status == "ok":
@@ -286,48 +282,3 @@ def _train_packed(configs: list[RunConfig], progress: bool, data: OfflineData | 
         RunResult(m.cfg, m.status, m.rows, prov, m.error, agent=m.agent, wall_seconds=seconds, pack_size=len(configs), resumed_from=start)
         for m in members
     ]
-
-
-def _loop(
-    packed: PackedAgent,
-    members: list[_Member],
-    data: OfflineData,
-    envs: EvalEnvs,
-    reference: str | None,
-    bar: tqdm,
-    start: int,
-    ckpt: Path | None,
-    stop_at: int | None,
-) -> None:
-    cfg = members[0].cfg
-    active = [m for m in members if m.status == "ok"]  # active[i] is packed.agents[i]
-    every = checkpoint_every(cfg)
-    window_start, window_steps = time.perf_counter(), 0
-    for step in range(start + 1, cfg.num_updates + 1):
-        if not active:
-            return
-        batch = sample_members(data, [m.generator for m in active], cfg.batch_sequences, cfg.sequence_length)
-        metrics = packed.update(batch)
-        window_steps += 1
-        log, do_eval = due(cfg, step, cfg.num_updates)
-        if log or do_eval:
-            rows = metric_rows(metrics, step, "offline", window_steps / (time.perf_counter() - window_start))
-            for m, row in zip(active, rows, strict=True):
-                m.rows.append(row)
-            # the members due evaluate together (one that diverged is not evaluated)
-            diverged = close_rows(rows, [m.cfg for m in active], do_eval, envs, [m.agent.actor for m in active], reference, data.obs.device)
-            for m, d in zip(active, diverged, strict=True):
-                if d:
-                    m.status = "diverged"
-            going = [i for i, d in enumerate(diverged) if not d]
-            if going and len(going) < len(active):
-                packed.keep(going)
-            active = [active[i] for i in going]
-            bar.update(window_steps)
-            window_start, window_steps = time.perf_counter(), 0
-        if ckpt and active and step % every == 0 and step < cfg.num_updates:
-            save_checkpoint(ckpt, _checkpoint(packed, members, step))
-            if stop_at is not None and step >= stop_at:
-                for m in active:
-                    m.status = "interrupted"
-                return

@@ -6,10 +6,9 @@ paper's MA-MuJoCo data in OMIGA's layout, its simple_spread data in OMAR's; the 
 first, default layout). A run trains, evaluates and is scored in its dataset's layout
 (`Task.resolve`), and a dataset is read under its layout's rules (time-limit ends).
 
-Names: two_step_game; the paper's MA-MuJoCo tasks 2ant, 3hopper, 6halfcheetah and any
-`mamujoco:<Scenario>:<agent_conf>` (e.g. mamujoco:Walker2d:2x3); MPE simple_spread
-(continuous) and simple_spread_discrete; SMAX maps 3m, 2s3z, terran_5_vs_5, zerg_5_vs_5
-(the `smax` extra).
+Names: `task_names()`, from `_FACTORIES` below, the one list (RunConfig's `task` help and the
+README's task table follow it; tests/test_option_params.py checks the README). A new task is one
+factory and its line there.
 """
 
 from __future__ import annotations
@@ -128,10 +127,10 @@ class Task:
     def dataset(self, name: str, size: int = 0) -> OfflineData:
         """The dataset, read under this layout's rules, refused if its sizes are not this layout's."""
         data = self.read(name, size)
-        self.check(data)
+        self.check_sizes(data)
         return data
 
-    def check(self, data: OfflineData) -> None:
+    def check_sizes(self, data: OfflineData) -> None:
         """A dataset from another environment configuration would train and evaluate nonsense."""
         sizes = _sizes_of(data)
         wrong = [f"{k} {sizes[k]} (dataset) vs {e} (environment)" for k, e in _spec_sizes(self.spec).items() if sizes[k] != e]
@@ -372,6 +371,32 @@ _FACTORIES: dict[str, Callable[[str], Task]] = {
     **{n: _smax for n in ("3m", "2s3z", "terran_5_vs_5", "zerg_5_vs_5")},
 }
 _CACHE: dict[tuple[str, str], Task] = {}
+
+
+def with_task_defaults(given: dict, name: str, keep_global: tuple[str, ...] = ()) -> dict:
+    """A run's config keys layered on task `name`'s defaults (except `keep_global`, which keep
+    RunConfig's), with its default dataset; a dataset or layout the task does not have is refused
+    here, naming the field, so a config never names data its task cannot read."""
+    task = get_task(name)
+    merged = {**{k: v for k, v in task.defaults.items() if k not in keep_global}, **given}
+    if not merged.get("dataset"):
+        merged["dataset"] = task.default_dataset
+    dataset = str(merged["dataset"])
+    needs_data = merged.get("mode", "offline") != "online"
+    if needs_data and not task.datasets and not dataset:
+        raise ValueError(
+            f"dataset: task '{task.name}' has no offline dataset yet; "
+            "build one (`recipe data build`), give a dataset path, or use mode=online"
+        )
+    if needs_data and not task.accepts_dataset(dataset):
+        if dataset.startswith(("/", ".", "~")) and not Path(dataset).expanduser().exists():
+            raise ValueError(f"dataset: '{dataset}' is neither a published name nor an existing dataset folder")
+        close = difflib.get_close_matches(dataset, task.datasets, n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        raise ValueError(f"dataset: '{dataset}' is not a dataset of task '{task.name}'{hint}; allowed: {', '.join(task.datasets)}")
+    if merged.get("layout", AUTO) != AUTO:
+        task.in_layout(str(merged["layout"]))  # refuses an unknown layout, naming the task's
+    return merged
 
 
 def task_names() -> list[str]:

@@ -1,7 +1,6 @@
-"""One run: update from batches of the offline dataset or of the online replay buffer, log
-diagnostics every `log_every` updates (the offline loop's only host synchronisation), evaluate
-every `eval_every`, checkpoint every `checkpoint_every`, and stop a run whose loss is not finite
-or whose |Q_tot| passes the divergence bound: divergence is a result.
+"""One run: update from batches of the offline dataset or of the online replay buffer, in the
+loop a pack's members share (recipe.loop: logging, evaluation, divergence, checkpoints), and
+resume it from its checkpoint.
 
 Modes are phases over one update counter: offline = [offline], online = [online],
 offline_to_online = [offline for num_updates, then online for online_updates on purely online
@@ -11,7 +10,6 @@ rollouts with a fresh replay buffer, as the paper does it].
 from __future__ import annotations
 
 import json
-import math
 import os
 import time
 import warnings
@@ -23,13 +21,15 @@ import pyarrow as pa
 import torch
 from tqdm import tqdm
 
-from recipe.agent import Agent, Metrics
+from recipe.agent import Agent
+from recipe.batch import Batch
 from recipe.config import RunConfig
 from recipe.data.offline import OfflineData
 from recipe.data.replay import ReplayBuffer
 from recipe.device import resolve_device
-from recipe.evaluate import EvalEnvs, evaluate_many
-from recipe.io import atomic_write, rows_table, write_parquet_atomic
+from recipe.evaluate import EvalEnvs
+from recipe.io import rows_table, write_parquet_atomic
+from recipe.loop import Member, Trainee, run_loop
 from recipe.machine import run_threads
 from recipe.online import Collector
 from recipe.options import VALUE_LEARNING
@@ -106,11 +106,6 @@ def phases(cfg: RunConfig) -> list[tuple[str, int]]:
     raise ValueError(f"mode: '{cfg.mode}'")
 
 
-def _diverged(row: dict[str, Any], bound: float) -> bool:
-    values = (row.get("loss", 0.0), row.get("grad_norm", 0.0), row.get("q_tot_abs_max", 0.0))
-    return not all(math.isfinite(v) for v in values) or row.get("q_tot_abs_max", 0.0) > bound
-
-
 AUTO_CHECKPOINT_UPDATES = 20_000  # runs this long checkpoint by default: minutes of work even at the study size
 
 
@@ -146,25 +141,23 @@ def load_checkpoint(path: Path | None, device: torch.device) -> dict | None:
         return None
 
 
-def save_checkpoint(path: Path, payload: dict) -> None:
-    atomic_write(path, lambda tmp: torch.save(payload, tmp))  # a crash leaves the previous checkpoint intact
-
-
-class _Run:
-    """The mutable state of one run, so the loop, checkpointing and resuming share it."""
+class _Run(Trainee):
+    """A run alone: a trainee of one member, offline or online (the loop is recipe.loop's)."""
 
     def __init__(self, cfg: RunConfig, task: Task, data: OfflineData | None, device: torch.device):
         self.cfg, self.task, self.device = cfg, task, device
         self.data = VALUE_LEARNING[cfg.value_learning].prepare(data, cfg) if data is not None else None  # n-step: its view
+        self.reference = score_key(task, self.data)
         self.eval_envs = EvalEnvs(task.make_env)  # one copy per evaluation episode, kept between evaluations
         self.eval_envs.take(cfg.eval_episodes)
         with torch.random.fork_rng(devices=[device] if device.type == "cuda" else []):
             torch.manual_seed(cfg.seed)
-            self.agent = Agent(cfg, task.spec).to(device)
+            self.agent = self.learner = Agent(cfg, task.spec).to(device)
         if data is not None:
             self.agent.fit(data)
-        self.generator = torch.Generator(device=device).manual_seed(cfg.seed)
-        self.step, self.rows = 0, []
+        self.member = Member(cfg, self.agent, torch.Generator(device=device).manual_seed(cfg.seed))
+        self.members = [self.member]
+        self.step = 0
         self.buffer: ReplayBuffer | None = None
         self.collector: Collector | None = None
         self.tracker = open_tracker(cfg)  # live curves (tracking=tensorboard); the rows stay the record
@@ -178,15 +171,47 @@ class _Run:
             self.task.make_env(), self.agent.actor, self.buffer, cfg.exploration_noise, seed=cfg.seed * 100_003 + 7, device=self.device
         )
 
+    def sample(self, phase: str, active: list[Member]) -> Batch:
+        cfg, generator = self.cfg, self.member.generator
+        if phase == "online":
+            self.collector.collect(cfg.env_steps_per_update)
+            return self.buffer.sample(cfg.batch_sequences, cfg.sequence_length, generator)
+        return self.data.sample(cfg.batch_sequences, cfg.sequence_length, generator)
+
+    def after_update(self, step: int) -> None:
+        cfg = self.cfg
+        if cfg.policy_dir and cfg.policy_every and step % cfg.policy_every == 0:
+            save_policy(
+                Path(cfg.policy_dir) / f"actor_{step:08d}.pt",
+                self.agent.actor,
+                self.task.spec,
+                cfg.task,
+                cfg.hidden_dim,
+                cfg.hidden_layers,
+                step,
+                cfg.extraction,
+            )
+
+    def annotate(self, rows: list[dict[str, Any]], phase: str) -> None:
+        if phase == "online":
+            (row,) = rows
+            finished, self.collector.finished = self.collector.finished, []
+            row["env_steps"] = self.collector.env_steps
+            if finished:
+                row["train_return_mean"] = sum(finished) / len(finished)
+
+    def can_checkpoint(self, phase: str) -> bool:
+        return phase != "online" or self.collector.at_episode_start
+
     def checkpoint(self, phase: str) -> dict:
         payload = {
             "run_id": self.cfg.run_id(),
             "step": self.step,
             "phase": phase,
-            "rows": self.rows,
+            "rows": self.member.rows,
             "agent": self.agent.state_dict(),
             "optimizer": self.agent.optimizer.state_dict(),
-            "generator": self.generator.get_state(),
+            "generator": self.member.generator.get_state(),
         }
         if phase == "online":
             payload["buffer"], payload["collector"] = self.buffer.state_dict(), self.collector.state_dict()
@@ -195,11 +220,11 @@ class _Run:
     def restore(self, payload: dict) -> str:
         if payload["run_id"] != self.cfg.run_id():
             raise ValueError(f"checkpoint belongs to run {payload['run_id']}, not {self.cfg.run_id()}")
-        self.step, self.rows = int(payload["step"]), list(payload["rows"])
+        self.step, self.member.rows = int(payload["step"]), list(payload["rows"])
         self.agent.load_state_dict(payload["agent"])
         self.agent.updates = self.step
         self.agent.optimizer.load_state_dict(payload["optimizer"])
-        self.generator.set_state(payload["generator"])
+        self.member.generator.set_state(payload["generator"])
         if payload["phase"] == "online":
             self.start_online()
             self.buffer.load_state_dict(payload["buffer"])
@@ -230,11 +255,11 @@ def _train(cfg: RunConfig, data: OfflineData | None, progress: bool, stop_at: in
     plan = phases(cfg)
     task, data = open_run(cfg, data)
     run = _Run(cfg, task, data.to(device) if data is not None else None, device)
+    member = run.member
     ckpt = checkpoint_path(cfg)
     payload = load_checkpoint(ckpt, device)
     resumed_phase = run.restore(payload) if payload is not None else None
     resumed_from = run.step
-    status, error = "ok", ""
     bar = tqdm(
         total=plan[-1][1],
         initial=run.step,
@@ -250,22 +275,22 @@ def _train(cfg: RunConfig, data: OfflineData | None, progress: bool, stop_at: in
             if phase == "online" and resumed_phase != "online":
                 run.start_online()
                 run.collector.collect(cfg.learning_starts, random_policy=cfg.mode == "online")
-            status = _loop(run, phase, end, bar, stop_at)
-            if status != "ok":
+            run_loop(run, phase, end, bar, ckpt, checkpoint_every(cfg), stop_at)
+            if member.status != "ok":
                 break
     except Exception as exc:  # a crash in the loop is recorded as a failed run, keeping its rows
-        status, error = "failed", f"{type(exc).__name__}: {exc}"
+        member.status, member.error = "failed", f"{type(exc).__name__}: {exc}"
     finally:
         bar.close()
         run.close()
-    if status in ("ok", "diverged") and ckpt and ckpt.exists():
+    if member.status in ("ok", "diverged") and ckpt and ckpt.exists():
         ckpt.unlink()  # finished (divergence is a result too): the rows hold it
     return RunResult(
         config=cfg,
-        status=status,
-        rows=run.rows,
+        status=member.status,
+        rows=member.rows,
         provenance=run_provenance(task, data),
-        error=error,
+        error=member.error,
         agent=run.agent,
         wall_seconds=time.perf_counter() - started,
         resumed_from=resumed_from,
@@ -280,7 +305,7 @@ def open_run(cfg: RunConfig, data: OfflineData | None = None) -> tuple[Task, Off
     if data is None and offline:
         data = task.dataset(cfg.dataset, cfg.dataset_size)
     elif data is not None:
-        task.check(data)
+        task.check_sizes(data)
     return task, data
 
 
@@ -294,104 +319,3 @@ def run_provenance(task: Task, data: OfflineData | None) -> dict[str, str]:
     base = provenance(data.checksum if data is not None else "online")
     version = data.metadata.get("dataset_version", "") if data is not None else ""
     return {**base, "env_layout": task.current.name, "score_reference": score_key(task, data) or "", "dataset_version": str(version)}
-
-
-def evaluate_runs(
-    envs: EvalEnvs, actors: list, configs: list[RunConfig], reference: str | None, device: torch.device
-) -> list[dict[str, float]]:
-    """One evaluation of runs of one task (a run alone, or a pack's members), all their episodes
-    stepping together, each with its share of the wall time (`eval_seconds`; the summary adds them up)."""
-    started = time.perf_counter()
-    seeds = [cfg.seed * 100_003 for cfg in configs]
-    outs = evaluate_many(envs, actors, configs[0].eval_episodes, seeds, device, task=reference)  # a pack shares eval_episodes
-    share = (time.perf_counter() - started) / len(configs)
-    return [{**out, "eval_seconds": share} for out in outs]
-
-
-def due(cfg: RunConfig, step: int, end: int) -> tuple[bool, bool]:
-    """(a diagnostics row, an evaluation) due after update `step` of a phase ending at `end`."""
-    last = step == end
-    return step % cfg.log_every == 0 or last, step % cfg.eval_every == 0 or last
-
-
-def metric_rows(metrics: Metrics, step: int, phase: str, speed: float) -> list[dict[str, Any]]:
-    """The update's metrics as rows, in one host synchronisation: one row for a run alone
-    (metrics []), one per member for a packed run (metrics [K])."""
-    names = list(metrics)
-    values = torch.stack([metrics[k].float() for k in names], dim=-1).reshape(-1, len(names)).tolist()
-    return [{"step": step, "phase": phase, **dict(zip(names, v, strict=True)), "updates_per_second": speed} for v in values]
-
-
-def close_rows(
-    rows: list[dict[str, Any]], configs: list[RunConfig], evaluate_now: bool, envs: EvalEnvs, actors: list, reference, device
-) -> list[bool]:
-    """Which runs diverged at these rows (they are not evaluated then); the others are evaluated
-    together when due (rows[k], configs[k] and actors[k] are run k's)."""
-    diverged = [_diverged(row, cfg.divergence_bound) for row, cfg in zip(rows, configs, strict=True)]
-    going = [k for k, d in enumerate(diverged) if not d]
-    if evaluate_now and going:
-        outs = evaluate_runs(envs, [actors[k] for k in going], [configs[k] for k in going], reference, device)
-        for k, out in zip(going, outs, strict=True):
-            rows[k].update(out)
-    return diverged
-
-
-def _loop(run: _Run, phase: str, end: int, bar: tqdm, stop_at: int | None) -> str:
-    cfg, agent = run.cfg, run.agent
-    online = phase == "online"
-    ckpt, every = checkpoint_path(cfg), checkpoint_every(cfg)
-    checkpoint_due = False
-    window_start, window_steps = time.perf_counter(), 0
-    while run.step < end:
-        if online:
-            run.collector.collect(cfg.env_steps_per_update)
-            batch = run.buffer.sample(cfg.batch_sequences, cfg.sequence_length, run.generator)
-        else:
-            batch = run.data.sample(cfg.batch_sequences, cfg.sequence_length, run.generator)
-        metrics = agent.update(batch)
-        run.step += 1
-        window_steps += 1
-        step, last = run.step, run.step == end
-        log, do_eval = due(cfg, step, end)
-        if cfg.policy_dir and cfg.policy_every and step % cfg.policy_every == 0:
-            save_policy(
-                Path(cfg.policy_dir) / f"actor_{step:08d}.pt",
-                agent.actor,
-                run.task.spec,
-                cfg.task,
-                cfg.hidden_dim,
-                cfg.hidden_layers,
-                step,
-                cfg.extraction,
-            )
-        if ckpt and step % every == 0:
-            checkpoint_due = True
-        if log or do_eval:
-            (row,) = metric_rows(metrics, step, phase, window_steps / (time.perf_counter() - window_start))
-            if online:
-                finished, run.collector.finished = run.collector.finished, []
-                row["env_steps"] = run.collector.env_steps
-                if finished:
-                    row["train_return_mean"] = sum(finished) / len(finished)
-            run.rows.append(row)
-            (diverged,) = close_rows([row], [cfg], do_eval, run.eval_envs, [agent.actor], score_key(run.task, run.data), run.device)
-            if run.tracker is not None:
-                run.tracker.log(row)
-            if diverged:
-                return "diverged"
-            bar.update(window_steps)
-            bar.set_postfix(
-                {
-                    "q": f"{row['q_tot_mean']:.3g}",
-                    "td": f"{row['td_loss_raw']:.3g}",
-                    **({"ret": f"{row['eval_return_mean']:.4g}"} if do_eval else {}),
-                }
-            )
-            window_start, window_steps = time.perf_counter(), 0
-        # Online state is reproducible only between episodes (the environment cannot be saved).
-        if checkpoint_due and not last and (not online or run.collector.at_episode_start):
-            save_checkpoint(ckpt, run.checkpoint(phase))
-            checkpoint_due = False
-            if stop_at is not None and step >= stop_at:
-                return "interrupted"
-    return "ok"

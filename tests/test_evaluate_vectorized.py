@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-import recipe.train
+import recipe.loop
 from recipe import bench
 from recipe.config import RunConfig
 from recipe.envs.mamujoco import PAPER_TASKS, MaMuJoCo
@@ -170,7 +170,7 @@ def test_a_runs_rows_are_those_of_its_previous_sequential_evaluation(monkeypatch
     now = train(cfg)
     assert now.status == "ok" and [r["step"] for r in now.rows if "eval_return_mean" in r] == [100, 200]
     assert all(r["eval_seconds"] > 0 for r in now.rows if "eval_return_mean" in r)
-    monkeypatch.setattr(recipe.train, "evaluate_many", _previous_evaluate_many)
+    monkeypatch.setattr(recipe.loop, "evaluate_many", _previous_evaluate_many)
     assert without_timings(now.rows) == without_timings(train(cfg).rows)
 
 
@@ -182,13 +182,13 @@ def test_a_pack_evaluates_its_due_members_together(monkeypatch):
         calls.append(len(actors))
         return evaluate_many(envs, actors, *args, **kwargs)
 
-    monkeypatch.setattr(recipe.train, "evaluate_many", spy)
+    monkeypatch.setattr(recipe.loop, "evaluate_many", spy)
     now = train_packed(configs)
     assert [r.status for r in now] == ["ok", "diverged", "ok"]
     assert calls == [2, 2]  # steps 100 and 200: the two members still training, in one call each
     for step in (100, 200):
         (a,), (b,) = ([r for r in m.rows if r["step"] == step] for m in (now[0], now[2]))
         assert a["eval_seconds"] == b["eval_seconds"] > 0  # each its share of the joint evaluation
-    monkeypatch.setattr(recipe.train, "evaluate_many", _previous_evaluate_many)
+    monkeypatch.setattr(recipe.loop, "evaluate_many", _previous_evaluate_many)
     for result, before in zip(now, train_packed(configs), strict=True):
         assert result.status == before.status and without_timings(result.rows) == without_timings(before.rows)

@@ -130,3 +130,14 @@ def test_the_didactic_study_takes_any_registered_value_learning(capsys):
 
     assert main(["didactic", "--value-learning", "nope", "--seeds", "1", "--no-progress"]) == 2
     assert "unknown option 'nope'; allowed: td, sarsa, iql, td3, omiga" in capsys.readouterr().err
+
+
+def test_every_task_is_in_the_readme_task_table_and_in_run_configs_help():
+    """The task list is task_names() (recipe/tasks.py's factories); the README's table is checked against it."""
+    from recipe.tasks import task_names
+
+    readme = (ROOT / "README.md").read_text()
+    table = readme[readme.index("## Tasks and modes") :].split("\n\n")[1]
+    missing = [name for name in task_names() if f"`{name.split(':')[0]}" not in table]
+    assert not missing, f"README's task table lacks {missing}"
+    assert all(name in RunConfig.model_fields["task"].description for name in task_names())

@@ -19,12 +19,24 @@ from recipe.options import Option
 
 class Decomposition(Option, nn.Module):
     n_groups: int = 1  # K
-    has_local: ClassVar[bool] = False  # per-agent utilities with weights (`local`, `mix_local`: OMIGA needs them)
+    has_local: ClassVar[bool] = False  # per-agent utilities with weights (`local`, `mix_local`: OMIGA needs them); derived
     default_normalization: ClassVar[str] = "actor"  # the paper's recipe: the actor-side remedy (mix: SVN)
 
     def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool):
         super().__init__()
         self.spec, self.heads = spec, heads
+
+    def __init_subclass__(cls, **kwargs):
+        """has_local: `local` and `mix_local` are defined by the class whose `q_values` the option
+        computes, or below it. A mixer that changes Q but inherits its parent's per-agent methods
+        would give OMIGA another mixer's V_tot, so it has none until it defines its own."""
+        super().__init_subclass__(**kwargs)
+
+        def owner(method: str) -> type:
+            return next(c for c in cls.__mro__ if method in vars(c))
+
+        q = owner("q_values")
+        cls.has_local = all(owner(m) is not Decomposition and issubclass(owner(m), q) for m in ("local", "mix_local"))
 
     @classmethod
     def build(cls, cfg, spec: EnvSpec) -> Decomposition:

@@ -13,7 +13,6 @@ from recipe.options import DECOMPOSITIONS
 @DECOMPOSITIONS.register
 class Decentralized(Decomposition):
     name, label, colour, order = "dec", "Dec", "#7A9A5A", 3
-    has_local = True
 
     def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool):
         super().__init__(spec, hidden_dim, hidden_layers, heads, layernorm)

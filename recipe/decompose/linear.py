@@ -29,7 +29,6 @@ class LinearMixer(nn.Module):
 class StateWeightedLinear(Decomposition):
     name, label, colour, order = "lin", "Lin (OMIGA)", "#8C6BB1", 4
     fields = ("hypernet_hidden_dim",)
-    has_local = True
 
     def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool, mixer_hidden_dim: int = 64):
         super().__init__(spec, hidden_dim, hidden_layers, heads, layernorm)

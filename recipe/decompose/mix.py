@@ -51,7 +51,6 @@ class MonotonicMixer(nn.Module):
 class Mix(Decomposition):
     name, label, colour, order = "mix", "Mix", "#BF5700", 1
     compared_with = ("cen", "vdn", "dec")
-    has_local = True
     fields = ("mixer_embed_dim", "hypernet_hidden_dim", "freeze_mixer", "mixer_stabilizer")
     default_normalization = "svn"  # the paper: SVN keeps the non-linear mixer stable
 

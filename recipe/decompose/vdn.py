@@ -12,7 +12,6 @@ from recipe.options import DECOMPOSITIONS
 @DECOMPOSITIONS.register
 class VDN(Decomposition):
     name, label, colour, order = "vdn", "VDN", "#005F86", 2
-    has_local = True
 
     def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool):
         super().__init__(spec, hidden_dim, hidden_layers, heads, layernorm)

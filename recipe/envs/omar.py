@@ -38,6 +38,8 @@ class OmarSpread(SimpleSpread):
     def __repr__(self) -> str:
         return "OmarSpread()"
 
+    signature = SimpleSpread.signature  # OMAR's recording keeps mpe2's observations (silent agents, one world, state = concat)
+
     def env_actions(self, actions: np.ndarray) -> dict:
         a = np.asarray(actions, np.float64)
         if a.shape != (self.spec.n_agents, 2) or not np.isfinite(a).all():

@@ -6,7 +6,7 @@ so a user knows before launching 16,384 runs.
 - actions: continuous actions inside [-1, 1] (a few outside are noted, not failed: evaluation clips);
 - episodes: none longer than the episode limit, and how their ends were read (terminated,
   truncated, the time-limit rule of recipe/data/vault.py);
-- the layout's own signature (`env.signature`, where the layout has one: the one-hot slots,
+- the layout's own signature (`env.signature`, where the layout's class defines one, not inherited: the one-hot slots,
   standardised rows, Ant's zero contact dims, one world seen by every agent, ...);
 - first observations: each episode's first observations inside the envelope of the
   environment's own resets (widened by half its range per dimension);
@@ -111,9 +111,11 @@ def check_dataset(task: Task, data: OfflineData) -> list[dict[str, Any]]:
     rows += [_actions(task, actions), _episodes(task, data, ends, firsts)]
     env = task.make_env()
     try:
-        signature = env.signature(obs, state) if hasattr(env, "signature") else None
+        # A layout's own: a subclass that changes the observations must not pass its parent's checks
+        # (an environment keeps its parent's by naming it: `signature = Parent.signature`).
+        signature = vars(type(env))["signature"](env, obs, state) if "signature" in vars(type(env)) else None
         if signature is None:
-            rows.append(_row("signature", None, f"layout '{task.current.name}' has none"))
+            rows.append(_row("signature", None, f"layout '{task.current.name}' has none of its own"))
         rows += [_row(f"signature: {name}", passed, detail) for name, passed, detail in signature or []]
         rows += [_first_observations(env, obs, firsts), _rewards(task, env, obs, actions, rewards, np.asarray(data.sample_positions))]
     finally:
