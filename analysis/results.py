@@ -41,14 +41,15 @@ def with_config_defaults(runs: pd.DataFrame) -> pd.DataFrame:
     """Config fields that rows written before the field existed lack (NaN) get the field's default:
     those runs ran with what is now the default (a new field enters run_id only away from it), so
     old and new rows of one design must not read as two settings."""
-    from recipe.config import RunConfig
+    from recipe.config import RunConfig, stored_as
 
     runs = runs.copy()
-    for name, field in RunConfig.model_fields.items():
-        if name not in runs and len(runs):  # a field added since (an option's new param): every row ran at its default
-            runs[name] = field.default
-        elif name in runs and field.default is not None and runs[name].isna().any():
-            runs[name] = runs[name].astype(object).where(runs[name].notna(), field.default).infer_objects()
+    for name in RunConfig.model_fields:
+        before = stored_as(name)  # the default, or what the code did before an author's setting became it
+        if name not in runs and len(runs):  # a field added since (an option's new param): every row ran at it
+            runs[name] = before
+        elif name in runs and before is not None and runs[name].isna().any():
+            runs[name] = runs[name].astype(object).where(runs[name].notna(), before).infer_objects()
     return runs
 
 

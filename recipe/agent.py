@@ -37,6 +37,22 @@ class Updates:
     _loss_fn: Callable | None = None  # forward, or its compiled form
     _graphed: GraphedUpdate | None = None
     updates: int = 0  # updates done (a resumed run sets it): actor_every counts on it
+    max_grad_norm: float = 0.0  # each network's gradient clipped to this norm (0: not clipped); the value option's
+
+    def gradient_groups(self) -> list[list[torch.Tensor]]:
+        """The trainable parameters network by network (actor, critic, the value option's own)."""
+        raise NotImplementedError
+
+    def clip_gradients(self) -> None:
+        """Each network's gradient scaled to norm <= max_norm, as torch.nn.utils.clip_grad_norm_
+        does (coefficient max_norm / (norm + 1e-6), at most 1), per member in a pack."""
+        for params in self.gradient_groups():
+            grads = [p.grad for p in params if p.grad is not None]
+            if not grads:
+                continue
+            coef = (self.max_grad_norm / (self.grad_norm(grads) + 1e-6)).clamp(max=1.0)  # [] alone, [K] packed
+            for g in grads:
+                g.mul_(coef.reshape(*coef.shape, *([1] * (g.dim() - coef.dim()))))
 
     def loss_inputs(self, batch: Batch) -> tuple:
         return (batch,)
@@ -51,7 +67,9 @@ class Updates:
         total, metrics = self._loss_fn(*inputs)
         self.optimizer.zero_grad(set_to_none=True)
         total.sum().backward()  # packed: members share no parameter, so each slice gets its own member's gradient
-        grad_norm = self.grad_norm([p.grad for p in params if p.grad is not None])
+        grad_norm = self.grad_norm([p.grad for p in params if p.grad is not None])  # before clipping: what divergence reads
+        if self.max_grad_norm:
+            self.clip_gradients()
         self.updates += 1
         if self.updates % self.cfg.actor_every:  # a delayed actor: Adam skips parameters without a gradient
             for p in self.actor_parameters():
@@ -87,9 +105,13 @@ class Agent(Updates, nn.Module):
         targets, onlines = self.value.target_pairs()  # OMIGA's V has a target of its own
         self.polyak_pairs = (list(self.target_critic.parameters()) + targets, list(self.critic.parameters()) + onlines)
         self.optimizer = build_optimizer(cfg, self.trainable, self.critic)
+        self.max_grad_norm = self.value.max_grad_norm
 
     def trainable_parameters(self) -> list[nn.Parameter]:
         return self.trainable
+
+    def gradient_groups(self) -> list[list[nn.Parameter]]:
+        return [[p for p in net.parameters() if p.requires_grad] for net in (self.actor, self.critic, self.value)]
 
     def actor_parameters(self) -> list[nn.Parameter]:
         return list(self.actor.parameters())

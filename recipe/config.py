@@ -256,8 +256,8 @@ class _RunConfig(BaseModel):
         for key in EXECUTION_FIELDS:
             values.pop(key)
         values.pop("paper_scale")  # how the sizes were chosen, not what runs: the resolved sizes are hashed
-        for key in [k for k in values if k not in RUN_ID_FIELDS]:  # newer options, at their default
-            if values[key] == type(self).model_fields[key].default:
+        for key in [k for k in values if k not in RUN_ID_FIELDS]:  # newer options, at what runs did before them
+            if values[key] == stored_as(key, type(self)):
                 values.pop(key)
         return values
 
@@ -284,9 +284,10 @@ def _option_fields() -> dict[str, Any]:
     for name, (p, owners) in params().items():
         if name in _RunConfig.model_fields:
             raise TypeError(f"{owners[0]}: its param '{name}' is already a RunConfig field")
-        extra = {"tunable": p.tunable, "per_member": p.per_member}
+        extra = {"tunable": p.tunable, "per_member": p.per_member, "stored_as": p.stored_as}
         doc = f"{p.doc} Applies only to {' and '.join(owners)}."
-        fields[name] = (type(p.default), Field(p.default, ge=p.ge, gt=p.gt, le=p.le, lt=p.lt, description=doc, json_schema_extra=extra))
+        kind = Literal[p.choices] if p.choices else type(p.default)
+        fields[name] = (kind, Field(p.default, ge=p.ge, gt=p.gt, le=p.le, lt=p.lt, description=doc, json_schema_extra=extra))
     return fields
 
 
@@ -298,6 +299,13 @@ def flagged(flag: str) -> tuple[str, ...]:
     """RunConfig's fields flagged `tunable` (figures select over them), `per_member` (they may differ
     inside one pack) or `shared` (several options read them)."""
     return tuple(n for n, f in RunConfig.model_fields.items() if isinstance(f.json_schema_extra, dict) and f.json_schema_extra.get(flag))
+
+
+def stored_as(name: str, model: type[BaseModel] | None = None) -> Any:
+    """The value of field `name` in a run stored before the field existed (recipe.options.Param.stored_as)."""
+    field = (model or RunConfig).model_fields[name]
+    extra = field.json_schema_extra if isinstance(field.json_schema_extra, dict) else {}
+    return extra.get("stored_as", field.default)
 
 
 _BOOL = TypeAdapter(bool)

@@ -21,6 +21,8 @@ import os
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+UNSET = object()
+
 
 @dataclass(frozen=True)
 class Param:
@@ -35,6 +37,15 @@ class Param:
     lt: float | None = None
     tunable: bool = False  # figures take the best over its values, per cell (as alpha and expectile)
     per_member: bool = False  # may differ between the members of one pack (held as a tensor by the option)
+    choices: tuple = ()  # the values it takes, where they are names
+    before: Any = UNSET  # what the code computed before the param existed, where not `default` (see stored_as)
+
+    @property
+    def stored_as(self) -> Any:
+        """What a run stored before this param existed computed with: at this value a run keeps the id
+        it had then, and a stored row without the field reads as it. It is the default, unless the
+        param made an author's setting the default where the code did otherwise (then `before`)."""
+        return self.default if self.before is UNSET else self.before
 
 
 class Option:

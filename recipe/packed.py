@@ -75,6 +75,7 @@ class PackedAgent(Updates):
         }
         self.buffers = {name: torch.stack([a.get_buffer(name) for a in agents]) for name, _ in self.template.named_buffers()}
         self.optimizer = torch.optim.Adam(self.trainable_parameters(), lr=cfg.lr, fused=True)
+        self.max_grad_norm = self.template.max_grad_norm
         self._bind_views()
 
     def trainable_parameters(self) -> list[torch.Tensor]:
@@ -82,6 +83,10 @@ class PackedAgent(Updates):
 
     def actor_parameters(self) -> list[torch.Tensor]:
         return [p for n, p in self.params.items() if n.startswith("actor.")]
+
+    def gradient_groups(self) -> list[list[torch.Tensor]]:
+        """As Agent's, by the parameters' names (actor.*, critic.*, value.*)."""
+        return [[p for n, p in self.params.items() if n.startswith(f"{net}.") and p.requires_grad] for net in ("actor", "critic", "value")]
 
     def _bind_views(self) -> None:
         for k, agent in enumerate(self.agents):

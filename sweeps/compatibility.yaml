@@ -4,11 +4,14 @@
 # marl-recipe's built tiers (`pip install -e '.[smax]'`): the real SMAC needs the StarCraft II binary.
 # Each algorithm at its authors' defaults (sources in the option files):
 # - OMIGA (recipe/value/omiga.py, recipe/extract/omiga.py): alpha 10, lr 5e-4, 2 x 256 networks,
-#   mixer hidden 64, batches of 128 transitions, one critic head without LayerNorm; its own
-#   decomposition: lin (linear, state-weighted).
+#   mixer hidden 64, batches of 128 transitions, one critic head without LayerNorm, each network's
+#   gradient clipped to norm 1 (omiga_grad_clip, the default); its own decomposition: lin (linear,
+#   state-weighted).
 # - MAC-Flow (recipe/extract/macflow.py): its discrete agent's lr 3e-4, 4 x 256 networks, two critic
-#   heads with LayerNorm, distillation weight alpha 3, 10 flow steps, batches of 32 x 20; its own
-#   decomposition: vdn, with TD to the one-step actor's next action.
+#   heads with LayerNorm, distillation weight alpha 3, 10 flow steps, batches of 32 x 20, the
+#   critic seeing the one-step actor's argmax (macflow_discrete_q, the default: Q reaches neither
+#   the actor nor, through it, the decomposition); its own decomposition: vdn, with TD to the
+#   one-step actor's next action.
 # Mix runs at the recipe's normalization (SVN), the others at the actor remedy (which neither
 # algorithm's loss reads). 1M updates, 5 seeds.
 name: compatibility

@@ -24,9 +24,13 @@ def _agent(spec, **cfg):
     return Agent(tiny_config(extraction="macflow", value_learning="td", **cfg), spec)
 
 
-@pytest.mark.parametrize("spec", [CONTINUOUS, DISCRETE], ids=["continuous", "discrete"])
-def test_the_actor_loss_by_hand(spec):
-    agent = _agent(spec, decomposition="vdn", alpha=0.7, flow_steps=3)
+@pytest.mark.parametrize(
+    ("spec", "discrete_q"),
+    [(CONTINUOUS, "argmax"), (DISCRETE, "argmax"), (DISCRETE, "softmax")],
+    ids=["continuous", "discrete-argmax", "discrete-softmax"],
+)
+def test_the_actor_loss_by_hand(spec, discrete_q):
+    agent = _agent(spec, decomposition="vdn", alpha=0.7, flow_steps=3, macflow_discrete_q=discrete_q)
     actor, batch = agent.actor, _batch(spec)
     gen = copy.deepcopy(actor.generator)  # the draws the loss will make, in its order: x_0, t, z
     x1 = batch.actions
@@ -40,7 +44,8 @@ def test_the_actor_loss_by_hand(spec):
         if spec.discrete:
             target = x.masked_fill(~batch.legal, -1e9).argmax(-1)
             distill = -(torch.log_softmax(out, -1) * F.one_hot(target, spec.action_dim)).sum(-1).mean()
-            action = torch.softmax(out, -1)
+            # the authors' critic sees the one-hot argmax of the logits; the relaxation their softmax
+            action = F.one_hot(out.argmax(-1), spec.action_dim).float() if discrete_q == "argmax" else torch.softmax(out, -1)
         else:
             distill = (out - x.clamp(-1, 1)).pow(2).mean()
             action = out.clamp(-1, 1)
@@ -70,13 +75,25 @@ def test_the_flow_learns_the_behaviour_actions():
     assert 0.25 < (a > 0).float().mean() < 0.75  # both modes
 
 
-def test_q_reaches_the_discrete_one_step_actor():
-    """Their discrete agent feeds argmax actions to the critic (no gradient); ours the softmax."""
-    agent = _agent(DISCRETE, decomposition="mix")
+@pytest.mark.parametrize("discrete_q", ["argmax", "softmax"])
+def test_q_reaches_the_discrete_one_step_actor_only_through_the_softmax(discrete_q):
+    """The authors' discrete agent feeds argmax actions to the critic (no gradient: the one-step
+    actor learns only by distillation); the softmax relaxation lets Q guide it."""
+    agent = _agent(DISCRETE, decomposition="mix", macflow_discrete_q=discrete_q)
     agent.alpha.zero_()  # leave the Q term and the flow BC only
     loss_q_and_bc, _ = agent.losses(_batch(DISCRETE))["actor"]
-    grads = torch.autograd.grad(loss_q_and_bc, list(agent.actor.onestep.parameters()))
-    assert sum(g.abs().sum() for g in grads) > 0
+    grads = torch.autograd.grad(loss_q_and_bc, list(agent.actor.onestep.parameters()), allow_unused=True)
+    reached = sum(g.abs().sum() for g in grads if g is not None)
+    assert (reached > 0) == (discrete_q == "softmax")
+
+
+def test_the_authors_discrete_q_is_the_default_and_older_runs_keep_their_ids():
+    softmax = RunConfig(task="two_step_game", extraction="macflow", value_learning="td", macflow_discrete_q="softmax")
+    assert RunConfig(task="two_step_game", extraction="macflow", value_learning="td").macflow_discrete_q == "argmax"
+    assert "macflow_discrete_q" not in softmax.active()  # what every run before the setting did: its id then
+    assert "macflow_discrete_q" in softmax.model_copy(update={"macflow_discrete_q": "argmax"}).active()
+    with pytest.raises(ValueError, match="macflow_discrete_q"):
+        RunConfig(extraction="macflow", value_learning="td", macflow_discrete_q="gumbel")
 
 
 def test_a_resumed_run_draws_the_same_noise():
@@ -110,8 +127,10 @@ def test_macflow_runs_alone_and_reads_flow_steps():
 
 @pytest.mark.parametrize("decomposition", ["vdn", "mix"])
 def test_macflow_solves_the_didactic_game(decomposition):
+    """With Q reaching the actor (softmax); the authors' argmax actor only clones the uniform data."""
     result = train(RunConfig(task="two_step_game", decomposition=decomposition, value_learning="td", extraction="macflow",
-                             num_updates=400, eval_every=400, hidden_dim=64, hidden_layers=2, device="cpu"))  # fmt: skip
+                             macflow_discrete_q="softmax", num_updates=400, eval_every=400, hidden_dim=64, hidden_layers=2,
+                             device="cpu"))  # fmt: skip
     assert result.status == "ok"
     assert result.summary()["eval_return_mean"] >= 7.0  # at least the safe joint action; random play earns 4.75
 

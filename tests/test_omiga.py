@@ -1,5 +1,8 @@
 """OMIGA as options (issue 17): the linear state-weighted decomposition, the local value loss by
-hand, the weighted BC, Mix's local weights, the V target and the didactic game."""
+hand, the weighted BC, Mix's local weights, the V target, the authors' gradient clip (issue 28) and
+the didactic game."""
+
+import copy
 
 import pytest
 import torch
@@ -102,3 +105,37 @@ def test_omiga_solves_the_didactic_game(decomposition):
                              num_updates=400, eval_every=400, device="cpu"))  # fmt: skip
     assert result.status == "ok"
     assert result.summary()["eval_return_mean"] >= 7.0  # at least the safe joint action; random play earns 4.75
+
+
+def test_each_networks_gradient_is_clipped_to_its_norm_as_the_authors_three_optimizers_do():
+    agent = _agent(CONTINUOUS, decomposition="mix", omiga_grad_clip=1e-4)
+    batch = _batch(CONTINUOUS)
+    nets = lambda a: {"actor": a.actor, "critic": a.critic, "value": a.value}  # noqa: E731
+    by_hand = copy.deepcopy(agent)
+    by_hand.forward(batch)[0].backward()
+    expected = {}
+    for name, net in nets(by_hand).items():
+        grads = [p.grad for p in net.parameters() if p.requires_grad and p.grad is not None]
+        norm = torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads]))
+        assert norm > 1e-4, name  # every network is clipped here
+        expected[name] = [g * (1e-4 / (norm + 1e-6)) for g in grads]
+    seen, step = {}, agent.optimizer.step
+
+    def spy(*args, **kwargs):  # the gradients Adam steps with
+        for n, net in nets(agent).items():
+            seen[n] = [p.grad.clone() for p in net.parameters() if p.requires_grad and p.grad is not None]
+        return step(*args, **kwargs)
+
+    agent.optimizer.step = spy
+    metrics = agent.update(batch)
+    for name in expected:
+        for got, want in zip(seen[name], expected[name], strict=True):
+            torch.testing.assert_close(got, want)
+    assert metrics["grad_norm"] > 3e-4  # the metric is the norm before clipping (divergence reads it)
+
+
+def test_the_authors_clip_is_the_default_and_older_runs_keep_their_ids():
+    assert RunConfig(value_learning="omiga", extraction="omiga", decomposition="lin").omiga_grad_clip == 1.0
+    unclipped = RunConfig(value_learning="omiga", extraction="omiga", decomposition="lin", omiga_grad_clip=0.0)
+    assert "omiga_grad_clip" not in unclipped.active()  # what every OMIGA run before the setting did: its id then
+    assert RunConfig().run_id() == RunConfig(omiga_grad_clip=0.5).run_id()  # only omiga reads it

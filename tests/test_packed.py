@@ -41,8 +41,9 @@ def _assert_same_run(packed, alone) -> None:
         dict(decomposition="dec", value_learning="sarsa", extraction="awr", normalization="none"),
         dict(decomposition="cen", value_learning="iql", extraction="brac"),
         dict(decomposition="lin", value_learning="omiga", extraction="omiga"),  # a target V of its own
+        dict(decomposition="mix", value_learning="omiga", extraction="omiga", omiga_grad_clip=0.05),  # clipped per member
     ],
-    ids=["mix-td-brac", "vdn-iql-awr", "dec-sarsa-awr", "cen-iql-brac", "lin-omiga-omiga"],
+    ids=["mix-td-brac", "vdn-iql-awr", "dec-sarsa-awr", "cen-iql-brac", "lin-omiga-omiga", "mix-omiga-clipped"],
 )
 def test_a_packed_member_equals_the_run_trained_alone(axes):
     configs = [_quick(**axes, seed=s, alpha=a, expectile=e) for s, a, e in [(0, 1.0, 0.7), (1, 3.0, 0.9), (5, 0.3, 0.6)]]

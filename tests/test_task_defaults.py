@@ -109,7 +109,12 @@ def _store(spec_path: Path) -> Path | None:
     small = {load_spec(p).name for p in SPECS if p.parent.name == "small"}
     store = ROOT / "results" / name
     owns = spec_path.parent.name == "small" or name not in small
-    return store if owns and (store / "runs").is_dir() else None
+    return store if owns and ((store / "runs").is_dir() or name in IN_PROGRESS) else None
+
+
+# Studies whose committed store is still filling (checkpointed, resumed by each session's `recipe
+# sweep run`): their stored runs must be the spec's; the rest is to come.
+IN_PROGRESS = {"svn_200k", "compatibility_small"}
 
 
 # The paper-scale specs have no committed store: their run ids are pinned here instead (a digest of
@@ -120,7 +125,7 @@ PAPER_SPECS = {
     "svn_ablation.yaml": (40, "ee669f4b4dd9cabf"),
     "discrete.yaml": (192, "07f9e4d27205938d"),
     "offline_to_online.yaml": (48, "4f7814615031dbe1"),
-    "compatibility.yaml": (80, "2e4e62d9fb90b37e"),
+    "compatibility.yaml": (80, "b87264f402dbbcd5"),  # issue 28: the authors' OMIGA clip and MAC-Flow argmax
 }
 
 
@@ -135,7 +140,11 @@ def test_every_committed_spec_keeps_its_runs(path):
     if store is not None:
         from analysis import load
 
-        assert set(ids) <= set(load(store).runs["run_id"]), store
+        stored = set(load(store).runs["run_id"]) if (store / "runs").is_dir() and any((store / "runs").iterdir()) else set()
+        if spec.name in IN_PROGRESS:  # a long study landing over sessions: what it holds is its spec's
+            assert stored <= set(ids), store
+        else:
+            assert set(ids) <= stored, store
     if path.parent.name == "sweeps" and path.name in PAPER_SPECS:
         assert spec.fixed.get("paper_scale") is True
         assert (len(ids), hashlib.sha256("\n".join(ids).encode()).hexdigest()[:16]) == PAPER_SPECS[path.name]

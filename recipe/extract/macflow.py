@@ -16,8 +16,9 @@ is decomposition=vdn, value_learning=td here (decomposition=mix for the paper's 
 Discrete actions (their SMAC agent): the flow moves in the space of one-hot vectors; the flow's
 action is the argmax (over legal actions) of the integrated vector; the one-step actor gives logits,
 distilled by cross-entropy to that argmax. Their Q term passes the argmax of the logits to the
-critic, which carries no gradient, so their discrete actor never sees Q; here the critic gets the
-softmax over legal actions (BRAC's relaxation in this project), so Q guides it. The greedy action
+critic, which carries no gradient, so their discrete actor never sees Q, nor the decomposition:
+`macflow_discrete_q=argmax`, the default. `softmax` gives the critic the softmax over legal actions
+(BRAC's relaxation in this project), so Q guides the actor (what this project ran before the setting). The greedy action
 is the one-step actor's at z = 0 (their discrete evaluation; their continuous one draws z).
 
 The authors' defaults (agents/macflow.py get_config; discrete in brackets): lr 3e-4, 4 x 512
@@ -90,7 +91,7 @@ class FlowActor(nn.Module):
         self.generator.set_state(state["generator"])
 
 
-def macflow_loss(agent, batch, steps: int) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+def macflow_loss(agent, batch, steps: int, discrete_q: str = "argmax") -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """Flow BC + alpha * distillation - normalised Q; trains only the actor's two networks."""
     actor: FlowActor = agent.actor
     x1 = batch.actions  # [B, N, A], one-hot when discrete
@@ -101,7 +102,8 @@ def macflow_loss(agent, batch, steps: int) -> tuple[torch.Tensor, dict[str, torc
     out = actor.onestep_out(batch.obs, batch.legal, z)
     if actor.discrete:
         distill = F.cross_entropy(out.flatten(0, 1), target.flatten())
-        action = torch.softmax(out, -1)
+        # the authors': the critic sees the one-hot argmax, so Q moves no gradient into the actor
+        action = F.one_hot(out.argmax(-1), actor.action_dim).to(out.dtype) if discrete_q == "argmax" else torch.softmax(out, -1)
     else:
         distill = (out - target).pow(2).mean()
         action = out.clamp(-1.0, 1.0)
@@ -116,7 +118,19 @@ def macflow_loss(agent, batch, steps: int) -> tuple[torch.Tensor, dict[str, torc
 class MACFlow(Extraction):
     name, label, order = "macflow", "MAC-Flow", 3
     stands_for = "MAC-Flow"
-    params = (Param("flow_steps", 10, "MAC-Flow: Euler steps integrating the flow policy (the authors' 10).", ge=1),)
+    params = (
+        Param("flow_steps", 10, "MAC-Flow: Euler steps integrating the flow policy (the authors' 10).", ge=1),
+        Param(
+            "macflow_discrete_q",
+            "argmax",
+            "MAC-Flow, discrete actions: what the critic sees of the one-step actor. argmax: the one-hot argmax, "
+            "no gradient, so Q never reaches the actor (the authors' code, the paper's compatibility table); "
+            "softmax: the softmax over legal actions, so Q guides it (what runs before this setting did). "
+            "Continuous actions ignore it.",
+            choices=("argmax", "softmax"),
+            before="softmax",
+        ),
+    )
     reads = ("alpha",)
     packs = False  # its own random draws: vmap over members refuses them (recipe/packed.py)
 
@@ -124,12 +138,12 @@ class MACFlow(Extraction):
     def build_actor(cls, spec, hidden_dim: int, hidden_layers: int, seed: int = 0) -> FlowActor:
         return FlowActor(spec.obs_dim, spec.n_agents, spec.action_dim, spec.discrete, hidden_dim, hidden_layers, seed)
 
-    def __init__(self, flow_steps: int = 10):
-        self.flow_steps = flow_steps
+    def __init__(self, flow_steps: int = 10, discrete_q: str = "argmax"):
+        self.flow_steps, self.discrete_q = flow_steps, discrete_q
 
     @classmethod
     def build(cls, cfg) -> MACFlow:
-        return cls(cfg.flow_steps)
+        return cls(cfg.flow_steps, cfg.macflow_discrete_q)
 
     def loss(self, agent, batch, data_q):
-        return macflow_loss(agent, batch, self.flow_steps)
+        return macflow_loss(agent, batch, self.flow_steps, self.discrete_q)

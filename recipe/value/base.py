@@ -22,6 +22,7 @@ class ValueLearning(Option, nn.Module):
     """Subclasses say which next-state value Q bootstraps from; IQL also learns a V of its own."""
 
     uses_data_q = False  # whether `loss` needs the target Q of the dataset actions
+    max_grad_norm = 0.0  # each network's gradient clipped to this norm in an update (0: not clipped)
 
     @classmethod
     def prepare(cls, data, cfg):

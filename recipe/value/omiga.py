@@ -35,6 +35,14 @@ class OMIGA(ValueLearning):
             "OMIGA's regularisation weight, dividing the local advantage (the authors': 10 on every task).",
             gt=0.0,
         ),
+        Param(
+            "omiga_grad_clip",
+            1.0,
+            "OMIGA: each network's gradient (policy, Q, V) clipped to this norm every update, as the authors' "
+            "three optimizers do (their 1.0; 0 = not clipped, what runs before this setting did).",
+            ge=0.0,
+            before=0.0,
+        ),
     )
 
     @classmethod
@@ -46,10 +54,11 @@ class OMIGA(ValueLearning):
 
     @classmethod
     def build(cls, cfg, critic) -> OMIGA:
-        return cls(critic.spec.obs_dim + critic.spec.n_agents, cfg.omiga_alpha, cfg.hidden_dim, cfg.hidden_layers)
+        return cls(critic.spec.obs_dim + critic.spec.n_agents, cfg.omiga_alpha, cfg.hidden_dim, cfg.hidden_layers, cfg.omiga_grad_clip)
 
-    def __init__(self, in_dim: int, alpha: float, hidden_dim: int, hidden_layers: int):
+    def __init__(self, in_dim: int, alpha: float, hidden_dim: int, hidden_layers: int, grad_clip: float = 0.0):
         super().__init__()
+        self.max_grad_norm = grad_clip
         self.register_buffer("alpha", torch.tensor(float(alpha)))
         self.v = EnsembleMLP(in_dim, 1, hidden_dim, hidden_layers, heads=1, layernorm=False)
         self.target_v = copy.deepcopy(self.v).requires_grad_(False)
