@@ -152,3 +152,41 @@ def test_discrete_actions_pass_through(monkeypatch):
 def test_bad_arguments_are_refused(kwargs, bad):
     with pytest.raises(ValueError, match=bad):
         SimpleSpread(**kwargs)
+
+
+def test_the_scripted_controller_assigns_landmarks_by_least_total_distance_and_steers_to_them():
+    """By hand for one observation: the permutation of least total distance, then a PD force;
+    mpe2's u_x = a[2] - a[1], u_y = a[4] - a[3] with a in [0, 1] (the adapter's [-1, 1])."""
+    import itertools
+
+    from recipe.envs.mpe import SCRIPT_KD, SCRIPT_KP
+
+    env = SimpleSpread(continuous=True)
+    ts = env.reset(seed=3)
+    ts = env.step(np.random.default_rng(0).uniform(-1, 1, (3, 5)))  # some velocity
+    actions = env.scripted_actions()
+    for i, o in enumerate(ts.obs.astype(np.float64)):
+        landmarks = o[4:10].reshape(3, 2)
+        agents = np.vstack([np.zeros(2), o[10:14].reshape(2, 2)])
+        best = min(itertools.permutations(range(3)), key=lambda p: sum(np.linalg.norm(agents[k] - landmarks[p[k]]) for k in range(3)))
+        force = SCRIPT_KP * landmarks[best[0]] - SCRIPT_KD * o[0:2]
+        push = np.array([0.0, max(-force[0], 0), max(force[0], 0), max(-force[1], 0), max(force[1], 0)]).clip(0, 1)
+        np.testing.assert_allclose(actions[i], 2 * push - 1, atol=1e-6)
+    discrete = SimpleSpread(continuous=False)
+    discrete.reset(seed=3)
+    assert discrete.scripted_actions().shape == (3,)
+    env.close()
+    discrete.close()
+
+
+def test_the_scripted_controller_covers_the_landmarks_far_better_than_random():
+    from recipe.data.build import rollout
+    from recipe.data.offline import episode_stats
+    from recipe.evaluate import random_episode_return
+
+    env = SimpleSpread(continuous=True)
+    steps = rollout(env, [(["scripted"], [0.1], 20, None)], seed=0)
+    scripted = episode_stats(steps["rewards"], steps["terminated"], steps["truncated"])[0].mean()
+    random = np.mean([random_episode_return(env, seed) for seed in range(20)])
+    assert scripted > -10 > -20 > random  # measured: about -6 against -26 (results/behaviour/simple_spread_range.txt)
+    env.close()

@@ -11,7 +11,8 @@ A tier rolls whole episodes until it holds `transitions` (or `episodes` episodes
 policies and, if `noise` is a list, its noise levels. A `schedule` tier replays a training run: each
 policy in order for as many environment steps as it collected there, so the tier is that run's
 replay buffer recorded again ("random" = uniform random actions, the run's warm-up). The policy
-"scripted" is the environment's own controller (SMAX's heuristic).
+"scripted" is the environment's own controller (SMAX's heuristic, simple_spread's assignment and
+PD steering).
 Continuous actions get Gaussian noise of std `noise` (clipped to [-1, 1]); discrete ones a random
 legal action with probability `noise`. The same command gives the same checksum. A build of `size`
 transitions (tests, quick studies) holds the first whole episodes reaching it; a schedule tier
@@ -98,8 +99,9 @@ def _episode(env: MultiAgentEnv, actor, eps: float, rng: np.random.Generator, se
             action = random_legal_actions(ts.legal, spec.discrete, rng)
             stored = np.eye(spec.action_dim, dtype=np.float32)[action] if spec.discrete else action.astype(np.float32)
         else:
-            if actor == "scripted":
-                greedy = np.eye(spec.action_dim, dtype=np.float32)[env.scripted_actions()]
+            if actor == "scripted":  # the environment's controller: action indices (discrete) or actions in [-1, 1]
+                scripted = env.scripted_actions()
+                greedy = np.eye(spec.action_dim, dtype=np.float32)[scripted] if spec.discrete else np.asarray(scripted, np.float32)
             else:
                 obs, legal = torch.as_tensor(ts.obs).unsqueeze(0), torch.as_tensor(ts.legal).unsqueeze(0)
                 greedy = actor.mode(obs, legal)[0].numpy()

@@ -10,9 +10,34 @@ in [-1, 1] are mapped linearly onto it (-1 -> 0, +1 -> 1). Discrete: Discrete(5)
 
 from __future__ import annotations
 
+import functools
+import itertools
+
 import numpy as np
 
 from recipe.envs.base import EnvSpec, ParallelEnvAdapter, TimeStep, pad_observations, to_box
+
+SCRIPT_KP, SCRIPT_KD = 8.0, 2.0  # the scripted controller's PD gains (results/behaviour/simple_spread_range.py)
+
+
+def scripted_forces(obs: np.ndarray, n: int) -> np.ndarray:
+    """[N, O] mpe2 observations (velocity, position, landmarks relative, other agents relative,
+    messages) -> [N, 2] forces: every agent finds, from its own observation, the assignment of
+    agents to landmarks with the least total distance (each finds the same one) and steers to its
+    landmark with a PD law."""
+    obs = np.asarray(obs, np.float64)
+    velocity, landmarks = obs[:, 0:2], obs[:, 4 : 4 + 2 * n].reshape(-1, n, 2)
+    others = obs[:, 4 + 2 * n : 4 + 2 * n + 2 * (n - 1)].reshape(-1, n - 1, 2)
+    agents = np.concatenate([np.zeros_like(others[:, :1]), others], 1)  # [N, n, 2], itself first
+    distance = np.linalg.norm(agents[:, :, None] - landmarks[:, None], axis=-1)  # [N, agent, landmark]
+    orders = _permutations(n)  # [n!, n]: landmark of each agent
+    best = orders[distance[:, np.arange(n), orders].sum(-1).argmin(-1)]  # [N, n], ties to the first order
+    return SCRIPT_KP * landmarks[np.arange(len(obs)), best[:, 0]] - SCRIPT_KD * velocity
+
+
+@functools.cache
+def _permutations(n: int) -> np.ndarray:
+    return np.array(list(itertools.permutations(range(n))))
 
 
 class SimpleSpread(ParallelEnvAdapter):
@@ -50,6 +75,14 @@ class SimpleSpread(ParallelEnvAdapter):
     def __repr__(self) -> str:
         return f"SimpleSpread(continuous={self.continuous}, n_agents={self.n_agents}, max_cycles={self.max_cycles})"
 
+    def scripted_actions(self) -> np.ndarray:
+        """The `scripted` behaviour policy of the built tiers (scripted_forces) at the current step:
+        continuous [N, 5] in [-1, 1] ([no-op, left, right, down, up], mpe2's u_x = a[2] - a[1],
+        u_y = a[4] - a[3]); discrete [N], the direction of the force's largest component."""
+        f = scripted_forces(self._obs, self.n_agents)
+        push = np.stack([np.zeros(len(f)), -f[:, 0], f[:, 0], -f[:, 1], f[:, 1]], 1).clip(0.0, 1.0)
+        return push.argmax(-1) if not self.continuous else (2.0 * push - 1.0).astype(np.float32)
+
     def env_actions(self, actions: np.ndarray) -> dict:
         """Continuous [N, A] in [-1, 1] (clipped) -> {agent: float32 in [low, high]};
         discrete [N] ints -> {agent: int}."""
@@ -72,6 +105,7 @@ class SimpleSpread(ParallelEnvAdapter):
         r = np.zeros(self.spec.n_agents, np.float32)
         if rewards is not None:
             r[:] = [rewards.get(a, 0.0) for a in self.agents]
+        self._obs = pad_observations(per_agent, self.spec.obs_dim)  # what the scripted controller reads
         return TimeStep(
             obs=pad_observations(per_agent, self.spec.obs_dim),
             state=np.asarray(self.env.state(), dtype=np.float32),

@@ -21,7 +21,7 @@ from dataclasses import replace
 import numpy as np
 
 from recipe.envs.base import TimeStep
-from recipe.envs.mpe import SimpleSpread
+from recipe.envs.mpe import SimpleSpread, scripted_forces
 
 MAX_INVERSE_DISTANCE = 10.0
 COLLISION_PENALTY = 5.0
@@ -39,6 +39,10 @@ class OmarSpread(SimpleSpread):
         return "OmarSpread()"
 
     signature = SimpleSpread.signature  # OMAR's recording keeps mpe2's observations (silent agents, one world, state = concat)
+
+    def scripted_actions(self) -> np.ndarray:
+        """The scripted controller's forces as this layout's 2-D actions."""
+        return np.clip(scripted_forces(self._obs, self.n_agents), -1.0, 1.0).astype(np.float32)
 
     def env_actions(self, actions: np.ndarray) -> dict:
         a = np.asarray(actions, np.float64)
