@@ -94,14 +94,35 @@ def export(results: Results, out: str | Path) -> dict:
     return {"path": str(out), "algorithms": str(side), "environments": len(data), "runs": n_runs, "cells": len(table)}
 
 
-def load_baseline(path: str | Path) -> pd.DataFrame:
+# What each producer calls the team return: ours and marl-eval's examples, OG-MARL's evaluator and
+# Mava (`mean_episode_return`), BenchMARL (`return`). The first a file has is read.
+RETURN_METRICS = ("episode_return", "mean_episode_return", "return")
+
+
+class NoMetric(ValueError):
+    """A baseline file holds none of the metrics asked for: its section is skipped, the report goes on."""
+
+
+def load_baseline(path: str | Path, metric: str | None = None) -> pd.DataFrame:
     """Published marl-eval results, one row per (environment, task, algorithm, run) with the run's
-    absolute episode_return (its last step's where absolute_metrics lacks it)."""
+    absolute return (`episode_return`: the metric named, else the first of RETURN_METRICS the
+    file has), from absolute_metrics, else the run's own last step (runs may have different numbers
+    of steps). NoMetric if no run has it."""
     path = Path(path)
     try:
         data = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise ValueError(f"--baseline {path}: not a readable marl-eval JSON file ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"--baseline {path}: not marl-eval's environment -> task -> algorithm -> run layout")
+    names = (metric,) if metric else RETURN_METRICS
+    found = _metric_names(data)
+    chosen = next((n for n in names if n.lower() in found), None)
+    if chosen is None:
+        raise NoMetric(
+            f"--baseline {path}: no run has {' or '.join(names)} (its metrics: {', '.join(sorted(found)) or 'none'}); "
+            "name one with --baseline-metric"
+        )
     rows = []
     for env, tasks in data.items():
         if not isinstance(tasks, dict):
@@ -109,19 +130,41 @@ def load_baseline(path: str | Path) -> pd.DataFrame:
         for task, algorithms in tasks.items():
             for algorithm, runs in algorithms.items():
                 for run, steps in runs.items():
-                    value = _absolute_return(steps)
+                    value = _absolute_return(steps, chosen.lower())
                     if value is not None:
                         row = {"environment": env.lower(), "task": task.lower(), "algorithm": algorithm, "run": run}
-                        rows.append({**row, "episode_return": value})
-    if not rows:
-        raise ValueError(f"--baseline {path}: no run has an episode_return (absolute_metrics or steps)")
+                        rows.append({**row, "episode_return": value, "metric": chosen, "steps": len(_steps(steps))})
     return pd.DataFrame(rows)
 
 
-def _absolute_return(steps: dict) -> float | None:
+def _metric_names(data: dict) -> set[str]:
+    """Every metric name (lower case) in the file's steps and absolute_metrics."""
+    names = set()
+    for tasks in data.values():
+        for algorithms in tasks.values() if isinstance(tasks, dict) else []:
+            for runs in algorithms.values() if isinstance(algorithms, dict) else []:
+                for steps in runs.values() if isinstance(runs, dict) else []:
+                    for entry in steps.values() if isinstance(steps, dict) else []:
+                        names |= {k.lower() for k in entry if k != "step_count"} if isinstance(entry, dict) else set()
+    return names
+
+
+def _steps(steps: dict) -> list[dict]:
+    """A run's step entries in training order: by step_count, else by the number in `step_<k>`."""
+    entries = [(k, v) for k, v in steps.items() if k.lower().startswith("step") and isinstance(v, dict)]
+
+    def order(item):
+        key, entry = item
+        digits = "".join(c for c in key if c.isdigit())
+        return (float(entry.get("step_count", digits or 0)), int(digits or 0))
+
+    return [v for _, v in sorted(entries, key=order)]
+
+
+def _absolute_return(steps: dict, metric: str) -> float | None:
     absolute = next((v for k, v in steps.items() if "absolute" in k.lower()), None)
-    for source in ([absolute] if absolute else []) + [v for k, v in sorted(steps.items()) if k.lower().startswith("step")][-1:]:
-        values = {k.lower(): v for k, v in source.items()}.get("episode_return")
+    for source in ([absolute] if absolute else []) + _steps(steps)[-1:]:
+        values = {k.lower(): v for k, v in source.items()}.get(metric)
         if values is not None:
             values = values if isinstance(values, list) else [values]
             return float(sum(values) / len(values))

@@ -394,11 +394,15 @@ def _completions(stores: list[Results], specs: list[Path | None]):
     return "; ".join(states), (pd.concat(tables, ignore_index=True) if tables else None), totals
 
 
-def baseline_section(results: Results, path: str | Path) -> Section:
-    """Published marl-eval results beside ours where the tasks match."""
-    from analysis.marl_eval import beside_ours, load_baseline
+def baseline_section(results: Results, path: str | Path, metric: str | None = None) -> Section:
+    """Published marl-eval results beside ours where the tasks match (skipped, with the reason, where
+    the file has no return metric or none of its tasks is ours)."""
+    from analysis.marl_eval import NoMetric, beside_ours, load_baseline
 
-    baseline = load_baseline(path)
+    try:
+        baseline = load_baseline(path, metric)
+    except NoMetric as exc:
+        raise Skip(str(exc)) from None
     table = beside_ours(results.runs, baseline)
     if table.empty:
         tasks = ", ".join(sorted(baseline["task"].unique())[:8])
@@ -407,8 +411,9 @@ def baseline_section(results: Results, path: str | Path) -> Section:
         "baseline",
         f"Beside published results: {Path(path).name}",
         figures.baseline_figure(table),
-        "Raw team returns on both sides, no normalisation: the baseline's per algorithm is the mean over its runs of the "
-        "run's absolute episode_return (marl-eval's absolute_metrics; its last step where absent); ours per design cell "
+        f"Raw team returns on both sides, no normalisation: the baseline's per algorithm is the mean over its runs of the "
+        f"run's absolute {baseline['metric'].iloc[0]} (marl-eval's absolute_metrics; the run's own last step where absent); "
+        "ours per design cell "
         "is the mean over seeds of the best evaluation during training, at the cell's best alpha / expectile. marl-eval's "
         "own plots min-max normalise over the values in a file, and our other figures use the paper's references "
         "(or the built tiers'): neither applies here. Compare only where the environments and datasets are the same.",
@@ -429,6 +434,7 @@ def render_report(
     spec: str | Path | list | None = None,
     dpi: int = 110,
     baseline: str | Path | None = None,
+    baseline_metric: str | None = None,
 ) -> dict:
     """Write `out_dir/index.html` and its images from one results store or several (with one spec
     per store, or none), and a published marl-eval file's results beside ours (`baseline`); return
@@ -455,7 +461,7 @@ def render_report(
             skipped.append((label, str(reason)))
     if baseline is not None:
         try:
-            sections.append(baseline_section(results, baseline))
+            sections.append(baseline_section(results, baseline, baseline_metric))
         except Skip as reason:
             skipped.append(("baseline", str(reason)))
     drawn = {f"{s.name}.{ext}" for s in sections if s.figure is not None for ext in ("png", "pdf")}
@@ -473,6 +479,7 @@ def render_report(
         "index": str(out / "index.html"),
         "rendered": [s.name for s in sections if s.figure is not None],
         "skipped": [label for label, _ in skipped],
+        "why_skipped": dict(skipped),
         "completion": counts,
         "load_seconds": results.seconds,
         "seconds": time.perf_counter() - start,

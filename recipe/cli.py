@@ -527,11 +527,19 @@ def cmd_report(args: argparse.Namespace) -> int:
         print("recipe report: several results stores need --out", file=sys.stderr)
         return 2
     try:
-        summary = render_report(args.results, args.out or Path(args.results[0]) / "report", spec=args.spec, baseline=args.baseline)
+        summary = render_report(
+            args.results,
+            args.out or Path(args.results[0]) / "report",
+            spec=args.spec,
+            baseline=args.baseline,
+            baseline_metric=args.baseline_metric,
+        )
     except (SpecError, FileNotFoundError, ValueError) as exc:
         print(f"recipe report: {exc}", file=sys.stderr)
         return 2
     print(f"{len(summary['rendered'])} figures -> {summary['index']} (skipped: {', '.join(summary['skipped']) or 'none'})", file=sys.stderr)
+    if "baseline" in summary["why_skipped"]:  # asked for by name: say why it is not drawn
+        print(f"recipe report: baseline skipped: {summary['why_skipped']['baseline']}", file=sys.stderr)
     print(json.dumps(summary))
     return 0
 
@@ -682,6 +690,11 @@ def main(argv: list[str] | None = None) -> int:
         "--spec", action="append", help="the study's spec, for missing runs (default sweeps/<RESULTS_DIR name>.yaml); once per store"
     )
     p.add_argument("--baseline", metavar="FILE.json", help="published marl-eval results to draw beside ours where tasks match")
+    p.add_argument(
+        "--baseline-metric",
+        metavar="NAME",
+        help="the baseline's return metric (default: the first of episode_return, mean_episode_return, return it has)",
+    )
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("export", help="write a results store in another tool's format")

@@ -110,3 +110,51 @@ def test_report_draws_a_marl_eval_baseline_beside_our_runs(store, tmp_path):
     assert "none of its tasks (3m) matches" in (tmp_path / "report2" / "index.html").read_text()
     (tmp_path / "broken.json").write_text("{not json")
     assert main(["report", str(store), "--baseline", str(tmp_path / "broken.json")]) == 2
+
+
+def _producer_files(tmp_path):
+    """One task our store has, as three producers write it (their documented schemas): OG-MARL's
+    evaluator and Mava name the return `mean_episode_return`, BenchMARL `return`; runs of uneven
+    length (12 and 3 steps: the last step is step_11, after step_9 in numeric order only)."""
+    task = "2ant/omiga/mamujoco/2ant/expert"
+
+    def run(metric, values, absolute=True):
+        steps = {f"step_{k}": {"step_count": 1000 * (k + 1), metric: [v]} for k, v in enumerate(values)}
+        return {**steps, **({"absolute_metrics": {metric: [max(values)]}} if absolute else {})}
+
+    files = {
+        "og-marl": {"mamujoco": {task: {"iql+cql": {"seed_0": run("mean_episode_return", [10.0 * k for k in range(12)], absolute=False)}}}},
+        "mava": {
+            "mamujoco": {task: {"ff_mappo": {"0": run("mean_episode_return", [5.0, 7.0, 9.0]), "1": run("mean_episode_return", [1.0])}}}
+        },
+        "benchmarl": {"mamujoco": {task: {"masac": {"seed_0": run("return", [3.0, 4.0, 2.0])}}}},
+    }
+    paths = {}
+    for name, data in files.items():
+        paths[name] = tmp_path / f"{name}.json"
+        paths[name].write_text(json.dumps(data))
+    return paths
+
+
+def test_a_baseline_from_any_producer_is_read_by_its_own_metric_and_steps(store, tmp_path):
+    paths = _producer_files(tmp_path)
+    og = marl_eval.load_baseline(paths["og-marl"])
+    assert og["metric"].tolist() == ["mean_episode_return"] and og["episode_return"].tolist() == [110.0]  # step_11, not step_9
+    mava = marl_eval.load_baseline(paths["mava"]).set_index("run")
+    assert mava.loc["0", "episode_return"] == 9.0 and mava.loc["1", "episode_return"] == 1.0 and mava["steps"].tolist() == [3, 1]
+    assert marl_eval.load_baseline(paths["benchmarl"])["episode_return"].tolist() == [4.0]
+    assert marl_eval.load_baseline(paths["mava"], metric="MEAN_EPISODE_RETURN")["episode_return"].tolist() == [9.0, 1.0]
+    for name in paths:
+        summary = render_report(store, tmp_path / f"report-{name}", baseline=paths[name])
+        assert "baseline" in summary["rendered"], summary["why_skipped"]
+
+
+def test_a_baseline_without_the_metric_skips_its_section_with_the_reason_and_the_report_goes_on(store, tmp_path, capsys):
+    path = _producer_files(tmp_path)["benchmarl"]
+    summary = render_report(store, tmp_path / "report", baseline=path, baseline_metric="win_rate")
+    assert "baseline" in summary["skipped"] and summary["rendered"]  # the other figures are drawn
+    reason = summary["why_skipped"]["baseline"]
+    assert "no run has win_rate (its metrics: return)" in reason and "--baseline-metric" in reason
+    assert "no run has win_rate" in (tmp_path / "report" / "index.html").read_text()
+    code = main(["report", str(store), "--out", str(tmp_path / "cli"), "--baseline", str(path), "--baseline-metric", "win_rate"])
+    assert code == 0 and "baseline skipped: --baseline" in capsys.readouterr().err
