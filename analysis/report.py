@@ -239,9 +239,11 @@ def discrete_section(results: Results) -> list[Section]:
     runs = _offline(results.runs, discrete=True)
     if runs.empty:
         raise Skip("no finished offline runs on a discrete-control task (SMAX maps, simple_spread_discrete)")
-    per_cell = scores.cells(scores.select(scores.recipe_runs(runs))).merge(
-        scores.with_score(runs)[["task", "score_kind"]].drop_duplicates(), on="task"
-    )
+    try:
+        chosen = scores.select(scores.recipe_runs(runs))
+    except ValueError as exc:  # runs that differ in a setting beside the design axes (an option's variants, say)
+        raise Skip(str(exc)) from None
+    per_cell = scores.cells(chosen).merge(scores.with_score(runs)[["task", "score_kind"]].drop_duplicates(), on="task")
     best = per_cell.sort_values("score", ascending=False).drop_duplicates(["task", "dataset", "decomposition"])
     best = best.sort_values(["task", "dataset", "decomposition"])
     caption = "Per decomposition its best (value learning, extraction, alpha) by mean over seeds; error bars: min and max over seeds."
@@ -251,17 +253,34 @@ def discrete_section(results: Results) -> list[Section]:
 PRIOR_ALGORITHMS = {o.name: o.stands_for for o in EXTRACTIONS.options() if o.stands_for}  # an extraction's published algorithm
 
 
+def _with_variant(runs: pd.DataFrame) -> pd.Series:
+    """Each run's extraction, with the settings of its own options (extraction, value learning)
+    that differ between its runs in this store: one algorithm run two ways is two bars, not one."""
+    from recipe.options import VALUE_LEARNING
+
+    out = runs["extraction"].astype(str).copy()
+    for (extraction, value), group in runs.groupby(["extraction", "value_learning"]):
+        own = [*EXTRACTIONS[extraction].owned(), *VALUE_LEARNING[value].owned()]
+        varying = [p for p in own if p in group and group[p].nunique() > 1]
+        if varying:
+            settings = group[varying].astype(str).apply(lambda r: ", ".join(f"{k}={v}" for k, v in r.items()), axis=1)
+            out[group.index] = extraction + " (" + settings + ")"
+    return out
+
+
 def compatibility_section(results: Results) -> list[Section]:
     runs = results.runs[(results.runs["mode"] == "offline") & results.runs["extraction"].isin(list(PRIOR_ALGORITHMS))]
     runs = scores.with_score(runs, metric="final")
     if runs.empty or runs.groupby("extraction")["decomposition"].nunique().max() < 2:
         raise Skip("no prior algorithm (extraction omiga or macflow) run with two decompositions")
+    runs = runs.assign(extraction=_with_variant(runs))  # "omiga (omiga_grad_clip=1.0)" where a store holds both
     keys = ["extraction", "task", "dataset", "decomposition"]
     table = runs.groupby(keys).agg(
         score=("score", "mean"), score_min=("score", "min"), score_max=("score", "max"), seeds=("seed", "nunique"),
         score_kind=("score_kind", "first"), value_learning=("value_learning", "first"), normalization=("normalization", "first"),
     ).reset_index()  # fmt: skip
-    table.insert(0, "algorithm", table.pop("extraction").map(PRIOR_ALGORITHMS))
+    extraction = table.pop("extraction").str.partition(" ")  # the option's name, then its variant
+    table.insert(0, "algorithm", [f"{PRIOR_ALGORITHMS[n]} {v}".strip() for n, v in zip(extraction[0], extraction[2], strict=True)])
     pivot = table.pivot_table(index=["algorithm", "task", "dataset"], columns="decomposition", values="score").reset_index()
     caption = (
         "Each published algorithm with its own decomposition (OMIGA: lin, MAC-Flow: vdn) and with Mix (at the recipe's "

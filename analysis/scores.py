@@ -25,6 +25,7 @@ Failed runs are errors, not results: they are left out. A diverged run counts wi
 from __future__ import annotations
 
 import contextlib
+import warnings
 from dataclasses import dataclass
 from typing import Literal
 
@@ -33,7 +34,7 @@ import pandas as pd
 from rliable import library as rl_library
 from rliable import metrics as rl_metrics
 
-from recipe.config import RunConfig, default_normalization, flagged
+from recipe.config import EXECUTION_FIELDS, RunConfig, default_normalization, flagged
 from recipe.options import AXES
 
 COMBINATION = ["decomposition", "value_learning", "extraction"]
@@ -100,9 +101,22 @@ def select(runs: pd.DataFrame, rule: Selection = PAPER) -> pd.DataFrame:
     cell = ["task", "dataset", *DESIGN, *HYPERPARAMETERS]
     clash = df.groupby([*cell, "seed"]).size()
     if (clash > 1).any():
-        settings = [c for c in RunConfig.model_fields if c in df and c not in (*cell, "seed")]  # not results (seconds, run_id)
+        # settings, not results (seconds, run_id) nor how a run executed (checkpoint_dir, device)
+        settings = [c for c in RunConfig.model_fields if c in df and c not in (*cell, "seed", *EXECUTION_FIELDS)]
         varying = [c for c in settings if df.groupby(cell + ["seed"])[c].nunique().max() > 1]
         raise ValueError(f"runs differ in more than the design axes and hyperparameters (e.g. {varying[:5]}); filter them first")
+    if rule.choose_seeds is not None:  # seeds the runs lack would silently leave nothing to report
+        have = sorted(int(s) for s in df["seed"].unique())
+        missing = sorted(set(rule.choose_seeds) - set(have))
+        if missing:
+            warnings.warn(
+                f"Selection.choose_seeds {list(rule.choose_seeds)}: the runs have no seed {missing} (theirs: {have})", stacklevel=2
+            )
+        if not set(have) - set(rule.choose_seeds):
+            raise ValueError(
+                f"Selection.choose_seeds {list(rule.choose_seeds)}: every seed of the runs ({have}) chooses, so none is left to report; "
+                "choose fewer seeds"
+            )
     chooses = df["seed"].isin(rule.choose_seeds) if rule.choose_seeds is not None else pd.Series(True, index=df.index)
     reports = ~chooses if rule.choose_seeds is not None else chooses
     per_dataset = df[chooses].groupby(cell, dropna=False)["score"].mean()

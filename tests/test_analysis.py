@@ -104,6 +104,15 @@ def test_paper_selection_and_held_out_seeds(store):
     assert np.allclose(scores.main_bars(runs)["score"] - final["score"], FINAL_DROP)
 
 
+def test_a_selection_asking_for_seeds_the_runs_lack_says_so(store):
+    """Issue 29: choosing on every seed the store has left nothing to report, and every bar read 0."""
+    runs = load(store).runs  # seeds 0-3
+    with pytest.warns(UserWarning, match=r"no seed \[7\] \(theirs: \[0, 1, 2, 3\]\)"):
+        assert set(scores.select(runs, scores.Selection(choose_seeds=(0, 7)))["seed"]) == {1, 2, 3}
+    with pytest.raises(ValueError, match=r"every seed of the runs \(\[0, 1, 2, 3\]\) chooses"):
+        scores.main_bars(runs, scores.Selection(choose_seeds=(0, 1, 2, 3)))
+
+
 def test_selection_names_the_settings_that_split_a_cell_not_the_results(store):
     runs = load(store).runs
     twin = runs.assign(critic_optimizer="sgd", run_id=runs["run_id"] + "-sgd")  # results differ per run anyway
@@ -406,3 +415,17 @@ def test_a_run_that_diverged_to_nan_is_marked_at_its_last_finite_value():
     ]
     marker = figures.svn_figure(runs, pd.DataFrame(rows)).axes[0].get_lines()[-1]
     assert marker.get_label() == "diverged run ends" and list(marker.get_xdata()) == [2] and list(marker.get_ydata()) == [300.0]
+
+
+def test_an_algorithm_run_two_ways_is_two_bars_and_a_figure_that_cannot_tell_them_apart_skips(tmp_path):
+    """The committed compatibility store holds OMIGA with and without its gradient clip and MAC-Flow
+    with the argmax and the softmax Q term (issue 28): the compatibility figure draws each variant;
+    the discrete figure, whose cells cannot hold both, skips with the reason instead of failing."""
+    from analysis.report import render_report
+
+    summary = render_report("results/compatibility_small", tmp_path / "report")
+    assert "compatibility" in summary["rendered"]
+    assert "omiga_grad_clip" in summary["why_skipped"]["(d) discrete control"]
+    page = (tmp_path / "report" / "index.html").read_text()
+    for variant in ("OMIGA (omiga_grad_clip=0.0)", "OMIGA (omiga_grad_clip=1.0)", "MAC-Flow (macflow_discrete_q=argmax)"):
+        assert variant in page
