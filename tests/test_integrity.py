@@ -31,15 +31,17 @@ def _flip(file, offset_from_end: int = 64) -> None:
 
 @pytest.mark.slow  # over 35 s on a 2-core AVX2 machine: .ci/run's slow group
 def test_a_corrupt_built_tier_is_rebuilt_and_a_corrupt_folder_refused(tmp_path):
-    built = _cli("data", "build", "simple_spread", "expert", data_dir=tmp_path)
+    # simple_spread_discrete: its version-1 tier is 10K transitions of a policy (simple_spread's version 2 is 100K of a
+    # scripted controller, minutes to build three times)
+    built = _cli("data", "build", "simple_spread_discrete", "expert", data_dir=tmp_path)
     assert built.returncode == 0, built.stderr
     info = json.loads(built.stdout.strip().splitlines()[-1])
-    folder, checksum = tmp_path / "simple_spread" / "expert", info["checksum"]
+    folder, checksum = tmp_path / "simple_spread_discrete" / "expert", info["checksum"]
 
     copy = tmp_path / "mine" / "expert"
     shutil.copytree(folder, copy)
     _flip(folder / "obs.npy")
-    again = _cli("data", "info", "simple_spread/expert", "--json", data_dir=tmp_path)
+    again = _cli("data", "info", "simple_spread_discrete/expert", "--json", data_dir=tmp_path)
     assert again.returncode == 0 and "obs.npy does not match the checksum" in again.stderr and "rebuilding" in again.stderr
     assert json.loads(again.stdout.strip().splitlines()[-1])["checksum"] == checksum
     assert np.load(folder / "obs.npy").shape[0] == 10_000
@@ -47,17 +49,17 @@ def test_a_corrupt_built_tier_is_rebuilt_and_a_corrupt_folder_refused(tmp_path):
     with open(folder / "rewards.npy", "r+b") as f:  # cut short
         f.truncate(os.path.getsize(folder / "rewards.npy") // 2)
     assert (
-        json.loads(_cli("data", "info", "simple_spread/expert", "--json", data_dir=tmp_path).stdout.strip().splitlines()[-1])["checksum"]
+        json.loads(_cli("data", "info", "simple_spread_discrete/expert", "--json", data_dir=tmp_path).stdout.strip().splitlines()[-1])["checksum"]
         == checksum
     )
 
     _flip(copy / "actions.npy")
-    run = _cli("train", "task=simple_spread", f"dataset={copy}", "num_updates=5", "hidden_dim=8", "hidden_layers=1", data_dir=tmp_path)
+    run = _cli("train", "task=simple_spread_discrete", f"dataset={copy}", "num_updates=5", "hidden_dim=8", "hidden_layers=1", data_dir=tmp_path)
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert f"dataset file {copy / 'actions.npy'} does not match the checksum" in run.stderr
     with open(copy / "state.npy", "r+b") as f:
         f.truncate(100)
-    run = _cli("train", "task=simple_spread", f"dataset={copy}", "num_updates=5", data_dir=tmp_path)
+    run = _cli("train", "task=simple_spread_discrete", f"dataset={copy}", "num_updates=5", data_dir=tmp_path)
     assert run.returncode == 2 and f"dataset file {copy / 'state.npy'} cannot be read" in run.stderr
 
 
