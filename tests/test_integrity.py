@@ -49,12 +49,16 @@ def test_a_corrupt_built_tier_is_rebuilt_and_a_corrupt_folder_refused(tmp_path):
     with open(folder / "rewards.npy", "r+b") as f:  # cut short
         f.truncate(os.path.getsize(folder / "rewards.npy") // 2)
     assert (
-        json.loads(_cli("data", "info", "simple_spread_discrete/expert", "--json", data_dir=tmp_path).stdout.strip().splitlines()[-1])["checksum"]
+        json.loads(_cli("data", "info", "simple_spread_discrete/expert", "--json", data_dir=tmp_path).stdout.strip().splitlines()[-1])[
+            "checksum"
+        ]
         == checksum
     )
 
     _flip(copy / "actions.npy")
-    run = _cli("train", "task=simple_spread_discrete", f"dataset={copy}", "num_updates=5", "hidden_dim=8", "hidden_layers=1", data_dir=tmp_path)
+    run = _cli(
+        "train", "task=simple_spread_discrete", f"dataset={copy}", "num_updates=5", "hidden_dim=8", "hidden_layers=1", data_dir=tmp_path
+    )
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert f"dataset file {copy / 'actions.npy'} does not match the checksum" in run.stderr
     with open(copy / "state.npy", "r+b") as f:

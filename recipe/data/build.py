@@ -24,6 +24,8 @@ from __future__ import annotations
 import json
 import os
 import platform
+import sys
+import time
 import warnings
 from importlib import metadata as importlib_metadata
 from pathlib import Path
@@ -36,6 +38,7 @@ from recipe.data.offline import STEP_FIELDS, episode_stats
 from recipe.data.store import CorruptDataset, is_dataset, load_dataset, save_dataset
 from recipe.envs.base import MultiAgentEnv
 from recipe.evaluate import random_legal_actions
+from recipe.io import atomic_write
 from recipe.policy import load_policy
 
 POLICY_ROOT = Path(__file__).parent / "policies"
@@ -157,6 +160,32 @@ def segments(tier: dict, actors: dict, size: int = 0) -> list[Segment]:
     return [(policies, noises, tier["episodes"], size or None)]
 
 
+def _speeds_file() -> Path:
+    return cache_dir() / "build_speeds.json"  # steps/s of this machine's last build of each tier
+
+
+def _announce(task: str, quality: str, planned: int) -> float:
+    """One line before a build starts (a build can take minutes, and the bar is off when stderr is
+    not a terminal), with how long the last build of this tier took here; returns the start time."""
+    try:
+        speed = json.loads(_speeds_file().read_text()).get(f"{task}/{quality}")
+    except (OSError, ValueError):
+        speed = None
+    about = f", about {max(1, round(planned / speed / 60))} min (as the last build here)" if speed else ""
+    print(f"building {task}/{quality}: {planned:,} transitions{about}", file=sys.stderr, flush=True)
+    return time.perf_counter()
+
+
+def _remember_speed(task: str, quality: str, steps_per_second: float) -> None:
+    file = _speeds_file()
+    try:
+        speeds = json.loads(file.read_text()) if file.exists() else {}
+        file.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(file, lambda tmp: Path(tmp).write_text(json.dumps({**speeds, f"{task}/{quality}": steps_per_second})))
+    except (OSError, ValueError):
+        pass  # an estimate for next time, never worth failing a build
+
+
 def tier_files(tier: dict) -> list[str]:
     """The policies a tier rolls out, in order ("random" and "scripted" included)."""
     return [f for f, _ in tier["schedule"]] if "schedule" in tier else list(tier["policies"])
@@ -203,7 +232,10 @@ def build(task_name: str, quality: str, make_env, force: bool = False, size: int
         torch.set_num_threads(1)  # bitwise the same actions, so the same checksum, on any machine's thread count
         try:
             plan = segments(tier, {f: actor for f, (actor, _) in loaded.items()}, size)
+            planned = sum(t if t is not None else e * env.spec.episode_limit for _, _, e, t in plan)
+            started = _announce(task_name, quality, planned)
             steps = rollout(env, plan, seed=tier.get("seed", 12345), desc=f"build {task_name}/{quality}")
+            _remember_speed(task_name, quality, len(steps["rewards"]) / max(time.perf_counter() - started, 1e-9))
         finally:
             torch.set_num_threads(threads)
             env.close()
