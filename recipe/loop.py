@@ -71,6 +71,9 @@ class Trainee:
     def checkpoint(self, phase: str) -> dict:
         raise NotImplementedError
 
+    def save(self, path: Path, phase: str) -> None:
+        save_checkpoint(path, self.checkpoint(phase))
+
 
 def run_loop(trainee: Trainee, phase: str, end: int, bar: tqdm, ckpt: Path | None, every: int, stop_at: int | None) -> None:
     """Update `trainee` until update `end` of this phase or until no member trains on. `stop_at`:
@@ -96,7 +99,7 @@ def run_loop(trainee: Trainee, phase: str, end: int, bar: tqdm, ckpt: Path | Non
             window_start, window_steps = time.perf_counter(), 0
         # Online state is reproducible only between episodes (the environment cannot be saved).
         if checkpoint_due and not last and active and trainee.can_checkpoint(phase):
-            save_checkpoint(ckpt, trainee.checkpoint(phase))
+            trainee.save(ckpt, phase)
             checkpoint_due = False
             if stop_at is not None and step >= stop_at:
                 for m in active:

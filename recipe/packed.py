@@ -16,6 +16,7 @@ Only offline runs pack; other configs get a key of their own and train alone.
 from __future__ import annotations
 
 import hashlib
+import shutil
 import time
 from pathlib import Path
 
@@ -28,7 +29,7 @@ from recipe.config import EXECUTION_FIELDS, RunConfig, flagged
 from recipe.data.offline import OfflineData
 from recipe.device import resolve_device
 from recipe.evaluate import EvalEnvs
-from recipe.loop import Member, Trainee, run_loop
+from recipe.loop import Member, Trainee, run_loop, save_checkpoint
 from recipe.machine import run_threads
 from recipe.options import AXES, VALUE_LEARNING
 from recipe.train import RunResult, checkpoint_every, load_checkpoint, open_run, run_provenance, score_key, train
@@ -159,12 +160,60 @@ def sample_members(data: OfflineData, generators: list[torch.Generator], sequenc
 
 
 def pack_checkpoint_path(configs: list[RunConfig]) -> Path | None:
-    """One file for the whole pack, named by its members' run ids (`checkpoint_every`/`_dir` are shared)."""
+    """The pack's checkpoint folder, named by its members' run ids (`checkpoint_every`/`_dir` are shared)."""
     cfg = configs[0]
     if not (cfg.checkpoint_dir and checkpoint_every(cfg)):
         return None
     ids = hashlib.sha256(" ".join(c.run_id() for c in configs).encode()).hexdigest()[:16]
-    return Path(cfg.checkpoint_dir) / f"pack-{ids}.pt"
+    return Path(cfg.checkpoint_dir) / f"pack-{ids}"
+
+
+# A pack's checkpoint is one file per member (`<step>-<member>.pt`, each about a run alone's size),
+# so a study's checkpoints stay small enough to commit. A generation counts once all its files are
+# written; the older one is removed only then, so a crash between two files loses nothing.
+
+
+def save_pack_checkpoint(folder: Path, payload: dict) -> None:
+    """Split `_Pack.checkpoint`'s payload into its members' slices of the stacked state."""
+    step, members = int(payload["step"]), payload["members"]
+    active = [i for i, m in enumerate(members) if m["status"] == "ok"]  # the stacks' rows, in order
+    optimizer = payload["optimizer"]
+    for i, member in enumerate(members):
+        j = active.index(i) if i in active else None
+        part = {"run_ids": payload["run_ids"], "step": step, "member": member}
+        if j is not None:
+            part["params"] = {n: p[j].clone() for n, p in payload["params"].items()}
+            part["buffers"] = {n: b[j].clone() for n, b in payload["buffers"].items()}
+            part["optimizer"] = {k: {n: v if n == "step" else v[j].clone() for n, v in s.items()} for k, s in optimizer["state"].items()}
+        save_checkpoint(folder / f"{step:09d}-{i}.pt", part)
+    for old in folder.glob("*.pt"):
+        if int(old.name.split("-")[0]) != step:
+            old.unlink()
+
+
+def load_pack_checkpoint(folder: Path | None, device: torch.device, param_groups: list) -> dict | None:
+    """The newest complete generation joined back into one payload, or None (see load_checkpoint)."""
+    if folder is None or not folder.is_dir():
+        return None
+    steps: dict[int, list[Path]] = {}
+    for f in folder.glob("*.pt"):
+        steps.setdefault(int(f.name.split("-")[0]), []).append(f)
+    for step in sorted(steps, reverse=True):
+        parts = [load_checkpoint(folder / f"{step:09d}-{i}.pt", device) for i in range(len(steps[step]))]
+        if parts and all(parts) and len(parts) == len(parts[0]["run_ids"]):
+            break
+    else:
+        return None
+    stacked = [p for p in parts if p["member"]["status"] == "ok"]
+    state = {k: {n: v if n == "step" else torch.stack([p["optimizer"][k][n] for p in stacked]) for n, v in s.items()} for k, s in stacked[0]["optimizer"].items()} if stacked else {}
+    return {
+        "run_ids": parts[0]["run_ids"],
+        "step": step,
+        "members": [p["member"] for p in parts],
+        "params": {n: torch.stack([p["params"][n] for p in stacked]) for n in stacked[0]["params"]} if stacked else {},
+        "buffers": {n: torch.stack([p["buffers"][n] for p in stacked]) for n in stacked[0]["buffers"]} if stacked else {},
+        "optimizer": {"state": state, "param_groups": param_groups},
+    }
 
 
 class _Pack(Trainee):
@@ -182,6 +231,9 @@ class _Pack(Trainee):
 
     def drop(self, going: list[int]) -> None:
         self.learner.keep(going)
+
+    def save(self, path: Path, phase: str) -> None:
+        save_pack_checkpoint(path, self.checkpoint(phase))
 
     def checkpoint(self, phase: str) -> dict:
         packed = self.learner
@@ -264,7 +316,7 @@ def _train_packed(configs: list[RunConfig], progress: bool, data: OfflineData | 
     envs.take(len(configs) * cfg0.eval_episodes)
     pack = _Pack(members, data, envs, reference)
     ckpt = pack_checkpoint_path(configs)
-    payload = load_checkpoint(ckpt, device)
+    payload = load_pack_checkpoint(ckpt, device, pack.learner.optimizer.state_dict()["param_groups"])
     if payload is not None:
         pack.restore(payload)
     start = pack.step
@@ -280,7 +332,7 @@ def _train_packed(configs: list[RunConfig], progress: bool, data: OfflineData | 
         bar.close()
         envs.close()
     if ckpt and ckpt.exists() and all(m.status in ("ok", "diverged") for m in members):
-        ckpt.unlink()  # finished: the rows hold it (a failed or interrupted pack resumes from it)
+        shutil.rmtree(ckpt)  # finished: the rows hold it (a failed or interrupted pack resumes from it)
     prov = run_provenance(task, data)
     seconds = time.perf_counter() - started
     return [

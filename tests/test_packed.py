@@ -79,14 +79,18 @@ def test_an_interrupted_pack_resumes_from_its_checkpoint_to_the_rows_of_one_left
     first = train_packed(configs, stop_at=30)
     assert [r.status for r in first] == ["interrupted", "diverged", "interrupted"]
     assert [r["step"] for r in first[0].rows] == [20, 30]  # stopped at the checkpoint, after its row
-    (saved,) = tmp_path.glob("pack-*.pt")
+    (folder,) = tmp_path.glob("pack-*")
+    # one file per member, so that a study's checkpoint stays small enough to commit
+    assert sorted(f.name for f in folder.iterdir()) == ["000000030-0.pt", "000000030-1.pt", "000000030-2.pt"]
+    saved = folder / "000000030-0.pt"
     payload = torch.load(saved, weights_only=True)
-    true_loss, payload["members"][0]["rows"][0]["loss"] = payload["members"][0]["rows"][0]["loss"], -123.0
+    true_loss, payload["member"]["rows"][0]["loss"] = payload["member"]["rows"][0]["loss"], -123.0
     torch.save(payload, saved)
+    (folder / "000000040-0.pt").write_bytes(saved.read_bytes())  # a generation cut short is passed over
     resumed = train_packed(configs)
     assert resumed[0].rows[0]["loss"] == -123.0  # its first rows came from the checkpoint: resumed, not restarted
     resumed[0].rows[0]["loss"] = true_loss
-    assert not saved.exists()  # finished: the rows hold it
+    assert not folder.exists()  # finished: the rows hold it
     for result, alone in zip(resumed, train_packed(configs), strict=True):
         _assert_same_run(result, alone)
         for p, q in zip(result.agent.parameters(), alone.agent.parameters(), strict=True):
