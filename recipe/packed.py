@@ -204,14 +204,22 @@ def load_pack_checkpoint(folder: Path | None, device: torch.device, param_groups
             break
     else:
         return None
-    stacked = [p for p in parts if p["member"]["status"] == "ok"]
-    state = {k: {n: v if n == "step" else torch.stack([p["optimizer"][k][n] for p in stacked]) for n, v in s.items()} for k, s in stacked[0]["optimizer"].items()} if stacked else {}
+    stacked = [p for p in parts if p["member"]["status"] == "ok"]  # the members still in the stacks
+
+    def stack(key: str) -> dict:
+        return {n: torch.stack([p[key][n] for p in stacked]) for n in stacked[0][key]} if stacked else {}
+
+    first = stacked[0]["optimizer"] if stacked else {}
+    state = {
+        k: {n: v if n == "step" else torch.stack([p["optimizer"][k][n] for p in stacked]) for n, v in kept.items()}
+        for k, kept in first.items()
+    }
     return {
         "run_ids": parts[0]["run_ids"],
         "step": step,
         "members": [p["member"] for p in parts],
-        "params": {n: torch.stack([p["params"][n] for p in stacked]) for n in stacked[0]["params"]} if stacked else {},
-        "buffers": {n: torch.stack([p["buffers"][n] for p in stacked]) for n in stacked[0]["buffers"]} if stacked else {},
+        "params": stack("params"),
+        "buffers": stack("buffers"),
         "optimizer": {"state": state, "param_groups": param_groups},
     }
 
