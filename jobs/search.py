@@ -8,6 +8,10 @@ The Parquet store, not Optuna, says which runs are done: a trial a killed driver
 finished with its own parameters on the next call (its committed seeds are not run again), so no
 trial is lost or duplicated. Each run is reproducible from its config; the sequence of points a
 sampler proposes also depends on the order in which parallel trials finish.
+
+Tracking (`--track`, or `tracking` in the spec's `fixed`): each trial's runs log under
+<results>/tensorboard/<study>/trial<number>/ (the study is the cell's, `cell_name`), one
+TensorBoard run per seed, packed or not; a point asked twice logs under its first trial.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from typing import Any
 from jobs.driver import Driver, make_packs
 from jobs.store import ResultsStore
 from recipe.config import RunConfig
+from recipe.tracking import tracked
 from sweeps.spec import SweepSpec, cells, run_config
 
 
@@ -108,11 +113,12 @@ class _SearchRun:
     """One call of `sweep run` on a search spec: resume the open trials, ask new ones as the pool
     has room, tell Optuna each trial's value once all its seeds are committed."""
 
-    def __init__(self, spec: SweepSpec, pool, store: ResultsStore, progress: bool):
+    def __init__(self, spec: SweepSpec, pool, store: ResultsStore, progress: bool, track: bool = False):
         import optuna
 
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         self.spec, self.objective = spec, spec.search.objective
+        self.store, self.track = store, track
         self.stored = store.statuses(extra=(self.objective,))
         storage = _storage(store)
         open_trials, self.to_ask = [], []
@@ -139,10 +145,15 @@ class _SearchRun:
                 self.record(trial, run_id, self.stored[run_id]["status"], float(self.stored[run_id][self.objective]))
             else:
                 if run_id not in self.owners:
-                    todo.append(cfg)
+                    todo.append(self.tracked(cfg, trial))
                 self.owners.setdefault(run_id, []).append(trial)
         # a trial's seeds share one graph: they pack together
         self.queue.extend(make_packs(todo, self.spec.pack, getattr(self.driver.pool, "cores", None)))
+
+    def tracked(self, cfg: RunConfig, trial: _Trial) -> RunConfig:
+        """The run logging under its trial's folder, when tracking is asked (an execution field: same run id)."""
+        root = Path(cfg.tracking_dir) if cfg.tracking_dir else self.store.root / "tensorboard"
+        return tracked(cfg, root / trial.study.study_name / f"trial{trial.number:04d}", self.track)
 
     def record(self, trial: _Trial, run_id: str, status: str, value: float) -> None:
         from optuna.trial import TrialState
@@ -182,5 +193,6 @@ class _SearchRun:
         return {**summary, **self.counts}
 
 
-def run_search(spec: SweepSpec, pool, store: ResultsStore, progress: bool = True) -> dict[str, float]:
-    return _SearchRun(spec, pool, store, progress).run()
+def run_search(spec: SweepSpec, pool, store: ResultsStore, progress: bool = True, track: bool = False) -> dict[str, float]:
+    """Run the search; `track`: every run's live curves under <results>/tensorboard, by trial."""
+    return _SearchRun(spec, pool, store, progress, track).run()

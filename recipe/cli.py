@@ -367,10 +367,9 @@ def _terminate_as_interrupt(signum, frame) -> None:
 
 def _tracked(cfg, store, track: bool):
     """A sweep's live logs go under its store (--track turns them on; `tracking` in a spec too)."""
-    if track or cfg.tracking != "none":
-        update = {"tracking": "tensorboard" if track else cfg.tracking}
-        return cfg.model_copy(update={**update, "tracking_dir": cfg.tracking_dir or str(store.root / "tensorboard")})
-    return cfg
+    from recipe.tracking import tracked
+
+    return tracked(cfg, cfg.tracking_dir or store.root / "tensorboard", track)
 
 
 def cmd_sweep_run(args: argparse.Namespace) -> int:
@@ -417,7 +416,7 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
         elif spec.search:
             from jobs.search import run_search
 
-            counts = run_search(spec, pool, store, progress=not args.no_progress)
+            counts = run_search(spec, pool, store, progress=not args.no_progress, track=args.track)
         else:
             counts = run_grid(todo, pool, store, pack=spec.pack, progress=not args.no_progress, retry=retried)
     except KeyboardInterrupt:

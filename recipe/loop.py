@@ -36,6 +36,7 @@ class Member:
     rows: list[dict[str, Any]] = field(default_factory=list)
     status: str = "ok"  # ok | diverged | failed | interrupted
     error: str = ""
+    tracker: Any = None  # a pack member's live curves (recipe.tracking), its own run's; a run alone's is the trainee's
 
 
 class Trainee:
@@ -47,7 +48,7 @@ class Trainee:
     reference: str | None  # the score reference evaluations normalise by
     device: torch.device
     step: int = 0
-    tracker = None  # live curves (tracking=tensorboard), a run alone only
+    tracker = None  # a run alone's live curves (tracking=tensorboard); a pack's members each have their own
 
     def active(self) -> list[Member]:
         """The members still training, in the learner's order."""
@@ -116,9 +117,10 @@ def _close(trainee: Trainee, active: list[Member], metrics: Metrics, step: int, 
     # the members due evaluate together (one that diverged is not evaluated)
     configs, actors = [m.cfg for m in active], [m.agent.actor for m in active]
     stopped = close_rows(rows, configs, do_eval, trainee.eval_envs, actors, trainee.reference, trainee.device)
-    if trainee.tracker is not None:
-        for row in rows:
-            trainee.tracker.log(row)
+    for m, row in zip(active, rows, strict=True):  # each member's row, the one it keeps, to its own curves
+        tracker = m.tracker if m.tracker is not None else trainee.tracker
+        if tracker is not None:
+            tracker.log(row)
     for m, d in zip(active, stopped, strict=True):
         if d:
             m.status = "diverged"

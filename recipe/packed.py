@@ -10,7 +10,9 @@ own gradient. A member that diverges leaves the pack (its slices are dropped); t
 untouched. Every member's RunResult is what `train(cfg)` returns for it alone, up to float
 rounding of the batched kernels (tests/test_packed.py).
 
-Only offline runs pack; other configs get a key of their own and train alone.
+Only offline runs pack; other configs get a key of their own and train alone. Live tracking
+(`tracking=tensorboard`) does not keep a run out of a pack: each member logs its own rows to its
+own TensorBoard run, the one it would write alone (recipe.tracking.run_logdir), until it leaves.
 """
 
 from __future__ import annotations
@@ -32,20 +34,23 @@ from recipe.evaluate import EvalEnvs
 from recipe.loop import Member, Trainee, run_loop, save_checkpoint
 from recipe.machine import run_threads
 from recipe.options import AXES, VALUE_LEARNING
+from recipe.tracking import open_tracker
 from recipe.train import RunResult, checkpoint_every, load_checkpoint, open_run, run_provenance, score_key, train
 
 # What may differ between the members of one pack: the seed, and fields declared per_member
 # (alpha, expectile, an option's per_member params), which the options hold as per-member tensors.
 MEMBER_FIELDS = ("seed", *flagged("per_member"))
+# Execution fields a pack's members need not share: each member opens its own tracker.
+TRACKING_FIELDS = frozenset({"tracking", "tracking_dir"})
 
 
 def pack_key(cfg: RunConfig) -> tuple:
     """Configs with equal keys can train as one packed task."""
     own_draws = not all(registry[getattr(cfg, axis)].packs for axis, registry in AXES.items())
-    if cfg.mode != "offline" or cfg.policy_every or own_draws or cfg.critic_optimizer != "adam" or cfg.tracking != "none":
-        return ("alone", cfg.run_id())  # online runs, policy snapshots, own draws, two optimizers, live tracking: per run
+    if cfg.mode != "offline" or cfg.policy_every or own_draws or cfg.critic_optimizer != "adam":
+        return ("alone", cfg.run_id())  # online runs, policy snapshots, own draws, two optimizers: per run
     shared = {k: v for k, v in cfg.active().items() if k not in MEMBER_FIELDS}
-    shared.update({k: getattr(cfg, k) for k in sorted(EXECUTION_FIELDS)})
+    shared.update({k: getattr(cfg, k) for k in sorted(EXECUTION_FIELDS - TRACKING_FIELDS)})
     return tuple(sorted(shared.items()))
 
 
@@ -331,6 +336,8 @@ def _train_packed(configs: list[RunConfig], progress: bool, data: OfflineData | 
     desc = f"{cfg0.task} pack of {len(configs)}"
     bar = tqdm(total=cfg0.num_updates, initial=start, disable=not progress, leave=False, unit="upd", desc=desc)
     try:
+        for m in members:  # live curves (tracking=tensorboard): each member its own run, where it would log alone
+            m.tracker = open_tracker(m.cfg) if m.status == "ok" else None
         run_loop(pack, "offline", cfg0.num_updates, bar, ckpt, checkpoint_every(cfg0), stop_at)
     except Exception as exc:  # a crash fails the members still training; finished ones keep their status
         for m in members:
@@ -339,6 +346,10 @@ def _train_packed(configs: list[RunConfig], progress: bool, data: OfflineData | 
     finally:
         bar.close()
         envs.close()
+        for m in members:  # at the end, on a crash too (one that left the pack stopped logging then)
+            if m.tracker is not None:
+                m.tracker.close()
+                m.tracker = None
     if ckpt and ckpt.exists() and all(m.status in ("ok", "diverged") for m in members):
         shutil.rmtree(ckpt)  # finished: the rows hold it (a failed or interrupted pack resumes from it)
     prov = run_provenance(task, data)

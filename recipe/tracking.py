@@ -7,6 +7,8 @@ Each logged row (diagnostics every log_every, evaluations every eval_every) beco
 update step: `train/<metric>` and `eval/<metric>`. Runs log under
 <tracking_dir>/<task>/<dataset>/<decomposition>+<value_learning>+<extraction>+<normalization>/seed<seed>-<run_id>,
 so TensorBoard's run selector groups a sweep's runs by design cell (filter with a regex on the path).
+A packed run's members each log to their own run there, exactly as each would alone (recipe.packed);
+a search's trials each log under <tracking_dir>/<study>/trial<number> (jobs.search).
 """
 
 from __future__ import annotations
@@ -51,3 +53,11 @@ class Tracker:
 
 def open_tracker(cfg: RunConfig) -> Tracker | None:
     return Tracker(cfg) if cfg.tracking == "tensorboard" else None
+
+
+def tracked(cfg: RunConfig, folder: str | Path, track: bool = False) -> RunConfig:
+    """`cfg` logging under `folder` when tracking is asked, by `track` (a sweep's --track) or by the
+    config's own `tracking`; else `cfg` as it is. Execution fields only: the run id stays."""
+    if not track and cfg.tracking == "none":
+        return cfg
+    return cfg.model_copy(update={"tracking": "tensorboard" if track else cfg.tracking, "tracking_dir": str(folder)})
