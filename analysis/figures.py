@@ -13,22 +13,29 @@ import pandas as pd
 from matplotlib.figure import Figure  # Figure, not pyplot: no global state, no window, files only (Agg)
 from matplotlib.patches import Rectangle
 
-from analysis.scores import COMBINATION
+from analysis.scores import COMBINATION, TIE_DECIMALS
 from recipe.config import EXECUTION_FIELDS, RunConfig
-from recipe.options import AXES, DECOMPOSITIONS, NORMALIZATIONS
+from recipe.options import AXES, DECOMPOSITIONS, NORMALIZATIONS, Option
 
 BEST, RUNNER_UP, OTHER, MISSING_EDGE = "#BF5700", "#FFD7B8", "#CFCFC4", "#9A9A9A"
 DARK_BLUE, DARK_GREY = "#005F86", "#333F48"
 RANK_COLOURS = {1: BEST, 2: RUNNER_UP}
+OTHER_COLOURS = ["#1B9E77", "#D95F02", "#7570B3", "#E7298A", "#66A61E", "#E6AB02", "#A6761D", "#666666", "#1F78B4", "#B2182B"]
 LINE_STYLES = ["-", "--", ":", "-.", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1))]
 
 
-def _draw_bars(ax, positions, rows: pd.DataFrame, horizontal: bool = False, width: float = 0.85) -> None:
-    """Bars coloured by rank; missing ones as a hatched empty slot labelled n/a; incomplete ones hatched."""
+VALUE_LABEL_SIZE = 8  # points: legible at the report page's width (a 2-task figure is shown about 1,100 px wide)
+
+
+def _draw_bars(ax, positions, rows: pd.DataFrame, horizontal: bool = False, width: float = 0.85, upright: bool = False) -> None:
+    """Bars coloured by rank; missing ones as a hatched empty slot labelled n/a; incomplete ones
+    hatched. The best and runner-up values are written at the bar's end, "tie" where a rank is shared;
+    `upright`: vertical bars wide enough for level labels (the top panel), which need less headroom."""
     bar = ax.barh if horizontal else ax.bar
     finite = rows["score"].dropna()
     low = min(0.0, finite.min()) if len(finite) else 0.0
     high = max(finite.max(), 0.0) if len(finite) else 1.0
+    shared = rows.loc[rows["rank"] > 0, "rank"].value_counts()
     for pos, row in zip(positions, rows.itertuples(), strict=True):
         if np.isnan(row.score):
             bar(pos, high - low, width, low, color="white", edgecolor=MISSING_EDGE, hatch="xx", linewidth=0.5, gid="missing")
@@ -40,7 +47,7 @@ def _draw_bars(ax, positions, rows: pd.DataFrame, horizontal: bool = False, widt
                 rotation=0 if horizontal else 90,
                 ha="center",
                 va="center",
-                fontsize=6,
+                fontsize=VALUE_LABEL_SIZE - 1,
                 color=DARK_GREY,
                 bbox={"facecolor": "white", "edgecolor": "none", "pad": 0.5},
             )
@@ -53,24 +60,51 @@ def _draw_bars(ax, positions, rows: pd.DataFrame, horizontal: bool = False, widt
             edgecolor=DARK_GREY,
             linewidth=0.4,
             hatch=None if row.complete else "//",
-            gid=f"rank{row.rank}",
+            gid=f"rank{row.rank}" if row.complete else "incomplete",
         )
-        if row.rank in RANK_COLOURS:  # the best and runner-up values, written at the bar's end
+        if row.rank in RANK_COLOURS:
             xy = (row.score, pos) if horizontal else (pos, row.score)
             ax.annotate(
-                f"{row.score:.2f}",
+                f"{row.score:.{TIE_DECIMALS}f}" + (" tie" if shared.get(row.rank, 0) > 1 else ""),
                 xy,
                 xytext=(3, 0) if horizontal else (0, 2),
                 textcoords="offset points",
-                fontsize=6,
-                rotation=0 if horizontal else 90,  # upright labels of neighbouring bars would overlap
+                fontsize=VALUE_LABEL_SIZE,
+                rotation=0 if horizontal or upright else 90,  # level labels of narrow neighbouring bars would overlap
                 ha="left" if horizontal else "center",
                 va="center" if horizontal else "bottom",
+                gid="value",
             )
+    # room for the labels inside the frame
+    (ax.set_xlim if horizontal else ax.set_ylim)(min(low, 0.0), high + (high - low) * (0.45 if horizontal else 0.3 if upright else 0.35))
+
+
+LEGEND = {  # gid of a drawn bar -> (swatch, label); the legend lists only those drawn
+    "rank1": (dict(color=BEST), "best"),
+    "rank2": (dict(color=RUNNER_UP), "runner-up"),
+    "rank0": (dict(color=OTHER), "other"),
+    "missing": (dict(facecolor="white", edgecolor=MISSING_EDGE, hatch="xx"), "n/a (no runs)"),
+    "incomplete": (dict(facecolor=OTHER, edgecolor=DARK_GREY, hatch="//"), "incomplete (a dataset or cell absent)"),
+}
+
+
+def _drawn_legend(fig: Figure) -> tuple[list, list[str]]:
+    drawn = {p.get_gid() for ax in fig.get_axes() for p in ax.patches}
+    drawn |= {"rank0" for g in drawn if g and g.startswith("rank") and g not in ("rank1", "rank2")}
+    kept = [g for g in LEGEND if g in drawn]
+    return [Rectangle((0, 0), 1, 1, **LEGEND[g][0]) for g in kept], [LEGEND[g][1] for g in kept]
+
+
+def option_colour(axis: str, name: str, i: int = 0) -> str:
+    """An option's own colour (its file's `colour`), the same in every figure; an option that
+    declares none, or a name no axis knows, gets the i-th of OTHER_COLOURS."""
+    registry = AXES.get(axis)
+    colour = registry[name].colour if registry is not None and name in registry else Option.colour
+    return colour if colour != Option.colour else OTHER_COLOURS[i % len(OTHER_COLOURS)]
 
 
 def decomposition_colour(name: str, i: int = 0) -> str:
-    return DECOMPOSITIONS[name].colour if name in DECOMPOSITIONS else f"C{i % 10}"
+    return option_colour("decomposition", name, i)
 
 
 def _main_positions(n_dec: int, n_value: int, n_ext: int) -> tuple[list[float], list[float]]:
@@ -105,7 +139,7 @@ def main_figure(bars: pd.DataFrame, top: pd.DataFrame, right: pd.DataFrame, titl
         grid = subfig.add_gridspec(2, 2, height_ratios=[1, 3], width_ratios=[4, 1.3])
         ax_main, ax_top, ax_right = subfig.add_subplot(grid[1, 0]), subfig.add_subplot(grid[0, 0]), subfig.add_subplot(grid[1, 1])
         _draw_bars(ax_main, xs, b)
-        ax_main.set_xticks(xs, [f"{v}·{e}" for v, e in zip(b["value_learning"], b["extraction"], strict=True)], rotation=90, fontsize=7)
+        ax_main.set_xticks(xs, [f"{v}·{e}" for v, e in zip(b["value_learning"], b["extraction"], strict=True)], rotation=90, fontsize=8)
         per_group = n_value * n_ext
         for d, name in enumerate(decompositions):  # group labels under the bars
             ax_main.text(
@@ -118,27 +152,17 @@ def main_figure(bars: pd.DataFrame, top: pd.DataFrame, right: pd.DataFrame, titl
                 fontweight="bold",
             )
         ax_main.set_ylabel(f"best {b['score_kind'].iloc[0]}")
-        _draw_bars(ax_top, pairs, t, width=1.7)
+        _draw_bars(ax_top, pairs, t, width=1.7, upright=True)
         ax_top.set_xlim(ax_main.get_xlim())
         ax_top.set_xticks([])
         ax_top.set_ylabel("mean over\nextraction", fontsize=8)
         ys = list(range(len(r)))[::-1]
         _draw_bars(ax_right, ys, r, horizontal=True)
-        ax_right.set_yticks(ys, [f"{d}·{e}" for d, e in zip(r["decomposition"], r["extraction"], strict=True)], fontsize=7)
+        ax_right.set_yticks(ys, [f"{d}·{e}" for d, e in zip(r["decomposition"], r["extraction"], strict=True)], fontsize=8)
         ax_right.set_xlabel("mean over\nvalue learning", fontsize=8)
         subfig.suptitle(task, fontweight="bold")
-    handles = [Rectangle((0, 0), 1, 1, color=c) for c in (BEST, RUNNER_UP, OTHER)]
-    handles += [
-        Rectangle((0, 0), 1, 1, facecolor="white", edgecolor=MISSING_EDGE, hatch="xx"),
-        Rectangle((0, 0), 1, 1, facecolor=OTHER, edgecolor=DARK_GREY, hatch="//"),
-    ]
-    fig.legend(
-        handles,
-        ["best", "runner-up", "other", "n/a (no runs)", "incomplete (a dataset or cell absent)"],
-        loc="outside lower center",
-        ncols=5,
-        fontsize=8,
-    )
+    handles, labels = _drawn_legend(fig)
+    fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=9)
     fig.suptitle(title or "Best performance per design choice (best over alpha, mean over seeds and datasets)")
     return fig
 
@@ -186,13 +210,10 @@ def didactic_figure(runs: pd.DataFrame, title: str = "") -> Figure:
 
 
 VARIANT_COLOURS = {
-    "mix + no normalization": "#CC0000",
-    "mix + actor-side remedy": "#D4A017",  # not RUNNER_UP: its pale peach vanished as a thin line
-    "mix + SVN only (no actor remedy)": "#7B3294",
-    "mix + SVN": BEST,
+    **{f"mix + {o.label}": option_colour("normalization", o.name, i) for i, o in enumerate(NORMALIZATIONS.options())},
     **{o.name: o.colour for o in DECOMPOSITIONS.options() if o.name != "mix"},  # each decomposition's own colour
-    "mix + no normalization, frozen mixer": "#CC0000",  # dashed: the paper's public code never trains its mixer
-    "mix + SVN, frozen mixer": BEST,
+    # dashed: the paper's public code never trains its mixer
+    **{f"mix + {o.label}, frozen mixer": o.colour for o in NORMALIZATIONS.options() if o.name in ("none", "svn")},
 }  # in the order the legend lists them
 
 
@@ -240,9 +261,6 @@ OPTIONAL_SVN_PANELS = [
     ("mixer_gain_mean", "mixer gain $\\sum_a \\partial Q_{tot} / \\partial Q^a$ (batch mean)", "log"),
     ("eval_return_mean", "evaluation return", "linear"),
 ]
-
-
-OTHER_COLOURS = ["#1B9E77", "#D95F02", "#7570B3", "#E7298A", "#66A61E", "#E6AB02", "#A6761D", "#666666", "#1F78B4", "#B2182B"]
 
 
 def svn_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: str = "") -> Figure:
@@ -396,7 +414,7 @@ def learning_curves_figure(runs: pd.DataFrame, curves: pd.DataFrame, by: list[st
     fig, axes = _facets(len(panels))
     for ax, (name, panel, y, label) in zip(axes, panels, strict=False):
         for i, (key, g) in enumerate(panel.groupby(by)):
-            colour = decomposition_colour(key[0], i) if by[0] == "decomposition" else f"C{i % 10}"
+            colour = option_colour(by[0], key[0], i)
             style = LINE_STYLES[styles.setdefault(key[1:], len(styles)) % len(LINE_STYLES)]
             _mean_band(ax, g, "step", y, " · ".join(map(str, key)), colour, style, band)
         ax.set_title(name, fontsize=9)
@@ -418,14 +436,14 @@ def aggregates_figure(table: pd.DataFrame, by: str, title: str = "") -> Figure:
     for ax, name in zip(axes, AGGREGATES, strict=True):
         for i, row in enumerate(table.itertuples(index=False)):
             value, low, high = getattr(row, name), getattr(row, f"{name}_low"), getattr(row, f"{name}_high")
-            colour = decomposition_colour(str(getattr(row, by)), i) if by == "decomposition" else DARK_BLUE
+            colour = option_colour(by, str(getattr(row, by)), i)
             ax.plot([low, high], [i, i], color=colour, linewidth=6, alpha=0.45, solid_capstyle="butt")
             ax.plot([value], [i], "|", color="black", markersize=14)
         ax.set_title(name.replace("_", " ").upper() if name == "iqm" else name.replace("_", " ").capitalize(), fontsize=10)
         ax.set_yticks(range(len(options)), [_label(by, o) for o in options])
         ax.grid(axis="x", alpha=0.3)
     axes[0].invert_yaxis()
-    fig.supxlabel("normalized score (optimality gap: lower is better)", fontsize=9)
+    fig.supxlabel("normalized score (optimality gap: lower is better)", fontsize=10)
     if title:
         fig.suptitle(title)
     return fig
@@ -435,8 +453,8 @@ def improvement_figure(table: pd.DataFrame, title: str = "") -> Figure:
     """P(X > Y) per comparison with its 95% CI; 0.5 = no difference."""
     fig = Figure(figsize=(6.0, 0.5 * len(table) + 1.2), layout="constrained")
     ax = fig.subplots()
-    for i, row in enumerate(table.itertuples(index=False)):
-        ax.plot([row.low, row.high], [i, i], color=DARK_BLUE, linewidth=7, alpha=0.45, solid_capstyle="butt")
+    for i, row in enumerate(table.itertuples(index=False)):  # coloured by X, the option said to improve
+        ax.plot([row.low, row.high], [i, i], color=option_colour(row.axis, row.x, i), linewidth=7, alpha=0.45, solid_capstyle="butt")
         ax.plot([row.probability], [i], "|", color="black", markersize=16)
     ax.axvline(0.5, color=DARK_GREY, linestyle="--", linewidth=0.8)
     ax.set_yticks(range(len(table)), [f"P({_label(r.axis, r.x)} > {_label(r.axis, r.y)})" for r in table.itertuples()])
@@ -455,7 +473,7 @@ def profiles_figure(profiles: dict[str, tuple], title: str = "") -> Figure:
     axes = np.atleast_1d(fig.subplots(1, len(profiles)))
     for ax, (axis, (taus, curves, cis)) in zip(axes, profiles.items(), strict=True):
         for i, (option, curve) in enumerate(curves.items()):
-            colour = decomposition_colour(option, i) if axis == "decomposition" else None
+            colour = option_colour(axis, option, i)
             line = ax.plot(taus, curve, label=_label(axis, option), color=colour, linestyle=LINE_STYLES[i % len(LINE_STYLES)])[0]
             ax.fill_between(taus, cis[option][0], cis[option][1], color=line.get_color(), alpha=0.15, linewidth=0)
         ax.set_xlabel("normalized score tau")

@@ -6,7 +6,6 @@ which figures it skipped and why. No script, no network: a folder that opens fro
 from __future__ import annotations
 
 import dataclasses
-import datetime
 import html
 import re
 import time
@@ -100,10 +99,14 @@ def statistics_sections(chosen: pd.DataFrame) -> list[Section]:
     axes = [a for a in scores.COMBINATION if chosen[a].nunique() > 1]
     if chosen.empty or not axes:
         return []
-    normalized = "normalized" if (chosen["score_kind"] == "normalized return").all() else "raw and normalized (mixed)"
+    # Aggregates and profiles add scores across tasks, which only normalized scores allow; a raw
+    # return (the two-step game's 8) on the same axis would outweigh every normalized one.
+    scored = chosen[chosen["score_kind"] == "normalized return"]
+    raw = sorted(set(chosen["task"]) - set(scored["task"]))
+    left_out = f" Left out, as they have no normalized score: {', '.join(raw)}." if raw else ""
     out = []
-    for axis in axes:
-        table = scores.aggregates(chosen, [axis])
+    for axis in [a for a in axes if scored[a].nunique() > 1]:
+        table = scores.aggregates(scored, [axis])
         order = {name: i for i, name in enumerate(AXES[axis].names())}
         table = table.sort_values(axis, key=lambda c: c.map(order)).reset_index(drop=True)
         out.append(
@@ -111,9 +114,9 @@ def statistics_sections(chosen: pd.DataFrame) -> list[Section]:
                 f"aggregates_{axis}",
                 f"rliable aggregates per {axis.replace('_', ' ')}",
                 figures.aggregates_figure(table, axis),
-                f"Over every task, dataset and the other design axes at the chosen hyperparameters ({normalized} scores): "
-                "IQM, mean, median and optimality gap (1 minus the mean score clipped at 1) with 95% stratified bootstrap CIs "
-                "(strata: task and dataset; rliable).",
+                f"Over the tasks with normalized scores ({', '.join(sorted(set(scored['task'])))}), their datasets and the "
+                "other design axes at the chosen hyperparameters: IQM, mean, median and optimality gap (1 minus the mean "
+                f"score clipped at 1) with 95% stratified bootstrap CIs (strata: task and dataset; rliable).{left_out}",
                 [("Aggregates", _table(table))],
             )
         )
@@ -125,7 +128,9 @@ def statistics_sections(chosen: pd.DataFrame) -> list[Section]:
                 "Probability of improvement between design choices",
                 figures.improvement_figure(improvement),
                 "P(X > Y): the chance that a run of X outscores a run of Y on the same task, dataset and other design axes "
-                "(rliable, Mann-Whitney U averaged over those strata), 95% stratified bootstrap CI. 0.5 = no difference.",
+                "(rliable, Mann-Whitney U averaged over those strata), 95% stratified bootstrap CI. 0.5 = no difference. "
+                "It compares runs within a task only, so raw and normalized scores may both count."
+                + ("" if len(scored) else " Aggregates and performance profiles are not drawn: no task here has a normalized score."),
                 [
                     ("Probability of improvement", _table(improvement)),
                     (
@@ -135,16 +140,17 @@ def statistics_sections(chosen: pd.DataFrame) -> list[Section]:
                 ],
             )
         )
-    profiles = {axis: scores.performance_profiles(chosen, axis) for axis in axes}
-    out.append(
-        Section(
-            "profiles",
-            "Performance profiles",
-            figures.profiles_figure(profiles),
-            "The fraction of runs (over tasks, datasets and the other axes) whose score exceeds tau, per option, "
-            "with 95% stratified bootstrap bands (rliable's score distributions).",
+    profiled = [a for a in axes if scored[a].nunique() > 1]
+    if profiled:
+        out.append(
+            Section(
+                "profiles",
+                "Performance profiles",
+                figures.profiles_figure({axis: scores.performance_profiles(scored, axis) for axis in profiled}),
+                "The fraction of runs (over the tasks with normalized scores, their datasets and the other axes) whose "
+                f"score exceeds tau, per option, with 95% stratified bootstrap bands (rliable's score distributions).{left_out}",
+            )
         )
-    )
     return out
 
 
@@ -512,8 +518,6 @@ details{margin:.5em 0} pre{background:#F5F4F0;padding:.5em}"""
 
 
 def _page(results: Results, sections: list[Section], skipped, state, per_axis, counts, split_notes: list[str]) -> str:
-    from recipe.provenance import code_version
-
     esc = html.escape
     parts = [
         f"<!doctype html><html><head><meta charset='utf-8'><title>Report: {esc(str(results.root))}</title>",
@@ -541,11 +545,12 @@ def _page(results: Results, sections: list[Section], skipped, state, per_axis, c
     parts.append("<h2>Skipped (data absent)</h2><ul id='skipped'>")
     parts += [f"<li class='skipped'><b>{esc(label)}</b>: {esc(reason)}</li>" for label, reason in skipped] or ["<li>nothing</li>"]
     parts.append("</ul><h2>Provenance</h2>")
-    when = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    # Nothing on the page changes between two renders of the same store unless what it draws does (no
+    # clock, no timings, no code version: `recipe report` prints those), so a committed report re-renders to itself.
     parts.append(
-        f"<p>Rendered {when} by marl-recipe {esc(code_version())} from {results.files['runs']} runs files and "
+        f"<p>Drawn from {results.files['runs']} runs files and "
         f"{results.files['curves']} curves files ({len(results.runs)} runs, {len(results.curves)} curve rows, "
-        f"{results.duplicates} duplicate rows dropped), loaded in {results.seconds:.2f} s"
+        f"{results.duplicates} duplicate rows dropped)"
         + (" (many small files: `recipe sweep compact` merges them)" if results.files["runs"] > 1000 else "")
         + ".</p>"
     )

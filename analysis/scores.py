@@ -135,10 +135,14 @@ def cells(chosen: pd.DataFrame) -> pd.DataFrame:
     return out.join(hyper).reset_index()
 
 
+TIE_DECIMALS = 2  # as the figures write the values
+
+
 def _rank(df: pd.DataFrame, by: list[str]) -> pd.Series:
     """1 = best, 2 = runner-up, ... among complete entries within each group of `by`; 0 = unranked.
-    Ties go to the entry that comes first (the figure's order: each option's `order`)."""
-    ranked = df["score"].where(df["complete"]).groupby([df[c] for c in by]).rank(ascending=False, method="first")
+    Entries equal at the figures' two decimals tie: they share a rank, and the next value ranks next."""
+    shown = df["score"].where(df["complete"]).round(TIE_DECIMALS)
+    ranked = shown.groupby([df[c] for c in by]).rank(ascending=False, method="dense")
     return ranked.fillna(0).astype(int)
 
 

@@ -46,7 +46,7 @@ def awr_loss(
 
 @EXTRACTIONS.register
 class AWR(Extraction):
-    name, label, order = "awr", "AWR", 1
+    name, label, colour, order = "awr", "AWR", "#4D9221", 1
     compared_with = ("brac",)
     params = (Param("awr_max_weight", 100.0, "AWR weights are clipped at this value.", gt=0.0),)
     reads = ("alpha",)

@@ -27,7 +27,7 @@ def brac_loss(
 
 @EXTRACTIONS.register
 class BRAC(Extraction):
-    name, label, order = "brac", "BRAC", 0
+    name, label, colour, order = "brac", "BRAC", "#B2182B", 0
     reads = ("alpha",)
 
     def loss(self, agent, batch, data_q):

@@ -116,7 +116,7 @@ def macflow_loss(agent, batch, steps: int, discrete_q: str = "argmax") -> tuple[
 
 @EXTRACTIONS.register
 class MACFlow(Extraction):
-    name, label, order = "macflow", "MAC-Flow", 3
+    name, label, colour, order = "macflow", "MAC-Flow", "#E6AB02", 3
     stands_for = "MAC-Flow"
     params = (
         Param("flow_steps", 10, "MAC-Flow: Euler steps integrating the flow policy (the authors' 10).", ge=1),

@@ -13,7 +13,7 @@ from recipe.options import EXTRACTIONS
 
 @EXTRACTIONS.register
 class OMIGAPolicy(Extraction):
-    name, label, order = "omiga", "OMIGA (weighted BC)", 2
+    name, label, colour, order = "omiga", "OMIGA (weighted BC)", "#8C6BB1", 2
     stands_for = "OMIGA"
 
     @classmethod

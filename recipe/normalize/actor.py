@@ -6,5 +6,5 @@ from recipe.options import NORMALIZATIONS
 
 @NORMALIZATIONS.register
 class ActorRemedy(Normalization):
-    name, label, order = "actor", "actor-side remedy", 1
+    name, label, colour, order = "actor", "actor-side remedy", "#D4A017", 1
     actor = True

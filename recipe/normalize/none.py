@@ -6,4 +6,4 @@ from recipe.options import NORMALIZATIONS
 
 @NORMALIZATIONS.register
 class NoNormalization(Normalization):
-    name, label, order = "none", "no normalization", 0
+    name, label, colour, order = "none", "no normalization", "#CC0000", 0

@@ -6,5 +6,5 @@ from recipe.options import NORMALIZATIONS
 
 @NORMALIZATIONS.register
 class SVN(Normalization):
-    name, label, order = "svn", "SVN", 3
+    name, label, colour, order = "svn", "SVN", "#BF5700", 3
     svn, actor = True, True

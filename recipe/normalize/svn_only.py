@@ -7,5 +7,5 @@ from recipe.options import NORMALIZATIONS
 
 @NORMALIZATIONS.register
 class SVNOnly(Normalization):
-    name, label, order = "svn_only", "SVN only (no actor remedy)", 2
+    name, label, colour, order = "svn_only", "SVN only (no actor remedy)", "#7B3294", 2
     svn = True

@@ -20,7 +20,7 @@ def expectile_loss(diff: torch.Tensor, expectile: float | torch.Tensor) -> torch
 
 @VALUE_LEARNING.register
 class IQL(ValueLearning):
-    name, label, order = "iql", "IQL", 2
+    name, label, colour, order = "iql", "IQL", "#E7298A", 2
     compared_with = ("sarsa",)
     params = (Param("expectile", 0.7, "IQL expectile tau.", gt=0.0, lt=1.0, tunable=True, per_member=True),)
 

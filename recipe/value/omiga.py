@@ -27,7 +27,7 @@ Z_CLIP = 10.0  # the authors' clamp on the exponent
 
 @VALUE_LEARNING.register
 class OMIGA(ValueLearning):
-    name, label, order = "omiga", "OMIGA", 4
+    name, label, colour, order = "omiga", "OMIGA", "#A6761D", 4
     params = (
         Param(
             "omiga_alpha",

@@ -8,7 +8,7 @@ from recipe.value.base import ValueLearning
 
 @VALUE_LEARNING.register
 class SARSA(ValueLearning):
-    name, label, order = "sarsa", "SARSA", 1
+    name, label, colour, order = "sarsa", "SARSA", "#7570B3", 1
 
     def next_value(self, batch, target_critic, actor):
         return target_critic(batch.next_obs, batch.next_state, batch.next_actions).min(0).values

@@ -8,7 +8,7 @@ from recipe.value.base import ValueLearning
 
 @VALUE_LEARNING.register
 class TD(ValueLearning):
-    name, label, order = "td", "TD", 0
+    name, label, colour, order = "td", "TD", "#1B9E77", 0
     compared_with = ("sarsa", "iql")
 
     def next_actions(self, batch, actor):

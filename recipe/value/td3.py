@@ -18,7 +18,7 @@ NOISE_CLIP = 2.5  # the clip in units of sigma (TD3: 0.5 / 0.2)
 
 @VALUE_LEARNING.register
 class TD3(TD):
-    name, label, order = "td3", "TD3", 3
+    name, label, colour, order = "td3", "TD3", "#66A61E", 3
     compared_with = ()  # TD's comparisons are TD's own
     params = (Param("target_noise", 0.2, "TD3 target policy smoothing: std of the clipped noise on the next action (TD3: 0.2).", ge=0.0),)
     packs = False  # its own random draws: vmap over members refuses them (recipe/packed.py)
