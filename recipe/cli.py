@@ -275,11 +275,14 @@ def _data_info(args: argparse.Namespace) -> None:
 def _data_stats(args: argparse.Namespace) -> None:
     from pathlib import Path
 
+    from recipe.data.coverage import coverage, describe
     from recipe.data.info import open_any
     from recipe.data.tools import stats, stats_figure
 
     steps, meta = open_any(args.target, args.task, args.layout)
     summary = {"dataset": args.target, **stats(steps, meta.get("discrete", meta.get("environment", {}).get("discrete")))}
+    reference = open_any(args.cells_from, args.task, args.layout)[0] if args.cells_from else None
+    summary["coverage"] = coverage(steps, summary["discrete"], reference, args.cells_from or "this dataset", args.seed)
     if args.figure:
         from recipe.io import atomic_write
 
@@ -296,21 +299,26 @@ def _data_stats(args: argparse.Namespace) -> None:
     print(f"{'transitions':>16}: {summary['transitions']} ({summary['unfinished_transitions']} in an unfinished episode)")
     for i, agent in enumerate(summary["actions_per_agent"]):
         print(f"{f'agent {i}':>16}: " + ", ".join(f"{k} {v}" if isinstance(v, list) else f"{k} {v:.3g}" for k, v in agent.items()))
+    print(f"{'coverage':>16}: {describe(summary['coverage'])}")
     if args.figure:
         print(f"{'figure':>16}: {args.figure}")
 
 
 def _data_subsample(args: argparse.Namespace) -> None:
     from recipe.data.info import open_any
-    from recipe.data.tools import episodes, subsample, write
+    from recipe.data.tools import episodes, read_histogram, return_bins, subsample, write
 
+    histogram = read_histogram(args.histogram) if args.histogram else None  # a bad file fails before the dataset is read
     steps, meta = open_any(args.target, args.task, args.layout)
     like = None
     if args.like:
         like_steps, _ = open_any(args.like, args.task, args.layout)
         like = episodes(like_steps)[2]
-    out = subsample(steps, args.transitions, args.episodes, args.by_return, like, args.seed)
+    out = subsample(steps, args.transitions, args.episodes, args.by_return, like, args.seed, histogram)
     details = {k: getattr(args, k) for k in ("transitions", "episodes", "by_return", "like", "seed")}
+    if histogram is not None:  # the target as read, and the kept episodes' counts in its bins
+        kept = return_bins(episodes(out)[2], histogram["edges"])
+        details["histogram"] = {**histogram, "kept": [int((kept == b).sum()) for b in range(len(histogram["weights"]))]}
     written = write(args.out, out, "subsample", [(args.target, steps, meta)], **details)
     print(json.dumps({"path": args.out, **{k: written[k] for k in ("transitions", "episodes", "episode_return_mean", "checksum")}}))
 
@@ -626,6 +634,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--task", help="the task a vault is read for (its layout's rules; default: its metadata's or scenario's)")
     p.add_argument("--layout", help="read it in this layout (default: the one it was recorded in)")
     p.add_argument("--figure", help="write histograms of returns and lengths and the per-agent actions here (.png, .pdf)")
+    p.add_argument("--cells-from", metavar="OTHER", help="coverage: fit the grid on OTHER's steps (one grid for datasets of a task)")
+    p.add_argument("--seed", type=int, default=0, help="coverage: the seed of the sampled transitions")
     p.add_argument("--json", action="store_true")
     p = data_sub.add_parser("subsample", help="whole episodes up to N transitions or N episodes, by return; our format")
     p.add_argument("target", metavar="DATASET")
@@ -633,9 +643,12 @@ def main(argv: list[str] | None = None) -> int:
     size = p.add_mutually_exclusive_group(required=True)
     size.add_argument("--transitions", type=int, help="whole episodes until they hold N transitions")
     size.add_argument("--episodes", type=int, help="N episodes")
-    p.add_argument("--by-return", default="random", choices=["random", "top", "bottom", "like"],
-                   help="random episodes (seeded), the highest or lowest returns first, or like --like's return histogram")  # fmt: skip
+    p.add_argument("--by-return", default="random", choices=["random", "top", "bottom", "like", "target"],
+                   help="random episodes (seeded), the highest or lowest returns first, like --like's return histogram, "
+                        "or the --histogram FILE target")  # fmt: skip
     p.add_argument("--like", metavar="DATASET", help="with --by-return like: match this dataset's returns (OG-MARL's subsample_similar)")
+    p.add_argument("--histogram", metavar="FILE.json",
+                   help='with --by-return target: {"edges": [e0, ..., eK], "weights": [w1, ..., wK]} (as subsample_bespoke)')  # fmt: skip
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--task")
     p.add_argument("--layout")

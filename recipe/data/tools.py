@@ -9,6 +9,8 @@ unfinished last episode (a vault's row cut, say) is never split or glued to anot
 
 from __future__ import annotations
 
+import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +18,7 @@ import numpy as np
 from recipe.data.offline import STEP_FIELDS, episode_stats, steps_checksum
 from recipe.data.store import is_dataset, load_dataset, save_dataset
 
-BY_RETURN = ("random", "top", "bottom", "like")
+BY_RETURN = ("random", "top", "bottom", "like", "target")
 
 
 def open_steps(target: str, task=None, size: int = 0) -> tuple[dict[str, np.ndarray], dict]:
@@ -117,11 +119,13 @@ def subsample(
     by_return: str = "random",
     like: np.ndarray | None = None,
     seed: int = 0,
+    histogram: dict | None = None,
 ) -> dict[str, np.ndarray]:
     """Whole episodes up to `transitions` transitions or `n_episodes` episodes, chosen by return:
-    random (uniformly, seeded), top (highest first), bottom (lowest first) or like (matching the
-    return histogram of the episode returns `like`, as OG-MARL's subsample_similar). Kept in
-    their original order."""
+    random (uniformly, seeded), top (highest first), bottom (lowest first), like (matching the
+    return histogram of the episode returns `like`, as OG-MARL's subsample_similar) or target
+    (matching `histogram`, {"edges", "weights"} as `read_histogram` gives it: see `_target_order`).
+    Kept in their original order."""
     if (transitions is None) == (n_episodes is None):
         raise ValueError("subsample: give exactly one of --transitions N and --episodes N")
     for flag, n in (("--transitions", transitions), ("--episodes", n_episodes)):
@@ -129,18 +133,11 @@ def subsample(
             raise ValueError(f"subsample: {flag} must be at least 1, got {n}")
     if by_return not in BY_RETURN:
         raise ValueError(f"--by-return: '{by_return}' is not one of {', '.join(BY_RETURN)}")
+    if (by_return == "target") != (histogram is not None):
+        raise ValueError("--by-return target and --histogram FILE go together")
     starts, ends, returns = episodes(steps)
-    rng = np.random.default_rng(seed)
-    if by_return == "top":
-        order = np.argsort(-returns, kind="stable")
-    elif by_return == "bottom":
-        order = np.argsort(returns, kind="stable")
-    elif by_return == "like":
-        if like is None or not len(like):
-            raise ValueError("--by-return like needs --like DATASET with finished episodes")
-        order = _like_order(returns, np.asarray(like), rng)
-    else:
-        order = rng.permutation(len(returns))
+    lengths = ends - starts
+    order = _order(returns, lengths, by_return, like, histogram, np.random.default_rng(seed), n_episodes, transitions)
     if n_episodes is not None:
         if n_episodes > len(returns):
             raise ValueError(f"--episodes: {n_episodes} asked, the dataset has {len(returns)} finished episodes")
@@ -149,10 +146,27 @@ def subsample(
         total = int(ends[-1]) if len(ends) else 0
         if transitions > total:
             raise ValueError(f"--transitions: {transitions} asked, the dataset's finished episodes hold {total}")
-        lengths = (ends - starts)[order]
-        chosen = order[: int(np.searchsorted(np.cumsum(lengths), transitions)) + 1]  # whole episodes reaching N
+        chosen = order[: int(np.searchsorted(np.cumsum(lengths[order]), transitions)) + 1]  # whole episodes reaching N
     chosen = np.sort(chosen)
     return _take(steps, starts[chosen], ends[chosen])
+
+
+def _order(returns, lengths, by_return: str, like, histogram, rng: np.random.Generator, n_episodes, transitions) -> np.ndarray:
+    """The episodes in the order `subsample` keeps them (a prefix of it, to the budget)."""
+    if by_return == "top":
+        return np.argsort(-returns, kind="stable")
+    if by_return == "bottom":
+        return np.argsort(returns, kind="stable")
+    if by_return == "like":
+        if like is None or not len(like):
+            raise ValueError("--by-return like needs --like DATASET with finished episodes")
+        return _like_order(returns, np.asarray(like), rng)
+    if by_return == "target":
+        order, short = _target_order(returns, histogram, rng)
+        if (n_episodes or 0) > len(order) or (transitions or 0) > lengths[order].sum():
+            raise ValueError(_target_short(histogram, short, returns, order, lengths, n_episodes, transitions))
+        return order
+    return rng.permutation(len(returns))
 
 
 def _like_order(returns: np.ndarray, target: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -169,6 +183,97 @@ def _like_order(returns: np.ndarray, target: np.ndarray, rng: np.random.Generato
         b = min(nonempty, key=lambda c: (abs(c - wanted), c))
         order.append(pools[b].pop())
     return np.array(order, dtype=int)
+
+
+def read_histogram(path: str | Path) -> dict:
+    """A target return histogram from a JSON file: {"edges": [e0, e1, ..., eK], "weights": [w1, ..., wK]},
+    bin i holding returns in [e(i-1), e(i)) (the last bin also its right edge), weights any
+    non-negative numbers (counts or shares: only their proportions count), not all zero."""
+    where = f"--histogram {path}"
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{where}: no such file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{where}: not a JSON file ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f'{where}: expected a JSON object {{"edges": [...], "weights": [...]}}, got {type(data).__name__}')
+    for key in ("edges", "weights"):
+        value = data.get(key)
+        if not isinstance(value, list) or not all(_finite(v) for v in value):
+            raise ValueError(f"{where}: field '{key}' must be a list of finite numbers, got {value!r}")
+    edges, weights = [float(e) for e in data["edges"]], [float(w) for w in data["weights"]]
+    if len(edges) < 2:
+        raise ValueError(f"{where}: field 'edges' needs at least 2 values (one bin), got {len(edges)}")
+    if any(b <= a for a, b in zip(edges[:-1], edges[1:], strict=True)):
+        raise ValueError(f"{where}: field 'edges' must be strictly increasing, got {edges}")
+    if len(weights) != len(edges) - 1:
+        raise ValueError(f"{where}: field 'weights' has {len(weights)} values, 'edges' ({len(edges)} values) make {len(edges) - 1} bins")
+    if any(w < 0 for w in weights) or not sum(weights) > 0:
+        raise ValueError(f"{where}: field 'weights' must be non-negative and not all zero, got {weights}")
+    extra = sorted(set(data) - {"edges", "weights"})
+    if extra:
+        raise ValueError(f"{where}: unknown field(s) {', '.join(extra)} (expected 'edges' and 'weights')")
+    return {"file": str(path), "edges": edges, "weights": weights}
+
+
+def _finite(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def return_bins(returns: np.ndarray, edges) -> np.ndarray:
+    """Each return's bin of `edges` ([e(i-1), e(i)), the last bin closed); -1 outside [e0, eK]."""
+    edges = np.asarray(edges, float)
+    bins = np.searchsorted(edges, returns, side="right") - 1
+    bins[returns == edges[-1]] = len(edges) - 2
+    return np.where((returns >= edges[0]) & (returns <= edges[-1]), bins, -1)
+
+
+def _target_order(returns: np.ndarray, histogram: dict, rng: np.random.Generator) -> tuple[np.ndarray, int | None]:
+    """Episodes in an order whose every prefix follows the target histogram as closely as counts
+    can: the k-th pick comes from the bin furthest below its share (k * weight / total weights),
+    a seeded random unused episode of it. Episodes outside the edges or in zero-weight bins are
+    never picked. The order stops where the bin due next has no episode left (then a longer
+    prefix could only follow the target by duplicating episodes, which we never do); also that
+    bin, or None where every episode was placed. A weighted bin without any episode is refused."""
+    edges, weights = np.asarray(histogram["edges"]), np.asarray(histogram["weights"])
+    share = weights / weights.sum()
+    bins = return_bins(returns, edges)
+    pools = [list(rng.permutation(np.flatnonzero(bins == b))) for b in range(len(weights))]
+    empty = [b for b in np.flatnonzero(weights > 0) if not pools[b]]
+    if empty:
+        span = f"returns span {returns.min():.4g} to {returns.max():.4g}" if len(returns) else "no finished episodes"
+        named = "; ".join(f"bin {b} {_bin_text(edges, b)} (weight {weights[b]:g})" for b in empty)
+        raise ValueError(
+            f"--histogram {histogram['file']}: field 'weights' gives weight to bins without any episode of the dataset ({span}): "
+            f"{named}; refused rather than rescaled: give those bins weight 0 or move the edges"
+        )
+    taken = np.zeros(len(weights))
+    order = []
+    while True:
+        deficit = np.where(weights > 0, (len(order) + 1) * share - taken, -np.inf)
+        b = int(np.argmax(deficit))  # ties: the lowest bin
+        if not pools[b]:
+            return np.array(order, dtype=int), b
+        order.append(pools[b].pop())
+        taken[b] += 1
+
+
+def _bin_text(edges, b: int) -> str:
+    return f"[{edges[b]:g}, {edges[b + 1]:g}{']' if b == len(edges) - 2 else ')'}"
+
+
+def _target_short(histogram: dict, b: int, returns: np.ndarray, order: np.ndarray, lengths: np.ndarray, n_episodes, transitions) -> str:
+    """Why a budget is more than the target histogram can be followed for: the bin that ran out."""
+    edges, weights = histogram["edges"], histogram["weights"]
+    asked = f"--episodes {n_episodes}" if n_episodes is not None else f"--transitions {transitions}"
+    has = int((return_bins(returns, edges) == b).sum())
+    return (
+        f"{asked}: the target --histogram {histogram['file']} is followed by at most {len(order)} episodes "
+        f"({int(lengths[order].sum())} transitions) of this dataset: its bin {b} {_bin_text(edges, b)} (weight {weights[b]:g}, "
+        f"{weights[b] / sum(weights):.1%} of the target) holds {has} episode{'s' * (has != 1)}, "
+        "and no episode is kept twice; ask for fewer, or lower that bin's weight"
+    )
 
 
 def combine(parts: list[dict[str, np.ndarray]]) -> tuple[dict[str, np.ndarray], list[int]]:
