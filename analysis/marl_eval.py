@@ -13,12 +13,45 @@ every step with its `step_count`, and per run an `absolute_metrics` entry. Ours:
   scored, `normalized_return` (ours: (J - min) / (max - min) with the paper's or the tiers' reference);
   absolute_metrics: the best evaluation during training, as the paper's bars use.
 marl-eval normalises what you name in `metrics_to_normalize` by the min and max present in the file.
+
+In (`import_store`, `recipe import marl-eval FILE --as STORE`): a published file as a results store
+of our Parquet layout (`runs/` and `curves/`, one part each), read by `analysis.load` and pandas as
+ours are. Each (environment, task, algorithm, run) of the file is one runs row:
+- `environment`: the file's environment name as written (Mava: `MaBrax`, `Smax`; BenchMARL: `vmas`);
+- `task`, `dataset`: the task name split at its first '/' (our export's `<task>/<dataset>`), else the
+  whole name and `dataset` "" (OG-MARL's `<scenario>_<dataset>` stays whole: task names hold '_');
+- `algorithm`: the name as written; `label`: `<algorithm> (<file name>)`, to tell it from ours beside them;
+- `run`: the run's key as written (`seed_42`, `run_1`, `0`); `seed`: its trailing number, else its position;
+- `metric`: the return metric read (`--metric`, else the first of RETURN_METRICS the file has; names
+  match case-insensitively). Per evaluation step, a curves row: `step` = step_count (else the number
+  in `step_<k>`), `eval_step` = its place in training order, `eval_return_mean` / `_std` / `_min` /
+  `_max` over the step's evaluation episodes (the metric's list), `eval_return_episodes` = their number,
+  `eval_normalized_mean` from `normalized_return` where the file has it, and every other metric's
+  mean under its own name (`win_rate`, `elapsed_time`, BenchMARL's `<group>_return`);
+- runs row scores: `eval_return_mean` = the last step's (the final evaluation); `best_eval_return_mean`
+  = the run's absolute metric (the mean of its list), else its best step, as our export writes it and
+  our bars read it; `absolute_return` = the absolute metric alone (NaN without one). What "absolute"
+  means is the producer's: Mava's best policy re-evaluated over 10x the episodes, OG-MARL's final
+  policy over 10x, BenchMARL's best single episode, ours the best evaluation during training.
+  Other absolute metrics: `absolute_<name>`. `steps` = the last step_count, `evaluations` = the steps;
+- provenance: `imported_from` (the file as given), `source_sha256` (its bytes), `source_format`
+  ("marl-eval"), `finished_at` (the import's time); `status` "ok"; run_id `marl-eval-<hash>` of the
+  file's digest and the row's four keys. No design-space column (decomposition, alpha, ...) exists
+  for an imported run: `analysis.load` fills none in.
+A folder holding runs of ours is never overwritten; one holding an earlier import is replaced whole.
+The store is written beside its target under a hidden name and renamed into place.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
+import re
+import shutil
+import statistics
+import time
+import uuid
 from pathlib import Path
 
 import pandas as pd
@@ -28,6 +61,7 @@ from recipe.config import EXECUTION_FIELDS, RunConfig, flagged
 
 CELL = ("decomposition", "value_learning", "extraction", "normalization")
 PER_RUN = {"task", "dataset", "seed", "layout", *EXECUTION_FIELDS}
+IMPORTED = "marl-eval"  # `source_format` of a run imported from a marl-eval file (import_store)
 FAMILIES = (("smax", ("3m", "2s3z", "terran_", "zerg_", "protoss_")), ("mpe", ("simple_",)), ("matrix", ("two_step",)))
 
 
@@ -63,6 +97,9 @@ def export(results: Results, out: str | Path) -> dict:
     """Write `out` (marl-eval JSON) and `out`.algorithms.json; returns counts of what went in."""
     from recipe.io import atomic_write
 
+    if "source_format" in results.runs and results.runs["source_format"].eq(IMPORTED).any():
+        source = results.runs["imported_from"].iloc[0]
+        raise ValueError(f"{results.root}: imported from the marl-eval file {source}; that file is the export")
     runs = results.runs[results.runs["status"].isin(["ok", "diverged"])].copy()
     if runs.empty:
         raise ValueError(f"{results.root}: no finished runs to export")
@@ -94,8 +131,11 @@ def export(results: Results, out: str | Path) -> dict:
     return {"path": str(out), "algorithms": str(side), "environments": len(data), "runs": n_runs, "cells": len(table)}
 
 
-# What each producer calls the team return: ours and marl-eval's examples, OG-MARL's evaluator and
-# Mava (`mean_episode_return`), BenchMARL (`return`). The first a file has is read.
+# What each producer calls the team return: ours, marl-eval's examples and OG-MARL's JsonWriter
+# (`episode_return`: its systems write `evaluator/episode_return`, og_marl/loggers.py keeps the part
+# after the prefix); Mava (`mean_episode_return`: mava/utils/logger.py's JsonLogger writes
+# `episode_return/mean` as `<agg>_<metric>`; OG-MARL's later evaluators log that name too, to their
+# own loggers); BenchMARL (`return`, benchmarl/experiment/logger.py). The first a file has is read.
 RETURN_METRICS = ("episode_return", "mean_episode_return", "return")
 
 
@@ -108,33 +148,51 @@ def load_baseline(path: str | Path, metric: str | None = None) -> pd.DataFrame:
     absolute return (`episode_return`: the metric named, else the first of RETURN_METRICS the
     file has), from absolute_metrics, else the run's own last step (runs may have different numbers
     of steps). NoMetric if no run has it."""
+    data, _ = _read(path, "--baseline")
+    chosen = _choose_metric(data, metric, f"--baseline {path}", "--baseline-metric")
+    rows = []
+    for env, task, algorithm, run, steps in _runs(data, f"--baseline {path}"):
+        value = _absolute_return(steps, chosen.lower())
+        if value is not None:
+            row = {"environment": env.lower(), "task": task.lower(), "algorithm": algorithm, "run": run}
+            rows.append({**row, "episode_return": value, "metric": chosen, "steps": len(_steps(steps))})
+    return pd.DataFrame(rows)
+
+
+def _read(path: str | Path, flag: str) -> tuple[dict, str]:
+    """The file's JSON and the sha256 of its bytes."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"--baseline {path}: not a readable marl-eval JSON file ({exc})") from None
+        raw = path.read_bytes()
+        data = json.loads(raw)
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{flag} {path}: not a readable marl-eval JSON file ({exc})") from None
     if not isinstance(data, dict):
-        raise ValueError(f"--baseline {path}: not marl-eval's environment -> task -> algorithm -> run layout")
+        raise ValueError(f"{flag} {path}: not marl-eval's environment -> task -> algorithm -> run layout")
+    return data, hashlib.sha256(raw).hexdigest()
+
+
+def _choose_metric(data: dict, metric: str | None, where: str, flag: str) -> str:
+    """The metric named, else the first of RETURN_METRICS the file has (NoMetric if none)."""
     names = (metric,) if metric else RETURN_METRICS
     found = _metric_names(data)
     chosen = next((n for n in names if n.lower() in found), None)
     if chosen is None:
-        raise NoMetric(
-            f"--baseline {path}: no run has {' or '.join(names)} (its metrics: {', '.join(sorted(found)) or 'none'}); "
-            "name one with --baseline-metric"
-        )
-    rows = []
+        listed = ", ".join(sorted(found)) or "none"
+        raise NoMetric(f"{where}: no run has {' or '.join(names)} (its metrics: {listed}); name one with {flag}")
+    return chosen
+
+
+def _runs(data: dict, where: str):
+    """(environment, task, algorithm, run, its steps) of every run in the file."""
     for env, tasks in data.items():
-        if not isinstance(tasks, dict):
-            raise ValueError(f"--baseline {path}: environment '{env}' is not environment -> task -> algorithm -> run")
+        if not isinstance(tasks, dict) or not all(isinstance(a, dict) for a in tasks.values()):
+            raise ValueError(f"{where}: environment '{env}' is not environment -> task -> algorithm -> run")
         for task, algorithms in tasks.items():
             for algorithm, runs in algorithms.items():
-                for run, steps in runs.items():
-                    value = _absolute_return(steps, chosen.lower())
-                    if value is not None:
-                        row = {"environment": env.lower(), "task": task.lower(), "algorithm": algorithm, "run": run}
-                        rows.append({**row, "episode_return": value, "metric": chosen, "steps": len(_steps(steps))})
-    return pd.DataFrame(rows)
+                for run, steps in runs.items() if isinstance(runs, dict) else []:
+                    if isinstance(steps, dict):
+                        yield env, task, algorithm, run, steps
 
 
 def _metric_names(data: dict) -> set[str]:
@@ -151,14 +209,18 @@ def _metric_names(data: dict) -> set[str]:
 
 def _steps(steps: dict) -> list[dict]:
     """A run's step entries in training order: by step_count, else by the number in `step_<k>`."""
-    entries = [(k, v) for k, v in steps.items() if k.lower().startswith("step") and isinstance(v, dict)]
+    return [entry for _, entry in _step_entries(steps)]
 
-    def order(item):
-        key, entry = item
-        digits = "".join(c for c in key if c.isdigit())
-        return (float(entry.get("step_count", digits or 0)), int(digits or 0))
 
-    return [v for _, v in sorted(entries, key=order)]
+def _step_entries(steps: dict) -> list[tuple[float, dict]]:
+    """(step_count, else the number in `step_<k>`; the entry) of a run's steps in training order."""
+    entries = []
+    for key, entry in steps.items():
+        if key.lower().startswith("step") and isinstance(entry, dict):
+            digits = "".join(c for c in key if c.isdigit())
+            count = _as_float(entry.get("step_count", digits or 0))
+            entries.append(((0.0 if count is None else count, int(digits or 0)), entry))
+    return [(order[0], entry) for order, entry in sorted(entries, key=lambda item: item[0])]
 
 
 def _absolute_return(steps: dict, metric: str) -> float | None:
@@ -172,13 +234,15 @@ def _absolute_return(steps: dict, metric: str) -> float | None:
 
 
 def beside_ours(runs: pd.DataFrame, baseline: pd.DataFrame) -> pd.DataFrame:
-    """Per task both have (a baseline task matches `<task>/<dataset>` or `<task>`): the baseline's
-    algorithms and our design cells, each the mean over runs of its best raw team return."""
+    """Per task both have (a baseline task matches `<task>/<dataset>`, OG-MARL's `<task>_<dataset>` or
+    `<task>`): the baseline's algorithms and our design cells, each the mean over runs of its best raw
+    team return."""
     ours = runs[runs["status"].isin(["ok", "diverged"])].dropna(subset=["best_eval_return_mean"]).copy()
     ours["key"] = (ours["task"] + "/" + ours["dataset"]).str.lower()
+    ours["og_key"] = (ours["task"] + "_" + ours["dataset"]).str.lower()
     rows = []
     for task, group in baseline.groupby("task"):
-        mine = ours[(ours["key"] == task) | (ours["task"].str.lower() == task)]
+        mine = ours[(ours["key"] == task) | (ours["og_key"] == task) | (ours["task"].str.lower() == task)]
         if mine.empty:
             continue
         for algorithm, g in group.groupby("algorithm"):
@@ -191,3 +255,163 @@ def beside_ours(runs: pd.DataFrame, baseline: pd.DataFrame) -> pd.DataFrame:
             row = {"task": task, "source": "marl-recipe", "method": "+".join(cell)}
             rows.append({**row, "episode_return": best["mean"], "runs": int(best["size"])})
     return pd.DataFrame(rows, columns=["task", "source", "method", "episode_return", "runs"])
+
+
+# --- import: a marl-eval file as a results store (the mapping is in the module docstring)
+def _as_float(value) -> float | None:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        return None
+    return number if math.isfinite(number) else None
+
+
+def _values(entry: dict, metric: str) -> list[float]:
+    """The numbers of one metric (lower-case name) in a step or absolute_metrics entry."""
+    raw = {k.lower(): v for k, v in entry.items()}.get(metric)
+    raw = raw if isinstance(raw, list) else [] if raw is None else [raw]
+    return [v for v in map(_as_float, raw) if v is not None]
+
+
+def _mean(values: list[float]) -> float:
+    return sum(values) / len(values) if values else float("nan")
+
+
+def _column(name: str) -> str:
+    return re.sub(r"[^0-9a-z]+", "_", name.lower()).strip("_") or "metric"
+
+
+OWN = {"step_count", "normalized_return"}
+TAKEN = {"run_id", "step", "eval_step"}  # curves columns an extra metric must not replace
+
+
+def _curve_rows(run_id: str, steps: dict, metric: str) -> list[dict]:
+    rows = []
+    for k, (count, entry) in enumerate(_step_entries(steps)):
+        values = _values(entry, metric)
+        row = {"run_id": run_id, "step": int(round(count)), "eval_step": k, "eval_return_mean": _mean(values)}
+        row |= {"eval_return_std": statistics.pstdev(values) if values else float("nan")}
+        row |= {"eval_return_min": min(values, default=float("nan")), "eval_return_max": max(values, default=float("nan"))}
+        row["eval_return_episodes"] = len(values)
+        if "normalized_return" in {n.lower() for n in entry}:
+            row["eval_normalized_mean"] = _mean(_values(entry, "normalized_return"))
+        for name in entry:
+            other = _column(name)
+            if name.lower() not in OWN | {metric} and other not in TAKEN and other not in row:
+                row[other] = _mean(_values(entry, name.lower()))
+        rows.append(row)
+    return rows
+
+
+def _run_row(steps: dict, curve: list[dict], metric: str) -> dict:
+    absolute = next((v for k, v in steps.items() if "absolute" in k.lower() and isinstance(v, dict)), {})
+    absolute_value = _mean(_values(absolute, metric))
+    means = [r["eval_return_mean"] for r in curve if not math.isnan(r["eval_return_mean"])]
+    best = absolute_value if not math.isnan(absolute_value) else max(means, default=float("nan"))
+    row = {
+        "eval_return_mean": curve[-1]["eval_return_mean"] if curve else absolute_value,
+        "best_eval_return_mean": best,
+        "absolute_return": absolute_value,
+        "steps": curve[-1]["step"] if curve else 0,
+        "evaluations": len(curve),
+    }
+    if any("eval_normalized_mean" in r for r in curve) or "normalized_return" in {n.lower() for n in absolute}:
+        normalized = [r.get("eval_normalized_mean", float("nan")) for r in curve]
+        absolute_normalized = _mean(_values(absolute, "normalized_return"))
+        row["eval_normalized_mean"] = normalized[-1] if normalized else absolute_normalized
+        seen = [v for v in normalized if not math.isnan(v)]
+        row["best_eval_normalized_mean"] = absolute_normalized if not math.isnan(absolute_normalized) else max(seen, default=float("nan"))
+    for name in absolute:
+        if name.lower() not in {metric, "normalized_return"}:
+            row[f"absolute_{_column(name)}"] = _mean(_values(absolute, name.lower()))
+    return row
+
+
+def imported_rows(path: str | Path, metric: str | None = None) -> tuple[list[dict], list[dict], dict]:
+    """The runs rows and curves rows of a marl-eval file, and what was read (metric, digest)."""
+    path = Path(path)
+    data, digest = _read(path, "recipe import:")
+    chosen = _choose_metric(data, metric, f"recipe import: {path}", "--metric").lower()
+    runs, curves, position = [], [], {}
+    now = time.time()
+    for env, task, algorithm, run, steps in _runs(data, f"recipe import: {path}"):
+        key = (str(env), str(task), str(algorithm), str(run))
+        run_id = "marl-eval-" + hashlib.sha256("\0".join((digest, *key)).encode()).hexdigest()[:16]
+        curve = _curve_rows(run_id, steps, chosen)
+        number = re.search(r"(\d+)$", key[3])
+        n = position[key[:3]] = position.get(key[:3], -1) + 1
+        task_name, _, dataset = key[1].partition("/")
+        row = {"run_id": run_id, "status": "ok", "environment": key[0], "task": task_name, "dataset": dataset}
+        row |= {"algorithm": key[2], "label": f"{key[2]} ({path.name})", "run": key[3], "seed": int(number.group(1)) if number else n}
+        row |= {"metric": chosen, **_run_row(steps, curve, chosen), "error": ""}
+        row |= {"imported_from": str(path), "source_sha256": digest, "source_format": IMPORTED, "finished_at": now}
+        runs.append(row)
+        curves += curve
+    if not runs:
+        raise ValueError(f"recipe import: {path}: the file holds no runs")
+    return runs, curves, {"metric": chosen, "sha256": digest}
+
+
+def imported_source(store: str | Path) -> str | None:
+    """The marl-eval file an imported store was made from; None for a store of ours (or no store)."""
+    from jobs.store import ResultsStore
+
+    table = ResultsStore(store).read_runs(["run_id", "imported_from", "source_format"])
+    if "source_format" not in table.column_names or table.num_rows == 0:
+        return None
+    formats = set(table.column("source_format").to_pylist())
+    return table.column("imported_from")[0].as_py() if formats == {IMPORTED} else None
+
+
+def _refuse_to_replace(target: Path) -> bool:
+    """Whether `target` holds an earlier import (replaced whole); raise if it holds anything else."""
+    from jobs.store import ResultsStore
+
+    if not target.exists():
+        return False
+    if not target.is_dir():
+        raise FileExistsError(f"recipe import: {target} exists and is not a folder (nothing written there)")
+    runs = ResultsStore(target).read_runs(["run_id", "source_format"])
+    formats = runs.column("source_format").to_pylist() if "source_format" in runs.column_names else [None] * runs.num_rows
+    ours = sum(f != IMPORTED for f in formats)
+    if ours:
+        raise FileExistsError(f"recipe import: {target} holds {ours} runs of our own; import into a new folder (nothing written there)")
+    if runs.num_rows:
+        return True
+    if any(target.iterdir()):
+        raise FileExistsError(
+            f"recipe import: {target} exists and is not an imported store; import into a new folder (nothing written there)"
+        )
+    target.rmdir()
+    return False
+
+
+def import_store(path: str | Path, store: str | Path, metric: str | None = None) -> dict:
+    """Write marl-eval file `path` as a results store at `store` (see the module docstring)."""
+    from recipe.io import rows_table, write_parquet_atomic
+
+    target = Path(store)
+    runs, curves, read = imported_rows(path, metric)
+    replace = _refuse_to_replace(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    hidden = target.parent / f".{target.name}.import-{uuid.uuid4().hex[:8]}"
+    old = target.parent / f".{target.name}.replaced-{uuid.uuid4().hex[:8]}"
+    part = f"part-{read['sha256'][:12]}.parquet"
+    try:
+        if curves:  # a file with absolute_metrics only has no curves
+            write_parquet_atomic(rows_table(curves), hidden / "curves" / part)
+        write_parquet_atomic(rows_table(runs), hidden / "runs" / part)
+        if replace:
+            target.rename(old)
+        try:
+            hidden.rename(target)  # the commit: the store appears whole
+        except OSError:
+            if replace:
+                old.rename(target)
+            raise
+        shutil.rmtree(old, ignore_errors=True)
+    finally:
+        shutil.rmtree(hidden, ignore_errors=True)
+    tasks = sorted({f"{r['task']}/{r['dataset']}".rstrip("/") for r in runs})
+    summary = {"store": str(target), "source": str(path), "sha256": read["sha256"], "metric": read["metric"], "runs": len(runs)}
+    return summary | {"evaluations": len(curves), "tasks": tasks, "algorithms": sorted({r["algorithm"] for r in runs}), "replaced": replace}

@@ -43,6 +43,8 @@ def with_config_defaults(runs: pd.DataFrame) -> pd.DataFrame:
     old and new rows of one design must not read as two settings."""
     from recipe.config import RunConfig, stored_as
 
+    if "source_format" in runs and len(runs) and runs["source_format"].notna().all():
+        return runs  # runs imported from another tool's file (analysis.marl_eval): none ran with our config
     runs = runs.copy()
     for name in RunConfig.model_fields:
         before = stored_as(name)  # the default, or what the code did before an author's setting became it

@@ -523,12 +523,17 @@ def cmd_report(args: argparse.Namespace) -> int:
     """Every figure whose data the results store has, with tables, completion and provenance, in OUT/index.html."""
     from pathlib import Path
 
+    from analysis.marl_eval import imported_source
     from analysis.report import render_report
     from sweeps.spec import SpecError
 
     for results in args.results:
         if not (Path(results) / "runs").is_dir():
             print(f"recipe report: {results} is not a results store (it has no runs/ folder)", file=sys.stderr)
+            return 2
+        if source := imported_source(results):  # no design cells to draw: it goes beside ours
+            hint = f"draw it beside a store of ours with `recipe report RESULTS_DIR --baseline {source}`, or read it with analysis.load"
+            print(f"recipe report: {results} is imported from the marl-eval file {source}; {hint}", file=sys.stderr)
             return 2
     if len(args.results) > 1 and not args.out:
         print("recipe report: several results stores need --out", file=sys.stderr)
@@ -565,6 +570,21 @@ def cmd_export(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"recipe export: {exc}", file=sys.stderr)
         return 2
+    return 0
+
+
+def cmd_import(args: argparse.Namespace) -> int:
+    """A published marl-eval file as a results store (analysis/marl_eval.py: how its names map to our columns)."""
+    from analysis.marl_eval import import_store
+
+    try:
+        summary = import_store(args.file, args.store, metric=args.metric)
+    except (ValueError, OSError) as exc:
+        print(str(exc) if str(exc).startswith("recipe import") else f"recipe import: {exc}", file=sys.stderr)
+        return 2
+    done = f"{summary['runs']} runs of {', '.join(summary['algorithms'])} on {', '.join(summary['tasks'])}"
+    print(f"{done} ({summary['metric']}) -> {summary['store']}", file=sys.stderr)
+    print(json.dumps(summary))
     return 0
 
 
@@ -714,6 +734,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("results", metavar="RESULTS_DIR")
     p.add_argument("--out", required=True, metavar="FILE.json", help="the marl-eval JSON (its settings beside it: FILE.algorithms.json)")
     p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("import", help="another tool's results file as a results store, read with pandas as ours are")
+    p.add_argument("format", choices=["marl-eval"])
+    p.add_argument("file", metavar="FILE.json", help="a marl-eval JSON file (OG-MARL, Mava, BenchMARL or our export)")
+    p.add_argument("--as", dest="store", required=True, metavar="STORE", help="the store's folder (an earlier import there is replaced)")
+    p.add_argument(
+        "--metric", metavar="NAME", help="the return metric (default: the first of episode_return, mean_episode_return, return it has)"
+    )
+    p.set_defaults(func=cmd_import)
 
     p = sub.add_parser("bench", help="speed: updates/s and GFLOP/s beside the machine's sgemm rate, packed runs, sampling")
     p.add_argument("--quick", action="store_true", help="headline configurations only, shorter windows (a few minutes)")

@@ -4,10 +4,13 @@ every setting recoverable; `recipe report --baseline` draws a marl-eval file bes
 
 from __future__ import annotations
 
+import hashlib
 import json
 import warnings
+from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from analysis import marl_eval
@@ -158,3 +161,172 @@ def test_a_baseline_without_the_metric_skips_its_section_with_the_reason_and_the
     assert "no run has win_rate" in (tmp_path / "report" / "index.html").read_text()
     code = main(["report", str(store), "--out", str(tmp_path / "cli"), "--baseline", str(path), "--baseline-metric", "win_rate"])
     assert code == 0 and "baseline skipped: --baseline" in capsys.readouterr().err
+
+
+# --- recipe import marl-eval: a published file as a results store (files in tests/data/marl_eval/, their README says whose format)
+DATA = Path(__file__).parent / "data" / "marl_eval"
+
+
+def _import(name, tmp_path, *extra):
+    out = tmp_path / name.removesuffix(".json")
+    assert main(["import", "marl-eval", str(DATA / name), "--as", str(out), *extra]) == 0
+    return load(out)
+
+
+def _file_steps(run: dict, metric: str) -> list[tuple[int, list[float]]]:
+    """(step_count, the metric's list) of a run's steps, in step_count order (independent of the importer)."""
+    steps = [v for k, v in run.items() if k.startswith("step_")]
+    return [(s["step_count"], s[metric]) for s in sorted(steps, key=lambda s: s["step_count"])]
+
+
+def _check_against_file(res, name: str, metric: str):
+    """Every run of the file is one runs row; every step one curves row with the file's numbers."""
+    data = json.loads((DATA / name).read_text())
+    runs = res.runs.set_index(["algorithm", "run"])
+    expected = [
+        (env, task, algo, run) for env, tasks in data.items() for task, algos in tasks.items() for algo, r in algos.items() for run in r
+    ]
+    assert len(res.runs) == len(expected) and res.runs["run_id"].is_unique
+    for env, task, algo, run in expected:
+        row, file_run = runs.loc[(algo, run)], data[env][task][algo][run]
+        assert (row["environment"], row["task"], row["metric"], row["status"]) == (env, task, metric, "ok")
+        assert row["seed"] == int(run.rsplit("_", 1)[-1]) and row["label"] == f"{algo} ({name})"
+        steps = _file_steps(file_run, metric)
+        curve = res.curves[res.curves["run_id"] == row["run_id"]].sort_values("step")
+        assert curve["step"].tolist() == [s for s, _ in steps] and curve["eval_step"].tolist() == list(range(len(steps)))
+        assert curve["eval_return_mean"].tolist() == pytest.approx([np.mean(v) for _, v in steps])
+        assert curve["eval_return_min"].tolist() == pytest.approx([min(v) for _, v in steps])
+        assert curve["eval_return_episodes"].tolist() == [len(v) for _, v in steps]
+        assert row["eval_return_mean"] == pytest.approx(np.mean(steps[-1][1])) and row["steps"] == steps[-1][0]
+        absolute = file_run["absolute_metrics"].get(metric)
+        best = np.mean(absolute) if absolute else max(np.mean(v) for _, v in steps)
+        assert row["best_eval_return_mean"] == pytest.approx(best) and row["evaluations"] == len(steps)
+        assert np.isnan(row["absolute_return"]) if not absolute else row["absolute_return"] == pytest.approx(np.mean(absolute))
+    digest = hashlib.sha256((DATA / name).read_bytes()).hexdigest()
+    assert set(res.runs["source_sha256"]) == {digest} and set(res.runs["source_format"]) == {"marl-eval"}
+    assert set(res.runs["imported_from"]) == {str(DATA / name)}
+    assert not {"decomposition", "value_learning", "alpha", "lr"} & set(res.runs.columns)  # no config of ours made up for them
+    return runs
+
+
+def test_import_og_marl_file(tmp_path):
+    res = _import("og-marl.json", tmp_path)
+    runs = _check_against_file(res, "og-marl.json", "episode_return")
+    first = runs.loc[("iddpg+cql", "seed_0")]
+    assert first["task"] == "6halfcheetah_Medium" and first["dataset"] == "" and first["environment"] == "mamujoco"
+    assert first["eval_return_mean"] == 2104.0 and first["best_eval_return_mean"] == 2068.5  # step_10 is last; absolute: the score
+    assert first["steps"] == 10000 and first["evaluations"] == 11
+    stopped = runs.loc[("iddpg+cql", "seed_1")]  # stopped early: an empty absolute_metrics, its best step is its score
+    assert stopped["best_eval_return_mean"] == 455.5 and np.isnan(stopped["absolute_return"]) and stopped["steps"] == 1000
+    assert runs.loc[("maddpg+cql", "seed_0"), "best_eval_return_mean"] == 1187.25
+    assert len(pd.read_parquet(tmp_path / "og-marl" / "runs")) == 3  # plain pandas reads it too
+
+
+def test_import_mava_file(tmp_path):
+    res = _import("mava.json", tmp_path)
+    runs = _check_against_file(res, "mava.json", "mean_episode_return")
+    assert set(res.runs["environment"]) == {"Smax"} and set(res.runs["task"]) == {"2s3z"}
+    ippo = runs.loc[("ff_ippo", "seed_0")]
+    assert ippo["best_eval_return_mean"] == 16.5 and ippo["eval_return_mean"] == 15.75
+    assert ippo["absolute_win_rate"] == 56.25 and ippo["absolute_steps_per_second"] == 4980.0
+    assert runs.loc[("ff_ippo", "seed_1"), "evaluations"] == 5 and runs.loc[("ff_ippo", "seed_1"), "steps"] == 100000
+    mappo = runs.loc[("rec_mappo", "seed_0")]  # absolute metric off: its best evaluation
+    assert mappo["best_eval_return_mean"] == 10.25 and np.isnan(mappo["absolute_win_rate"])
+    curve = res.curves[res.curves["run_id"] == ippo["run_id"]].sort_values("step")
+    assert curve["win_rate"].tolist() == [0.0, 12.5, 50.0] and curve["elapsed_time"].tolist() == [0.0, 8.25, 16.5]
+    assert curve["steps_per_second"].tolist() == [5012.5, 5110.0, 5098.5]
+    table = res.runs.groupby("algorithm")["best_eval_return_mean"].mean()  # the README's query
+    assert table.to_dict() == pytest.approx({"ff_ippo": 17.125, "rec_mappo": 10.25})
+
+
+def test_import_benchmarl_file(tmp_path):
+    res = _import("benchmarl.json", tmp_path)
+    runs = _check_against_file(res, "benchmarl.json", "return")
+    mappo = runs.loc[("mappo", "seed_0")]
+    assert mappo["eval_return_mean"] == pytest.approx(np.mean([-20.5, -19.0, -21.75])) and mappo["best_eval_return_mean"] == -19.0
+    assert mappo["absolute_agents_return"] == -19.0 and mappo["steps"] == 240000
+    curve = res.curves[res.curves["run_id"] == mappo["run_id"]].sort_values("step")
+    assert curve["step"].tolist() == [6000, 120000, 240000]  # step_0 after the first batch, then every evaluation_interval
+    assert curve["eval_return_max"].tolist() == [-29.25, -22.5, -19.0]
+    assert curve["eval_return_std"].tolist() == pytest.approx(
+        [np.std([-31.5, -29.25, -33.0]), np.std([-24.75, -22.5, -26.25]), np.std([-20.5, -19.0, -21.75])]
+    )
+    assert curve["agents_return"].tolist() == pytest.approx(curve["eval_return_mean"].tolist())  # one group: its return is the team's
+    other = _import("benchmarl.json", tmp_path / "by-name", "--metric", "AGENTS_RETURN")
+    assert set(other.runs["metric"]) == {"agents_return"}
+
+
+def test_import_of_our_own_export_gives_back_our_numbers(store, tmp_path):
+    ours = load(store)
+    assert main(["export", "marl-eval", str(store), "--out", str(tmp_path / "ours.json")]) == 0
+    out = tmp_path / "back"
+    assert main(["import", "marl-eval", str(tmp_path / "ours.json"), "--as", str(out)]) == 0
+    back = load(out)
+    assert set(back.runs["task"]) == {"2ant"} and set(back.runs["dataset"]) == {"omiga/mamujoco/2ant/expert"}
+    runs = ours.runs.assign(algorithm=marl_eval.algorithm_names(ours.runs)[0])
+    merged = runs.merge(back.runs, on=["algorithm", "seed"], suffixes=("", "_back"))
+    assert len(merged) == len(runs) == len(back.runs)  # every run comes back once, under its cell's name and its seed
+    for column in ("best_eval_return_mean", "best_eval_normalized_mean", "eval_return_mean", "eval_normalized_mean"):
+        assert merged[f"{column}_back"].tolist() == pytest.approx(merged[column].tolist()), column
+    assert len(back.curves) == int(ours.curves["eval_return_mean"].notna().sum())
+
+
+def test_import_refuses_a_store_of_ours_replaces_an_import_and_writes_whole(store, tmp_path, capsys, monkeypatch):
+    before = sorted(p.relative_to(store) for p in store.rglob("*"))
+    assert main(["import", "marl-eval", str(DATA / "mava.json"), "--as", str(store)]) == 2
+    err = capsys.readouterr().err
+    assert f"{store} holds 24 runs of our own" in err and "Traceback" not in err
+    assert sorted(p.relative_to(store) for p in store.rglob("*")) == before
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    assert main(["import", "marl-eval", str(DATA / "mava.json"), "--as", str(tmp_path / "other")]) == 2
+    assert "is not an imported store" in capsys.readouterr().err
+
+    target = tmp_path / "imported"
+    assert main(["import", "marl-eval", str(DATA / "mava.json"), "--as", str(target)]) == 0
+    capsys.readouterr()
+    assert main(["import", "marl-eval", str(DATA / "og-marl.json"), "--as", str(target)]) == 0  # an earlier import: replaced whole
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["replaced"] is True
+    assert set(load(target).runs["algorithm"]) == {"iddpg+cql", "maddpg+cql"} and len(load(target).curves) == 16
+
+    def broken(table, path):
+        raise OSError("disk full")
+
+    monkeypatch.setattr("recipe.io.write_parquet_atomic", broken)  # a write that fails: the earlier import stays, no leftovers
+    assert main(["import", "marl-eval", str(DATA / "benchmarl.json"), "--as", str(target)]) == 2
+    assert "disk full" in capsys.readouterr().err
+    assert set(load(target).runs["algorithm"]) == {"iddpg+cql", "maddpg+cql"}
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+    assert main(["import", "marl-eval", str(DATA / "benchmarl.json"), "--as", str(tmp_path / "new")]) == 2
+    assert not (tmp_path / "new").exists()
+
+
+def test_report_and_export_of_an_imported_store_say_why_not(tmp_path, capsys):
+    _import("og-marl.json", tmp_path)
+    capsys.readouterr()
+    assert main(["report", str(tmp_path / "og-marl"), "--out", str(tmp_path / "report")]) == 2
+    err = capsys.readouterr().err
+    assert "is imported from the marl-eval file" in err and "--baseline" in err and "Traceback" not in err
+    assert main(["export", "marl-eval", str(tmp_path / "og-marl"), "--out", str(tmp_path / "x.json")]) == 2
+    assert "imported from the marl-eval file" in capsys.readouterr().err
+    assert main(["import", "marl-eval", str(DATA / "og-marl.json"), "--as", str(tmp_path / "w"), "--metric", "win_rate"]) == 2
+    assert "no run has win_rate (its metrics: episode_return); name one with --metric" in capsys.readouterr().err
+
+
+def test_og_marl_task_names_match_our_task_and_dataset():
+    baseline = marl_eval.load_baseline(DATA / "og-marl.json")  # task `<scenario>_<dataset>`: 6halfcheetah_medium
+    ours = pd.DataFrame(
+        {
+            "task": ["6halfcheetah", "6halfcheetah"],
+            "dataset": ["medium", "expert"],
+            "status": ["ok", "ok"],
+            "best_eval_return_mean": [1500.0, 3000.0],
+            **{c: [v, v] for c, v in zip(marl_eval.CELL, ("mix", "td", "brac", "svn"), strict=True)},
+        }
+    )
+    table = marl_eval.beside_ours(ours, baseline)
+    assert table.loc[table["source"] == "marl-recipe", "episode_return"].tolist() == [1500.0]  # the medium run only
+    assert table.loc[table["source"] == "baseline"].set_index("method")["episode_return"].to_dict() == {
+        "iddpg+cql": pytest.approx((2068.5 + 455.5) / 2),
+        "maddpg+cql": 1187.25,
+    }
