@@ -39,6 +39,38 @@ def make_packs(configs: list[RunConfig], pack: int | str, cores: int | None = No
     return out
 
 
+def unbuilt_tiers(configs: list[RunConfig]) -> list[tuple[str, str, int]]:
+    """The built tiers (task, quality, size) these runs read that are not in this machine's cache yet."""
+    from recipe.data.build import dataset_path, qualities
+    from recipe.data.store import is_dataset
+
+    wanted = {}
+    for cfg in configs:
+        quality = cfg.dataset.removeprefix(f"{cfg.task}/")
+        if cfg.mode != "online" and quality in qualities(cfg.task):
+            wanted[(cfg.task, quality, cfg.dataset_size)] = None
+    return [t for t in wanted if not is_dataset(dataset_path(*t))]
+
+
+def build_tiers(configs: list[RunConfig]) -> None:
+    """Build, one after another and before any run starts, the tiers these runs need: each says what
+    it builds and shows its own bar, where a run's first use would build it unseen (in a worker,
+    beside others building the same tier). A tier that cannot be built is left to its runs, which
+    fail with the reason."""
+    import sys
+
+    from recipe.data.build import build
+    from recipe.tasks import get_task
+
+    tiers = unbuilt_tiers(configs)
+    for i, (task, quality, size) in enumerate(tiers, 1):
+        print(f"dataset {i} of {len(tiers)} this study needs and this machine lacks:", file=sys.stderr, end=" ", flush=True)
+        try:
+            build(task, quality, get_task(task).make_env, size=size)
+        except Exception as exc:  # noqa: BLE001 - the runs on it record the full error
+            print(f"could not build {task}/{quality} ({type(exc).__name__}: {exc}); its runs will fail with it", file=sys.stderr)
+
+
 def make_pool(executor: str, resources, store: ResultsStore, address: str | None = None, max_concurrent: int | None = None):
     """The pool a study's packs run on: `serial` (this process) or `ray` (embedded, or the cluster at `address`)."""
     if executor == "serial":
@@ -98,13 +130,14 @@ class Driver:
                 self.claims.done(run.run_id)
                 self.counts[run.status] = self.counts.get(run.status, 0) + 1
             self._fresh += len(runs)
-            self._bar.update(len(pack))
         if self._fresh >= self.compact_every:
             self.store.compact()
             self._fresh = 0
+        # the counts first, then the bar moves (and redraws with them): never one run behind
         self._bar.set_postfix(
             done=self.counts["ok"], diverged=self.counts["diverged"], failed=self.counts["failed"], running=self._running, refresh=False
         )
+        self._bar.update(sum(len(pack) for pack, _ in done))
         return done
 
     def close(self) -> dict[str, float]:

@@ -11,7 +11,9 @@ divergence is a result. A driver killed at any moment loses only the runs in fli
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -41,6 +43,27 @@ def _task(configs: list[dict], cpus: float, running_dir: str) -> list[Finished]:
             marker.unlink(missing_ok=True)
 
 
+@contextlib.contextmanager
+def _stderr_to(path: Path):
+    """Ray's core writes its own lines ("Generated new authentication token ...") straight to file
+    descriptor 2 while it starts; they go to `path`, and come back to the terminal only if it fails."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(path, "ab") as log:
+            os.dup2(log.fileno(), 2)
+            try:
+                yield
+            except BaseException:
+                os.dup2(saved, 2)
+                sys.stderr.write(path.read_text(errors="replace")[-4000:])
+                raise
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 class RayPool:
     def __init__(
         self,
@@ -61,7 +84,8 @@ class RayPool:
         # listen on 127.0.0.1 only, Ray's default); on a cluster the head's own settings apply.
         address = address or os.environ.get("RAY_ADDRESS") or "local"
         if not ray.is_initialized():
-            ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
+            with _stderr_to(Path(running_dir).parent / ".ray.log"):
+                ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
         self._remote = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=retries, retry_exceptions=False)(_task)
         self.capacity = max_concurrent or max(1, int(ray.cluster_resources().get("CPU", 1) // cpus))
         self._cpus, self._running_dir, self._retries = cpus, str(running_dir), retries

@@ -385,11 +385,12 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     what finished on a dataset that has changed since, else exit 2 before running anything); exit 3
     if the study has failed or lost runs, 130 if interrupted."""
     import errno
+    import os
     import shlex
     import shutil
     import signal
 
-    from jobs.driver import make_pool, run_grid
+    from jobs.driver import build_tiers, make_pool, run_grid
     from sweeps.plan import failures, load_study, study_states
 
     spec, runs, store = load_study(args.spec, args.results, args.max_runs)
@@ -412,6 +413,8 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     note = f" (of them {len(retried)} failed, lost or stale, run again)" if retried else ""
     print(f"{spec.name}: {kind}, {before['done']} done, {len(todo)} to run{note} -> {store.root}", file=sys.stderr)
     counts: dict = {}
+    if todo and (args.executor == "serial" or not (args.address or os.environ.get("RAY_ADDRESS"))):
+        build_tiers(todo)  # on this machine's cache, which a cluster's workers may not share
     pool = (
         make_pool(args.executor, spec.resources, store, args.address, args.max_concurrent)
         if todo or (spec.search and before["missing"])

@@ -68,7 +68,7 @@ def load_study(spec_path: str, results: str | None = None, max_runs: int | None 
     from jobs.store import ResultsStore
     from sweeps.spec import SpecError, expand, load_spec
 
-    spec = load_spec(spec_path, max_runs=max_runs)
+    spec = load_spec(spec_path, **({} if max_runs is None else {"max_runs": max_runs}))  # None: load_spec's own bound
     if results and Path(results).exists() and not Path(results).is_dir():
         raise SpecError(f"--results {results}: is a file; give a results folder (default results/{spec.name})")
     store = ResultsStore(results or f"results/{spec.name}")

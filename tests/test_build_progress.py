@@ -22,3 +22,25 @@ def test_a_build_says_what_it_builds_and_how_long_it_took_last_time(tmp_path, mo
     assert "building" not in capfd.readouterr().err
     build("simple_spread_discrete", "expert", make_env, size=200, force=True)
     assert "building simple_spread_discrete/expert: 200 transitions, about 1 min (as the last build here)" in capfd.readouterr().err
+
+
+def test_a_sweep_builds_its_missing_tiers_first_and_its_bar_counts_every_run(tmp_path, monkeypatch, capfd):
+    from jobs.driver import unbuilt_tiers
+    from recipe.cli import main
+    from sweeps.plan import load_study
+
+    monkeypatch.setenv("RECIPE_DATA_DIR", str(tmp_path / "cache"))
+    spec = tmp_path / "s.yaml"
+    spec.write_text(
+        "name: s\nfixed: {task: simple_spread_discrete, dataset: expert, dataset_size: 300, num_updates: 20, log_every: 10,"
+        " eval_every: 20, eval_episodes: 1, hidden_dim: 16}\ngrid: {decomposition: [vdn, dec]}\nseeds: 1\n"
+    )
+    runs = load_study(str(spec), str(tmp_path / "store"))[1]
+    assert unbuilt_tiers(runs) == [("simple_spread_discrete", "expert", 300)]
+    assert main(["sweep", "run", str(spec), "--results", str(tmp_path / "store"), "--executor", "serial"]) == 0
+    err = capfd.readouterr().err
+    said = err.index("dataset 1 of 1 this study needs and this machine lacks: building simple_spread_discrete/expert: 300")
+    assert said < err.index("2/2")  # built before the first run, not inside it
+    final = [line for line in err.replace("\r", "\n").splitlines() if "2/2" in line][-1]
+    assert "done=2" in final and "running=0" in final, final  # the counts are those of the bar's own position
+    assert unbuilt_tiers(runs) == []

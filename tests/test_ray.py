@@ -74,3 +74,16 @@ def test_a_worker_killed_mid_run_is_retried(tmp_path):
     summary = json.loads(out.strip().splitlines()[-1])
     assert summary["done"] == 2 and summary["ok"] == 2 and summary.get("lost", 0) == 0
     assert victim.name in _committed(store)
+
+
+def test_rays_own_start_up_lines_stay_out_of_the_terminal(tmp_path):
+    # A new HOME has no ~/.ray/auth_token: Ray's core then prints "Generated new authentication token".
+    spec, store = _spec(tmp_path, updates=20, seeds=1), tmp_path / "store"
+    from recipe.data.build import cache_dir
+
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "HOME": str(tmp_path / "home"), "RECIPE_DATA_DIR": str(cache_dir())}
+    cmd = [*_recipe(), "sweep", "run", str(spec), "--results", str(store), "--no-progress"]
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "authentication token" in (store / ".ray.log").read_text()
+    assert "authentication token" not in done.stderr and "kill: 2 runs" in done.stderr  # the sweep's own lines stay
