@@ -759,15 +759,19 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(func=cmd_bench)
 
     args = parser.parse_args(argv)
-    if args.command != "sweep":
-        return args.func(args)
-    from sweeps.spec import SpecError  # only the sweep commands read specs: `recipe train` stays light
-
     try:
-        return args.func(args)
-    except SpecError as exc:  # a malformed study spec: the message names the file and the key
-        print(f"recipe sweep {args.sweep_command}: {exc}", file=sys.stderr)
-        return 2
+        if args.command != "sweep":
+            return args.func(args)
+        from sweeps.spec import SpecError  # only the sweep commands read specs: `recipe train` stays light
+
+        try:
+            return args.func(args)
+        except SpecError as exc:  # a malformed study spec: the message names the file and the key
+            print(f"recipe sweep {args.sweep_command}: {exc}", file=sys.stderr)
+            return 2
+    except KeyboardInterrupt:  # Ctrl-C: one line, not a traceback (a sweep says how to resume itself)
+        print(f"\nrecipe {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

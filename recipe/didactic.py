@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from recipe.config import RunConfig
 from recipe.envs.two_step import STATE_NAMES
@@ -60,7 +61,10 @@ def format_matrices(mean: np.ndarray, two_std: np.ndarray | None = None) -> str:
 def run_didactic(seeds: int = 5, value_learning: str = "td", progress: bool = True, **overrides) -> dict[str, dict]:
     """Train VDN and Mix over `seeds` seeds; return per decomposition the greedy payoffs and matrices."""
     out = {}
-    for decomposition in ("vdn", "mix"):
+    order = ("vdn", "mix")
+    overall = tqdm(order, desc="didactic: VDN, then Mix", unit="decomposition", disable=not progress)
+    for decomposition in overall:
+        overall.set_postfix_str(f"{decomposition}: {seeds} seeds in one pack")
         payoffs, matrices = [], []
         configs = [
             RunConfig(task="two_step_game", decomposition=decomposition, value_learning=value_learning, seed=seed, **overrides)
@@ -75,6 +79,7 @@ def run_didactic(seeds: int = 5, value_learning: str = "td", progress: bool = Tr
             matrices.append(q_tot_matrices(result))
         m = np.stack(matrices)
         out[decomposition] = {"payoffs": payoffs, "q_mean": m.mean(0), "q_two_std": 2 * m.std(0)}
+    overall.close()
     return out
 
 
