@@ -31,6 +31,9 @@ EXAMPLES: dict[str, tuple[list[str], list[str], str]] = {
     "report": ([f"results/{n}" for n in _COMBINED], [_SPEC.get(n, f"sweeps/small/{n}.yaml") for n in _COMBINED], "results/report"),
 }
 
+# name -> (a published-format file drawn beside the cells, its metric): the README's baseline example
+BASELINES = {"design_space_v2": ("results/baselines/behaviour_training.mava.json", "mean_episode_return")}
+
 
 def present() -> list[str]:
     """The examples whose stores are in this checkout (a study in progress has none until its first runs land)."""
@@ -42,8 +45,9 @@ def render(name: str, out: str | Path | None = None) -> dict:
     from analysis.report import render_report
 
     stores, specs, folder = EXAMPLES[name]
+    baseline, metric = BASELINES.get(name, (None, None))
     with contextlib.chdir(ROOT):  # the page names its stores as given: relative to the repository
-        return render_report(stores, Path(out).absolute() if out else folder, spec=specs)
+        return render_report(stores, Path(out).absolute() if out else folder, spec=specs, baseline=baseline, baseline_metric=metric)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -82,6 +82,18 @@ def main_section(results: Results) -> list[Section]:
             ("Chosen hyperparameters per task, dataset and combination", _table(picked)),
         ],
     )
+    ranks = scores.decomposition_ranks(bars)
+    if ranks["decomposition"].nunique() > 1:
+        per_config = ranks.pivot_table(index=["task", "value_learning", "extraction"], columns="decomposition", values="rank")
+        heading = "Decompositions ranked within each configuration (the paper's count; 0: incomplete)"
+        section.tables.append((heading, _table(per_config.reset_index())))
+        if "mix" in set(ranks["decomposition"]):
+            placed = scores.times_placed(bars, "mix")
+            section.caption += (
+                f" The paper's count: Mix is best in {placed['best']} and runner-up in {placed['runner_up']} of the "
+                f"{placed['configurations']} configurations (task x value learning x extraction) it completed, decompositions ranked "
+                "against each other; values equal at two decimals tie."
+            )
     left_out = scores.unscored(runs)
     if len(left_out):
         columns = [c for c in ("task", "dataset", "env_layout") if c in left_out]

@@ -140,9 +140,10 @@ TIE_DECIMALS = 2  # as the figures write the values
 
 def _rank(df: pd.DataFrame, by: list[str]) -> pd.Series:
     """1 = best, 2 = runner-up, ... among complete entries within each group of `by`; 0 = unranked.
-    Entries equal at the figures' two decimals tie: they share a rank, and the next value ranks next."""
+    Entries equal at the figures' two decimals tie and share the rank; the next one ranks after all of
+    them (two tied best: no runner-up), so a rank is always one plus the number of entries ahead."""
     shown = df["score"].where(df["complete"]).round(TIE_DECIMALS)
-    ranked = shown.groupby([df[c] for c in by]).rank(ascending=False, method="dense")
+    ranked = shown.groupby([df[c] for c in by]).rank(ascending=False, method="min")
     return ranked.fillna(0).astype(int)
 
 
@@ -165,6 +166,22 @@ def main_bars(runs: pd.DataFrame, rule: Selection = PAPER, tasks: list[str] | No
     kinds = with_score(runs, rule.metric).groupby("task")["score_kind"].first()
     bars["score_kind"] = bars["task"].map(kinds).fillna("normalized return")
     return bars
+
+
+def decomposition_ranks(bars: pd.DataFrame) -> pd.DataFrame:
+    """The paper's count: per configuration (task x value learning x extraction) the decompositions'
+    bars ranked against each other (1 best, 2 runner-up; ties as in _rank; incomplete bars 0)."""
+    out = bars[["task", *COMBINATION, "score", "complete"]].copy()
+    out["rank"] = _rank(out, ["task", "value_learning", "extraction"])
+    return out
+
+
+def times_placed(bars: pd.DataFrame, decomposition: str = "mix") -> dict[str, int]:
+    """How often `decomposition` is best, runner-up, or either, over the configurations it ran in."""
+    ranks = decomposition_ranks(bars)
+    mine = ranks[(ranks["decomposition"] == decomposition) & ranks["complete"]]
+    best, second = int((mine["rank"] == 1).sum()), int((mine["rank"] == 2).sum())
+    return {"best": best, "runner_up": second, "best_or_runner_up": best + second, "configurations": len(mine)}
 
 
 def marginal(bars: pd.DataFrame, over: str) -> pd.DataFrame:

@@ -429,3 +429,41 @@ def test_an_algorithm_run_two_ways_is_two_bars_and_a_figure_that_cannot_tell_the
     page = (tmp_path / "report" / "index.html").read_text()
     for variant in ("OMIGA (omiga_grad_clip=0.0)", "OMIGA (omiga_grad_clip=1.0)", "MAC-Flow (macflow_discrete_q=argmax)"):
         assert variant in page
+
+
+def _bars(scores_by_decomposition: dict[str, float], task: str = "t") -> pd.DataFrame:
+    rows = [
+        {"task": task, "decomposition": d, "value_learning": "td", "extraction": "brac", "score": v, "complete": True}
+        for d, v in scores_by_decomposition.items()
+    ]
+    return pd.DataFrame(rows).assign(datasets=1, score_kind="normalized return")
+
+
+def test_values_equal_at_two_decimals_tie_and_the_next_ranks_after_them():
+    bars = _bars({"cen": 0.4043, "mix": 0.4016, "vdn": 0.3923, "dec": 0.4450})  # cen and mix both read 0.40
+    ranks = scores.decomposition_ranks(bars).set_index("decomposition")["rank"]
+    assert ranks.to_dict() == {"cen": 2, "mix": 2, "vdn": 4, "dec": 1}
+    assert scores.times_placed(bars, "mix") == {"best": 0, "runner_up": 1, "best_or_runner_up": 1, "configurations": 1}
+    tied_best = scores.decomposition_ranks(_bars({"cen": 8.0, "mix": 8.0, "vdn": 7.0})).set_index("decomposition")["rank"]
+    assert tied_best.to_dict() == {"cen": 1, "mix": 1, "vdn": 3}  # two best: no runner-up
+
+
+def test_the_main_figure_marks_ties_and_its_legend_lists_only_what_it_draws():
+    bars = _bars({"cen": 8.0, "mix": 8.0, "vdn": 7.0, "dec": 6.0})
+    bars["rank"] = scores.decomposition_ranks(bars)["rank"]
+    fig = figures.main_figure(bars, scores.marginal(bars, "extraction"), scores.marginal(bars, "value_learning"))
+    main = fig.subfigs[0].axes[0]
+    assert sorted(t.get_text() for t in main.texts if t.get_gid() == "value") == ["8.00 tie", "8.00 tie"]
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == ["best", "other"]  # no runner-up, n/a or incomplete drawn
+    top = main.get_ylim()[1]
+    assert all(p.get_height() < top for p in main.patches)  # room above the tallest bar for its label
+
+
+def test_every_option_keeps_its_colour_in_every_figure():
+    from recipe.options import AXES
+
+    for axis, registry in AXES.items():
+        colours = [figures.option_colour(axis, name) for name in registry.names()]
+        assert len(set(colours)) == len(colours), f"{axis}: two options share a colour"
+    assert figures.option_colour("extraction", "brac") != figures.option_colour("extraction", "awr")
