@@ -4,6 +4,7 @@ and committed, so that no committed report shows what today's code would not dra
 
 from __future__ import annotations
 
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -40,5 +41,9 @@ def test_every_committed_report_rerenders_to_itself(name, tmp_path):
 
 
 def test_every_committed_report_is_an_example():
-    folders = {p.parent.relative_to(ROOT).as_posix() for p in ROOT.glob("results/**/index.html")}
+    listed = subprocess.run(["git", "ls-files", "results/*index.html"], cwd=ROOT, capture_output=True, text=True)
+    if listed.returncode != 0:
+        pytest.skip("not a git checkout: which reports are committed is unknown")
+    folders = {str(Path(p).parent) for p in listed.stdout.split()}  # committed ones: yours under results/local are not
+    assert "results/quick/report" in folders
     assert folders <= {out for _, _, out in EXAMPLES.values()}, "a committed report that analysis/examples.py does not re-render"
