@@ -474,10 +474,15 @@ def cmd_sweep_compact(args: argparse.Namespace) -> int:
 
 def cmd_sweep_status(args: argparse.Namespace) -> int:
     """Completion per factor: for every value of every axis, how many of its runs are done."""
-    from sweeps.plan import axis_values, failures, load_study, planned, stale_reasons, study_states
+    from collections import Counter
+
+    from sweeps.plan import axis_values, checkpointed, failures, load_study, planned, stale_reasons, study_states
 
     spec, runs, store = load_study(args.spec, args.results, args.max_runs)
     states, totals, changed = study_states(spec, runs, store)
+    # mid-way runs of this spec (a finished run's checkpoint is gone: the rows hold it)
+    partial = {k: v for k, v in checkpointed(store).items() if states.get(k) not in (None, "done", "diverged")}
+    length = {r.run_id(): r.num_updates for r in runs}
     matrix: dict[str, dict[str, dict[str, int]]] = {}
     for key, values in axis_values(spec, runs).items():
         for r, value in zip(runs, values, strict=True):
@@ -486,13 +491,25 @@ def cmd_sweep_status(args: argparse.Namespace) -> int:
             cell["done"] += states[r.run_id()] == "done"
     failed_runs = failures(store, states, most=10**9)
     if args.json:
-        summary = {"name": spec.name, "total": planned(spec, runs), **totals, "stale_reasons": stale_reasons(changed)}
+        summary = {
+            "name": spec.name,
+            "total": planned(spec, runs),
+            **totals,
+            "stale_reasons": stale_reasons(changed),
+            "checkpointed": partial,
+        }
         print(json.dumps({**summary, "matrix": matrix, "failures": failed_runs}))
         return 0
     others = ", ".join(f"{k} {v}" for k, v in totals.items() if k != "done")
     print(f"{spec.name}: {totals['done']}/{planned(spec, runs)} done ({others}) in {store.root}")
     for key, cells in matrix.items():
         print(f"  {key:<16} " + "  ".join(f"{v} {c['done']}/{c['total']}" for v, c in cells.items()))
+    if partial:
+        at = ", ".join(
+            f"{n} at update {step:,} of {total:,}"
+            for (step, total), n in sorted(Counter((s, length[k]) for k, s in partial.items()).items())
+        )
+        print(f"  checkpointed     {len(partial)} runs mid-way ({at}): `recipe sweep run` resumes them there")
     _say_stale(changed)
     _say_failures(failed_runs[:10], len(failed_runs))
     return 0

@@ -115,3 +115,31 @@ def failures(store, states: Mapping[str, str], most: int = 10) -> list[dict]:
         {"run_id": r, "status": states[r], "error": (str(stored[r].get("error") or "").strip().splitlines() or [""])[-1][:300]}
         for r in bad[:most]
     ]
+
+
+def checkpointed(store) -> dict[str, int]:
+    """The runs of a stopped study that hold a checkpoint in the store: run id -> the update it is at.
+    Read only (a file that does not load is passed over, never moved): a run alone's `<run_id>.pt`,
+    and a pack's newest complete generation (recipe.packed: one file per member)."""
+    import torch
+
+    folder = store.root / ".checkpoints"
+
+    def read(path):
+        try:
+            return torch.load(path, weights_only=True, map_location="cpu")
+        except Exception:  # noqa: BLE001 - cut short, or being written: the next status reads it
+            return None
+
+    out = {}
+    for path in sorted(folder.glob("*.pt")):
+        if (payload := read(path)) is not None:
+            out[payload["run_id"]] = int(payload["step"])
+    for pack in sorted(p for p in folder.glob("pack-*") if p.is_dir()):
+        generations = Counter(f.name.split("-")[0] for f in pack.glob("*-*.pt"))
+        for step in sorted(generations, reverse=True):
+            first = read(pack / f"{step}-0.pt")
+            if first is not None and generations[step] == len(first["run_ids"]):
+                out.update({run_id: int(first["step"]) for run_id in first["run_ids"]})
+                break
+    return out

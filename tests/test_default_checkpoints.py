@@ -68,3 +68,26 @@ def test_a_sweep_killed_mid_run_resumes_from_the_default_checkpoint_folder(tmp_p
     alone = _sweep(spec, tmp_path / "alone")
     assert alone.communicate(timeout=600) and alone.returncode == 0
     assert _curves(root).equals(_curves(tmp_path / "alone"))
+
+
+def test_sweep_status_names_the_runs_held_mid_way_by_a_checkpoint(tmp_path, capsys):
+    import json
+
+    from recipe.cli import main
+    from recipe.packed import train_packed
+    from recipe.train import train
+    from sweeps.plan import load_study
+
+    spec = tmp_path / "mid.yaml"
+    spec.write_text(SPEC.replace("INTERVAL", "500").replace("seeds: 1", "grid: {decomposition: [mix, vdn]}\nseeds: 2"))
+    store = tmp_path / "store"
+    runs = [r.model_copy(update={"checkpoint_dir": str(store / ".checkpoints")}) for r in load_study(str(spec), str(store))[1]]
+    mix = [r for r in runs if r.decomposition == "mix"]
+    vdn = [r for r in runs if r.decomposition == "vdn"]
+    train_packed(mix, stop_at=1000)  # a pack of two, one file per member
+    train(vdn[0], stop_at=500)  # a run alone
+    assert main(["sweep", "status", str(spec), "--results", str(store), "--json"]) == 0
+    status = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert status["checkpointed"] == {mix[0].run_id(): 1000, mix[1].run_id(): 1000, vdn[0].run_id(): 500}
+    assert main(["sweep", "status", str(spec), "--results", str(store)]) == 0
+    assert "3 runs mid-way (1 at update 500 of 2,000, 2 at update 1,000 of 2,000)" in capsys.readouterr().out
