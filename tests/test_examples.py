@@ -12,6 +12,7 @@ import pytest
 from matplotlib.image import imread
 
 from analysis.examples import EXAMPLES, ROOT, present, render
+from tests.test_task_defaults import IN_PROGRESS
 
 RERENDER = "re-render and commit them: python -m analysis.examples"
 
@@ -34,8 +35,10 @@ def test_the_quick_example_rerenders_to_itself(tmp_path):
     _assert_rerenders("quick", tmp_path)
 
 
+# A study still landing (tests/test_task_defaults.py's IN_PROGRESS) gains runs between its report's
+# renders; its report is re-rendered and guarded once it has landed.
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [n for n in present() if n != "quick"])
+@pytest.mark.parametrize("name", [n for n in present() if n != "quick" and n not in IN_PROGRESS])
 def test_every_committed_report_rerenders_to_itself(name, tmp_path):
     _assert_rerenders(name, tmp_path)
 
