@@ -37,9 +37,18 @@ def test_the_quick_example_rerenders_to_itself(tmp_path):
 
 # A study still landing (tests/test_task_defaults.py's IN_PROGRESS) gains runs between its report's
 # renders; its report is re-rendered and guarded once it has landed.
+LARGEST = {"design_space", "design_space_v2", "report"}  # about a minute each on an AVX2 core: kept out of CI's time
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [n for n in present() if n != "quick" and n not in IN_PROGRESS])
+@pytest.mark.parametrize("name", [n for n in present() if n not in {"quick", *IN_PROGRESS, *LARGEST}])
 def test_every_committed_report_rerenders_to_itself(name, tmp_path):
+    _assert_rerenders(name, tmp_path)
+
+
+@pytest.mark.reports
+@pytest.mark.parametrize("name", sorted(LARGEST & set(present())))
+def test_the_largest_committed_reports_rerender_to_themselves(name, tmp_path):
     _assert_rerenders(name, tmp_path)
 
 
