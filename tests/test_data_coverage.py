@@ -187,3 +187,14 @@ def test_cli_stats_coverage_and_target_subsample(tmp_path, capsys):
     bad = _histogram(tmp_path, "bad.json", edges=[0, 50, 100], weights=[1, -1])
     assert main([*args[:-1], bad, "--out", str(tmp_path / "never")]) == 2
     assert f"--histogram {bad}: field 'weights' must be non-negative" in capsys.readouterr().err and not (tmp_path / "never").exists()
+
+
+def test_oaco_matches_a_hand_count_per_agent_and_joint():
+    # agent 0 sees the state, agent 1 sees it too (our _steps): (obs, own action) pairs per agent
+    states = np.array([[0.0], [0.0], [1.0], [1.0]])
+    joint = [(0, 1), (0, 2), (0, 1), (0, 1)]  # agent 0: (0,0) (0,0) (1,0) (1,0) -> 2; agent 1: (0,1) (0,2) (1,1) (1,1) -> 3
+    steps = _steps(states, np.eye(3)[np.array(joint)])
+    out = cov.oaco(steps)
+    assert out["per_agent"] == [pytest.approx(2 / 4), pytest.approx(3 / 4)]
+    assert out["joint"] == pytest.approx(3 / 4)  # joint rows: (0,0,0,1) (0,0,0,2) (1,0,1,1) (1,0,1,1)
+    assert "OACo 0.7500 joint, per agent 0.5000, 0.7500" in cov.describe(cov.coverage(steps, discrete=True))

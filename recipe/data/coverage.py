@@ -2,8 +2,9 @@
 
 OG-MARL's `analyse_vault` reports the joint SACo: unique (state, joint action) pairs over
 transitions. On continuous spaces every float row is unique, so SACo is 1.0 for any dataset and
-says nothing; here it is reported for discrete actions only (`saco`), beside a measure that works
-on both:
+says nothing; here it is reported for discrete actions only (`saco`), with OG-MARL's OACo (unique
+(observation, action) pairs per agent and joint, from their coverage notebooks; `oaco`), beside a
+measure that works on both:
 
 **Grid coverage.** Rows (the global state, or the state beside the joint action, flattened) are
 standardised per column (a constant column becomes 0), projected on their top `AXES` principal
@@ -97,6 +98,23 @@ def saco(steps: dict[str, np.ndarray]) -> float:
     return len(np.unique(pairs)) / t
 
 
+def _unique_rows(rows: np.ndarray) -> int:
+    rows = np.ascontiguousarray(rows).reshape(len(rows), -1)
+    return len(np.unique(rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()))
+
+
+def oaco(steps: dict[str, np.ndarray]) -> dict:
+    """OG-MARL's OACo of discrete actions (their coverage notebooks' `get_unique_obs_actions_with_reward`):
+    unique (observation, action) pairs over transitions, per agent and joint (every agent's at once)."""
+    t = len(steps["obs"])
+    if not t:
+        return {"per_agent": [], "joint": 0.0}
+    obs = np.asarray(steps["obs"], np.float32)  # [T, N, O]
+    action = np.argmax(np.asarray(steps["actions"]), axis=-1).astype(np.float32)[..., None]  # [T, N, 1]
+    pairs = np.concatenate([obs, action], axis=-1)
+    return {"per_agent": [_unique_rows(pairs[:, i]) / t for i in range(pairs.shape[1])], "joint": _unique_rows(pairs) / t}
+
+
 def coverage(
     steps: dict[str, np.ndarray],
     discrete: bool = False,
@@ -122,6 +140,7 @@ def coverage(
     if discrete:
         out["saco"] = saco(steps)
         out["saco_definition"] = SACO
+        out["oaco"] = oaco(steps)
     return out
 
 
@@ -137,4 +156,7 @@ def describe(cov: dict) -> str:
     )
     if "saco" in cov:
         line += f"; SACo {cov['saco']:.4f} (unique (state, joint action) pairs / transitions, OG-MARL's)"
+    if "oaco" in cov:
+        agents = ", ".join(f"{v:.4f}" for v in cov["oaco"]["per_agent"])
+        line += f"; OACo {cov['oaco']['joint']:.4f} joint, per agent {agents} (unique (observation, action) pairs / transitions)"
     return line
