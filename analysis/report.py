@@ -116,8 +116,9 @@ def statistics_sections(chosen: pd.DataFrame) -> list[Section]:
     scored = chosen[chosen["score_kind"] == "normalized return"]
     raw = sorted(set(chosen["task"]) - set(scored["task"]))
     left_out = f" Left out, as they have no normalized score: {', '.join(raw)}." if raw else ""
+    profiled = [a for a in axes if scored[a].nunique() > 1]  # the axes aggregates and profiles can compare
     out = []
-    for axis in [a for a in axes if scored[a].nunique() > 1]:
+    for axis in profiled:
         table = scores.aggregates(scored, [axis])
         order = {name: i for i, name in enumerate(AXES[axis].names())}
         table = table.sort_values(axis, key=lambda c: c.map(order)).reset_index(drop=True)
@@ -152,7 +153,6 @@ def statistics_sections(chosen: pd.DataFrame) -> list[Section]:
                 ],
             )
         )
-    profiled = [a for a in axes if scored[a].nunique() > 1]
     if profiled:
         out.append(
             Section(

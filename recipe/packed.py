@@ -178,6 +178,19 @@ def pack_checkpoint_path(configs: list[RunConfig]) -> Path | None:
 # written; the older one is removed only then, so a crash between two files loses nothing.
 
 
+def member_file(folder: Path, step: int, member: int) -> Path:
+    return folder / f"{step:09d}-{member}.pt"
+
+
+def generations(folder: Path) -> dict[int, int]:
+    """The checkpoint generations in a pack's folder: update -> how many member files it has."""
+    counts: dict[int, int] = {}
+    for f in folder.glob("*-*.pt"):
+        step = int(f.name.split("-")[0])
+        counts[step] = counts.get(step, 0) + 1
+    return counts
+
+
 def save_pack_checkpoint(folder: Path, payload: dict) -> None:
     """Split `_Pack.checkpoint`'s payload into its members' slices of the stacked state."""
     step, members = int(payload["step"]), payload["members"]
@@ -190,21 +203,19 @@ def save_pack_checkpoint(folder: Path, payload: dict) -> None:
             part["params"] = {n: p[j].clone() for n, p in payload["params"].items()}
             part["buffers"] = {n: b[j].clone() for n, b in payload["buffers"].items()}
             part["optimizer"] = {k: {n: v if n == "step" else v[j].clone() for n, v in s.items()} for k, s in optimizer["state"].items()}
-        save_checkpoint(folder / f"{step:09d}-{i}.pt", part)
-    for old in folder.glob("*.pt"):
-        if int(old.name.split("-")[0]) != step:
-            old.unlink()
+        save_checkpoint(member_file(folder, step, i), part)
+    for old in generations(folder).keys() - {step}:
+        for f in folder.glob(f"{old:09d}-*.pt"):
+            f.unlink()
 
 
 def load_pack_checkpoint(folder: Path | None, device: torch.device, param_groups: list) -> dict | None:
     """The newest complete generation joined back into one payload, or None (see load_checkpoint)."""
     if folder is None or not folder.is_dir():
         return None
-    steps: dict[int, list[Path]] = {}
-    for f in folder.glob("*.pt"):
-        steps.setdefault(int(f.name.split("-")[0]), []).append(f)
-    for step in sorted(steps, reverse=True):
-        parts = [load_checkpoint(folder / f"{step:09d}-{i}.pt", device) for i in range(len(steps[step]))]
+    files = generations(folder)
+    for step in sorted(files, reverse=True):
+        parts = [load_checkpoint(member_file(folder, step, i), device) for i in range(files[step])]
         if parts and all(parts) and len(parts) == len(parts[0]["run_ids"]):
             break
     else:

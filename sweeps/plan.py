@@ -123,6 +123,8 @@ def checkpointed(store) -> dict[str, int]:
     and a pack's newest complete generation (recipe.packed: one file per member)."""
     import torch
 
+    from recipe.packed import generations, member_file
+
     folder = store.root / ".checkpoints"
 
     def read(path):
@@ -136,10 +138,10 @@ def checkpointed(store) -> dict[str, int]:
         if (payload := read(path)) is not None:
             out[payload["run_id"]] = int(payload["step"])
     for pack in sorted(p for p in folder.glob("pack-*") if p.is_dir()):
-        generations = Counter(f.name.split("-")[0] for f in pack.glob("*-*.pt"))
-        for step in sorted(generations, reverse=True):
-            first = read(pack / f"{step}-0.pt")
-            if first is not None and generations[step] == len(first["run_ids"]):
+        files = generations(pack)
+        for step in sorted(files, reverse=True):
+            first = read(member_file(pack, step, 0))
+            if first is not None and files[step] == len(first["run_ids"]):
                 out.update({run_id: int(first["step"]) for run_id in first["run_ids"]})
                 break
     return out
