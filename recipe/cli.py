@@ -390,10 +390,14 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     import shutil
     import signal
 
+    from analysis.marl_eval import imported_source
     from jobs.driver import build_tiers, make_pool, run_grid
     from sweeps.plan import failures, load_study, study_states
 
     spec, runs, store = load_study(args.spec, args.results, args.max_runs)
+    if source := imported_source(store.root):  # its rows are another trainer's: ours must not land beside them
+        print(f"recipe sweep run: {store.root} is imported from the marl-eval file {source}; give it its own --results", file=sys.stderr)
+        return 2
     states, before, changed = study_states(spec, runs, store)
     resume = ["recipe", "sweep", "run", args.spec, "--results", str(store.root)]  # the command that finishes the study
     resume += ["--executor", "serial"] if args.executor == "serial" else []

@@ -313,6 +313,17 @@ def test_report_and_export_of_an_imported_store_say_why_not(tmp_path, capsys):
     assert "no run has win_rate (its metrics: episode_return); name one with --metric" in capsys.readouterr().err
 
 
+def test_a_sweep_refuses_to_run_into_an_imported_store(tmp_path, capsys):
+    _import("og-marl.json", tmp_path)
+    before = sorted(p.name for p in (tmp_path / "og-marl" / "runs").iterdir())
+    capsys.readouterr()
+    spec = Path(__file__).parent.parent / "sweeps" / "quick.yaml"
+    assert main(["sweep", "run", str(spec), "--results", str(tmp_path / "og-marl"), "--executor", "serial"]) == 2
+    err = capsys.readouterr().err
+    assert "is imported from the marl-eval file" in err and "--results" in err and "Traceback" not in err
+    assert sorted(p.name for p in (tmp_path / "og-marl" / "runs").iterdir()) == before  # nothing ran, nothing written
+
+
 def test_og_marl_task_names_match_our_task_and_dataset():
     baseline = marl_eval.load_baseline(DATA / "og-marl.json")  # task `<scenario>_<dataset>`: 6halfcheetah_medium
     ours = pd.DataFrame(
