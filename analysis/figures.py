@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure  # Figure, not pyplot: no global state, no window, files only (Agg)
 from matplotlib.patches import Rectangle
+from matplotlib.ticker import FuncFormatter, MaxNLocator
 
 from analysis.scores import COMBINATION, TIE_DECIMALS
 from recipe.config import EXECUTION_FIELDS, RunConfig
@@ -403,6 +404,10 @@ def offline_to_online_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: st
     return fig
 
 
+def _steps(value: float, _position=None) -> str:
+    return f"{value / 1000:g}K" if abs(value) >= 1000 else f"{value:g}"
+
+
 def learning_curves_figure(runs: pd.DataFrame, curves: pd.DataFrame, by: list[str] | None = None, title: str = "") -> Figure:
     """(f) Evaluation over training per (task, dataset), a line per configuration (`by`, default
     the three design axes; pass the runs of scores.select to see each at its chosen alpha)."""
@@ -417,11 +422,15 @@ def learning_curves_figure(runs: pd.DataFrame, curves: pd.DataFrame, by: list[st
             colour = option_colour(by[0], key[0], i)
             style = LINE_STYLES[styles.setdefault(key[1:], len(styles)) % len(LINE_STYLES)]
             _mean_band(ax, g, "step", y, " · ".join(map(str, key)), colour, style, band)
+            if g["step"].nunique() == 1:  # one evaluation (a run stopped early): a line of one point is invisible
+                ax.plot(g["step"].iloc[:1], [g[y].mean()], marker="o", markersize=4, color=colour, linestyle="none")
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("gradient step")
         ax.set_ylabel(label)
+        ax.xaxis.set_major_locator(MaxNLocator(5, integer=True))
+        ax.xaxis.set_major_formatter(FuncFormatter(_steps))  # 200000 -> 200K: long horizons' labels would run together
     legend = {label: handle for ax in axes for handle, label in zip(*ax.get_legend_handles_labels(), strict=True)}
-    fig.legend(legend.values(), legend.keys(), loc="outside right upper", fontsize=7)
+    fig.legend(legend.values(), legend.keys(), loc="outside lower center", ncols=min(3, len(legend)), fontsize=7)
     fig.suptitle(title or f"Learning curves (mean over seeds{', band = min-max' if band else ''})")
     return fig
 

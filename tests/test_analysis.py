@@ -467,3 +467,25 @@ def test_every_option_keeps_its_colour_in_every_figure():
         colours = [figures.option_colour(axis, name) for name in registry.names()]
         assert len(set(colours)) == len(colours), f"{axis}: two options share a colour"
     assert figures.option_colour("extraction", "brac") != figures.option_colour("extraction", "awr")
+
+
+def test_learning_curves_label_long_horizons_in_thousands_and_mark_a_one_evaluation_run():
+    runs = pd.DataFrame(
+        {"run_id": ["a", "b"], "task": "2ant", "dataset": "expert", "decomposition": "mix", "value_learning": "td", "extraction": "brac"}
+    ).assign(normalization=["actor", "svn_only"])
+    curves = pd.DataFrame(
+        {
+            "run_id": ["a"] * 10 + ["b"],
+            "step": [*range(20_000, 200_001, 20_000), 20_000],
+            "eval_normalized_mean": [0.9] * 10 + [0.1],
+            "eval_return_mean": [2800.0] * 10 + [300.0],
+        }
+    )
+    fig = figures.learning_curves_figure(runs, curves, by=["decomposition", "normalization"])
+    ax = fig.axes[0]
+    fig.canvas.draw()
+    labels = [t.get_text() for t in ax.get_xticklabels() if t.get_text()]
+    assert "200K" in labels and all(label == "0" or label.endswith("K") for label in labels), labels  # not 200000: they ran together
+    marked = [line for line in ax.get_lines() if line.get_marker() == "o"]
+    assert len(marked) == 1 and list(marked[0].get_xdata()) == [20_000] and list(marked[0].get_ydata()) == [0.1]
+    assert fig.legends and len(fig.legends[0].get_texts()) == 2
