@@ -243,10 +243,18 @@ def _variant(df: pd.DataFrame) -> pd.Series:
     return _base_variant(df) + _other_settings(df)
 
 
+def _gradient_steps_axis(ax) -> None:
+    """x = gradient step, labelled in thousands: 200000 -> 200K, or long horizons' labels run together."""
+    ax.set_xlabel("gradient step")
+    ax.xaxis.set_major_locator(MaxNLocator(5, integer=True))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v / 1000:g}K" if abs(v) >= 1000 else f"{v:g}"))
+
+
 def _mean_band(ax, curves: pd.DataFrame, x: str, y: str, label: str, colour, style="-", band: bool = True) -> None:
     """Mean over seeds at each step, with the min-max band over seeds."""
     stats = curves.groupby(x)[y].agg(["mean", "min", "max"])
-    ax.plot(stats.index, stats["mean"], linestyle=style, color=colour, label=label, linewidth=1.4)
+    one_point = "o" if len(stats) == 1 else None  # a run stopped after one evaluation: a line of one point is invisible
+    ax.plot(stats.index, stats["mean"], linestyle=style, color=colour, label=label, linewidth=1.4, marker=one_point, markersize=4)
     if band:
         ax.fill_between(stats.index, stats["min"], stats["max"], color=colour, alpha=0.15, linewidth=0)
 
@@ -298,7 +306,7 @@ def svn_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: str = "") -> Fig
         ends = diverged.dropna(subset=[column]).sort_values("step").groupby("run_id").tail(1)  # a non-finite end: its last finite value
         ax.plot(ends["step"], ends[column], "x", color="black", markersize=6, label="diverged run ends" if len(ends) else None)
         ax.set_yscale(scale)
-        ax.set_xlabel("gradient step")
+        _gradient_steps_axis(ax)
         ax.set_title(label)
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4), fontsize=7, frameon=False)
@@ -404,10 +412,6 @@ def offline_to_online_figure(runs: pd.DataFrame, curves: pd.DataFrame, title: st
     return fig
 
 
-def _steps(value: float, _position=None) -> str:
-    return f"{value / 1000:g}K" if abs(value) >= 1000 else f"{value:g}"
-
-
 def learning_curves_figure(runs: pd.DataFrame, curves: pd.DataFrame, by: list[str] | None = None, title: str = "") -> Figure:
     """(f) Evaluation over training per (task, dataset), a line per configuration (`by`, default
     the three design axes; pass the runs of scores.select to see each at its chosen alpha)."""
@@ -422,13 +426,9 @@ def learning_curves_figure(runs: pd.DataFrame, curves: pd.DataFrame, by: list[st
             colour = option_colour(by[0], key[0], i)
             style = LINE_STYLES[styles.setdefault(key[1:], len(styles)) % len(LINE_STYLES)]
             _mean_band(ax, g, "step", y, " · ".join(map(str, key)), colour, style, band)
-            if g["step"].nunique() == 1:  # one evaluation (a run stopped early): a line of one point is invisible
-                ax.plot(g["step"].iloc[:1], [g[y].mean()], marker="o", markersize=4, color=colour, linestyle="none")
         ax.set_title(name, fontsize=9)
-        ax.set_xlabel("gradient step")
+        _gradient_steps_axis(ax)
         ax.set_ylabel(label)
-        ax.xaxis.set_major_locator(MaxNLocator(5, integer=True))
-        ax.xaxis.set_major_formatter(FuncFormatter(_steps))  # 200000 -> 200K: long horizons' labels would run together
     legend = {label: handle for ax in axes for handle, label in zip(*ax.get_legend_handles_labels(), strict=True)}
     fig.legend(legend.values(), legend.keys(), loc="outside lower center", ncols=min(3, len(legend)), fontsize=7)
     fig.suptitle(title or f"Learning curves (mean over seeds{', band = min-max' if band else ''})")

@@ -91,7 +91,7 @@ def main_section(results: Results) -> list[Section]:
             placed = scores.times_placed(bars, "mix")
             section.caption += (
                 f" The paper's count: Mix is best in {placed['best']} and runner-up in {placed['runner_up']} of the "
-                f"{placed['configurations']} configurations (task x value learning x extraction) it completed, decompositions ranked "
+                f"{placed['configurations']} configurations (task x value learning x extraction) every decomposition completed, ranked "
                 "against each other; values equal at two decimals tie."
             )
     left_out = scores.unscored(runs)

@@ -177,9 +177,12 @@ def decomposition_ranks(bars: pd.DataFrame) -> pd.DataFrame:
 
 
 def times_placed(bars: pd.DataFrame, decomposition: str = "mix") -> dict[str, int]:
-    """How often `decomposition` is best, runner-up, or either, over the configurations it ran in."""
+    """How often `decomposition` is best, runner-up, or either, over the configurations where every
+    decomposition of `bars` is complete (a configuration with only some of them ranks against fewer)."""
     ranks = decomposition_ranks(bars)
-    mine = ranks[(ranks["decomposition"] == decomposition) & ranks["complete"]]
+    config = ["task", "value_learning", "extraction"]
+    whole = ranks.groupby(config)["complete"].transform("all")
+    mine = ranks[(ranks["decomposition"] == decomposition) & whole]
     best, second = int((mine["rank"] == 1).sum()), int((mine["rank"] == 2).sum())
     return {"best": best, "runner_up": second, "best_or_runner_up": best + second, "configurations": len(mine)}
 

@@ -448,6 +448,13 @@ def test_values_equal_at_two_decimals_tie_and_the_next_ranks_after_them():
     assert tied_best.to_dict() == {"cen": 1, "mix": 1, "vdn": 3}  # two best: no runner-up
 
 
+def test_the_paper_count_skips_a_configuration_where_some_decomposition_has_not_completed():
+    whole = _bars({"cen": 0.5, "mix": 0.6, "vdn": 0.4}, task="a")
+    partial = _bars({"cen": 0.5, "mix": 0.6, "vdn": float("nan")}, task="b").assign(complete=[True, True, False])
+    placed = scores.times_placed(pd.concat([whole, partial], ignore_index=True), "mix")
+    assert placed == {"best": 1, "runner_up": 0, "best_or_runner_up": 1, "configurations": 1}
+
+
 def test_the_main_figure_marks_ties_and_its_legend_lists_only_what_it_draws():
     bars = _bars({"cen": 8.0, "mix": 8.0, "vdn": 7.0, "dec": 6.0})
     bars["rank"] = scores.decomposition_ranks(bars)["rank"]

@@ -128,6 +128,10 @@ def _episode(env: MultiAgentEnv, actor, eps: float, rng: np.random.Generator, se
 Segment = tuple[list, list[float], int | None, int | None]  # policies, noise levels, episodes, transitions
 
 
+# A build takes minutes to an hour: into a log (not a terminal) the bar still writes, once a minute.
+_LOGGED = {"mininterval": 0.1 if sys.stderr.isatty() else 60.0}
+
+
 def rollout(env: MultiAgentEnv, segments: list[Segment], seed: int, desc: str = "") -> dict[str, np.ndarray]:
     """Whole episodes, segment after segment. A segment cycles over its policies and noise levels
     and ends at `episodes` episodes or once it holds `transitions` transitions. Episode k resets
@@ -136,7 +140,7 @@ def rollout(env: MultiAgentEnv, segments: list[Segment], seed: int, desc: str = 
     out: dict[str, list] = {k: [] for k in STEP_FIELDS}
     episode = 0
     total = sum(t or 0 for *_, t in segments) or None
-    with tqdm(total=total, desc=desc or "rollout", unit="step", disable=None, leave=False) as bar:
+    with tqdm(total=total, desc=desc or "rollout", unit="step", leave=False, **_LOGGED) as bar:
         for policies, noises, episodes, transitions in segments:
             done_episodes, done_steps = 0, 0
             while (episodes is None or done_episodes < episodes) and (transitions is None or done_steps < transitions):
@@ -324,7 +328,7 @@ def snapshot_returns(env: MultiAgentEnv, snapshots: Path, episodes: int, noise: 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        for file in tqdm(sorted(snapshots.glob("actor_*.pt")), desc="evaluate snapshots", disable=None, leave=False):
+        for file in tqdm(sorted(snapshots.glob("actor_*.pt")), desc="evaluate snapshots", leave=False, **_LOGGED):
             steps = rollout(env, [([load_policy(file)[0]], [noise], episodes, None)], seed=seed)
             returns, _, _ = episode_stats(steps["rewards"], steps["terminated"], steps["truncated"])
             out[int(file.stem.split("_")[1])] = float(np.mean(returns))
