@@ -1,9 +1,12 @@
 """The paper's didactic result with the real trainer: on uniformly covered data, Mix (TD) finds
 the coordinated payoff 8 and VDN settles for the safe 7, in at least 4 of 5 seeds."""
 
+import pytest
+
 from recipe.didactic import run_didactic
 
 
+@pytest.mark.slow  # ~25-30 s on an AVX2 core: in .ci/run's `pytest -m slow`, out of the default suite
 def test_mix_finds_eight_and_vdn_settles_for_seven():
     out = run_didactic(seeds=5, value_learning="td", progress=False)
     assert sum(p == 8.0 for p in out["mix"]["payoffs"]) >= 4, out["mix"]["payoffs"]

@@ -94,6 +94,7 @@ def _done(spec, store) -> int:
     return json.loads(_sweep("status", str(spec), "--results", str(store), "--json").stdout.strip().splitlines()[-1])["done"]
 
 
+@pytest.mark.slow  # ~25-30 s on an AVX2 core: in .ci/run's `pytest -m slow`, out of the default suite
 def test_a_full_disk_stops_the_sweep_in_one_line_and_keeps_what_was_committed(tmp_path):
     import shutil
 

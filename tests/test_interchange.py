@@ -139,6 +139,7 @@ def _producer_files(tmp_path):
     return paths
 
 
+@pytest.mark.slow  # ~25-30 s on an AVX2 core: in .ci/run's `pytest -m slow`, out of the default suite
 def test_a_baseline_from_any_producer_is_read_by_its_own_metric_and_steps(store, tmp_path):
     paths = _producer_files(tmp_path)
     og = marl_eval.load_baseline(paths["og-marl"])

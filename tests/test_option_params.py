@@ -39,6 +39,7 @@ def _last_json(proc: subprocess.CompletedProcess) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow  # ~25-30 s on an AVX2 core: in .ci/run's `pytest -m slow`, out of the default suite
 def test_a_plugin_option_goes_through_train_sweep_and_report(tmp_path):
     run = _last_json(
         _recipe_run("train", "value_learning=qiql", "quantile=0.8", "extraction=bc", "num_updates=20", "eval_every=20", "--json")
