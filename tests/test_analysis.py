@@ -417,6 +417,19 @@ def test_a_run_that_diverged_to_nan_is_marked_at_its_last_finite_value():
     assert marker.get_label() == "diverged run ends" and list(marker.get_xdata()) == [2] and list(marker.get_ydata()) == [300.0]
 
 
+def test_the_value_scale_figure_labels_steps_in_thousands_and_marks_a_one_point_series():
+    runs = pd.DataFrame({"run_id": ["a", "b"], "decomposition": "mix", "normalization": ["actor", "svn_only"], "seed": 0, "status": "ok"})
+    diagnostics = dict.fromkeys(["q_tot_abs_max", "td_loss_raw", "actor_loss", "grad_norm"], 5.0)
+    rows = [{"run_id": "a", "step": s, **diagnostics} for s in range(20_000, 200_001, 20_000)]
+    rows.append({"run_id": "b", "step": 20_000, **diagnostics})  # svn_only, stopped after one log
+    fig = figures.svn_figure(runs, pd.DataFrame(rows))
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_xticklabels() if t.get_text()]
+    assert "200K" in labels and all(label == "0" or label.endswith("K") for label in labels), labels
+    assert [list(line.get_xdata()) for line in ax.get_lines() if line.get_marker() == "o"] == [[20_000]]
+
+
 def test_an_algorithm_run_two_ways_is_two_bars_and_a_figure_that_cannot_tell_them_apart_skips(tmp_path):
     """The committed compatibility store holds OMIGA with and without its gradient clip and MAC-Flow
     with the argmax and the softmax Q term (issue 28): the compatibility figure draws each variant;
