@@ -28,9 +28,23 @@ LINE_STYLES = ["-", "--", ":", "-.", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1))]
 VALUE_LABEL_SIZE = 8  # points: legible at the report page's width (a 2-task figure is shown about 1,100 px wide)
 
 
+CONFIDENCE = 0.95  # a best or runner-up mark below this share of resamples is drawn unresolved (analysis.ranking)
+UNRESOLVED = {1: "#E8A97A", 2: "#FFEEDD"}  # lighter best / runner-up, hatched
+
+
+def _mark(row) -> tuple[float, str]:
+    """A ranked bar's probability of its mark (P(best) for the best, P(top 2) for the runner-up; NaN
+    where the frame has none) and its gid: rank1 / rank2, with `_unresolved` below CONFIDENCE."""
+    p = getattr(row, "p_best" if row.rank == 1 else "p_top2", float("nan"))
+    unresolved = not np.isnan(p) and p < CONFIDENCE
+    return p, f"rank{row.rank}" + ("_unresolved" if unresolved else "")
+
+
 def _draw_bars(ax, positions, rows: pd.DataFrame, horizontal: bool = False, width: float = 0.85, upright: bool = False) -> None:
     """Bars coloured by rank; missing ones as a hatched empty slot labelled n/a; incomplete ones
     hatched. The best and runner-up values are written at the bar's end, "tie" where a rank is shared;
+    where `rows` carry rank probabilities (analysis.ranking: p_best, p_top2), the label adds the mark
+    and its probability (`0.58 best 0.71`) and a mark below CONFIDENCE is drawn lighter and dotted.
     `upright`: vertical bars wide enough for level labels (the top panel), which need less headroom."""
     bar = ax.barh if horizontal else ax.bar
     finite = rows["score"].dropna()
@@ -53,20 +67,25 @@ def _draw_bars(ax, positions, rows: pd.DataFrame, horizontal: bool = False, widt
                 bbox={"facecolor": "white", "edgecolor": "none", "pad": 0.5},
             )
             continue
+        p, gid = _mark(row) if row.complete and row.rank in RANK_COLOURS else (float("nan"), f"rank{row.rank}")
+        unresolved = gid.endswith("_unresolved")
         bar(
             pos,
             row.score,
             width,
-            color=RANK_COLOURS.get(row.rank, OTHER),
+            color=(UNRESOLVED if unresolved else RANK_COLOURS).get(row.rank, OTHER),
             edgecolor=DARK_GREY,
             linewidth=0.4,
-            hatch=None if row.complete else "//",
-            gid=f"rank{row.rank}" if row.complete else "incomplete",
+            hatch="//" if not row.complete else ".." if unresolved else None,
+            gid=gid if row.complete else "incomplete",
         )
         if row.rank in RANK_COLOURS:
             xy = (row.score, pos) if horizontal else (pos, row.score)
+            label = f"{row.score:.{TIE_DECIMALS}f}" + (" tie" if shared.get(row.rank, 0) > 1 else "")
+            if not np.isnan(p):
+                label += ("\n" if upright else " ") + f"{'best' if row.rank == 1 else 'top-2'} {p:.2f}"
             ax.annotate(
-                f"{row.score:.{TIE_DECIMALS}f}" + (" tie" if shared.get(row.rank, 0) > 1 else ""),
+                label,
                 xy,
                 xytext=(3, 0) if horizontal else (0, 2),
                 textcoords="offset points",
@@ -76,13 +95,19 @@ def _draw_bars(ax, positions, rows: pd.DataFrame, horizontal: bool = False, widt
                 va="center" if horizontal else "bottom",
                 gid="value",
             )
-    # room for the labels inside the frame
-    (ax.set_xlim if horizontal else ax.set_ylim)(min(low, 0.0), high + (high - low) * (0.45 if horizontal else 0.3 if upright else 0.35))
+    # room for the labels inside the frame (longer with a probability)
+    room = (0.45 if horizontal else 0.3 if upright else 0.35) * (1.8 if "p_best" in rows else 1.0)
+    (ax.set_xlim if horizontal else ax.set_ylim)(min(low, 0.0), high + (high - low) * room)
 
 
 LEGEND = {  # gid of a drawn bar -> (swatch, label); the legend lists only those drawn
     "rank1": (dict(color=BEST), "best"),
+    "rank1_unresolved": (dict(facecolor=UNRESOLVED[1], edgecolor=DARK_GREY, hatch=".."), f"best, unresolved (P(best) < {CONFIDENCE})"),
     "rank2": (dict(color=RUNNER_UP), "runner-up"),
+    "rank2_unresolved": (
+        dict(facecolor=UNRESOLVED[2], edgecolor=DARK_GREY, hatch=".."),
+        f"runner-up, unresolved (P(top 2) < {CONFIDENCE})",
+    ),
     "rank0": (dict(color=OTHER), "other"),
     "missing": (dict(facecolor="white", edgecolor=MISSING_EDGE, hatch="xx"), "n/a (no runs)"),
     "incomplete": (dict(facecolor=OTHER, edgecolor=DARK_GREY, hatch="//"), "incomplete (a dataset or cell absent)"),
@@ -91,7 +116,7 @@ LEGEND = {  # gid of a drawn bar -> (swatch, label); the legend lists only those
 
 def _drawn_legend(fig: Figure) -> tuple[list, list[str]]:
     drawn = {p.get_gid() for ax in fig.get_axes() for p in ax.patches}
-    drawn |= {"rank0" for g in drawn if g and g.startswith("rank") and g not in ("rank1", "rank2")}
+    drawn |= {"rank0" for g in drawn if g and g.startswith("rank") and g not in LEGEND}
     kept = [g for g in LEGEND if g in drawn]
     return [Rectangle((0, 0), 1, 1, **LEGEND[g][0]) for g in kept], [LEGEND[g][1] for g in kept]
 

@@ -55,45 +55,27 @@ def _offline(runs: pd.DataFrame, discrete: bool) -> pd.DataFrame:
     return runs[runs["status"] != "failed"]
 
 
-def main_section(results: Results) -> list[Section]:
+RESAMPLES = 2000  # `recipe report --resamples`: bootstrap resamples behind every rank probability
+
+
+def main_section(results: Results, resamples: int = RESAMPLES) -> list[Section]:
     runs = _offline(results.runs, discrete=False)
     if runs.empty:
         raise Skip("no finished offline runs on a continuous-control (or didactic) task")
     try:
-        bars = scores.main_bars(runs)
+        scores.main_bars(runs)
     except ValueError as exc:  # runs that differ in a setting beside the design axes and alpha (num_updates, say)
         raise Skip(str(exc)) from None
-    top, right = scores.marginal(bars, "extraction"), scores.marginal(bars, "value_learning")
     chosen = scores.select(scores.recipe_runs(runs))
-    table = bars.assign(bar=bars["rank"].map({1: "best", 2: "runner-up"}).fillna(""))
-    table = table.drop(columns="rank")
+    sections = [_main_figure_section(runs, "in_sample", resamples)]
+    if (chosen.groupby(["task", "dataset", *scores.DESIGN])["seed"].nunique() >= 2).all():
+        sections.append(_main_figure_section(runs, "crossfit", resamples))
+    section = sections[0]
     robust = scores.aggregates(chosen, ["task", *scores.COMBINATION], reps=200, names=("iqm",))  # a CI per cell: few reps suffice
-    picked = scores.cells(chosen)
-    section = Section(
-        "main",
-        "Best performance per design choice",
-        figures.main_figure(bars, top, right),
-        "Runs at the recipe's normalization (mix: SVN, others: actor-side remedy). "
-        f"Selection: {scores.PAPER.describe()}. Hatched 'n/a' slots: no runs; '//' bars: a dataset (or, for a marginal, a "
-        "cell) is absent, so they are not ranked. Top panel: mean over extraction; right panel: mean over value learning.",
-        [
-            ("Bars (score = mean over datasets of the best-over-alpha mean over seeds)", _table(table)),
-            ("Robust view (rliable): IQM over the reporting seeds and datasets, 95% stratified bootstrap CI", _table(robust)),
-            ("Chosen hyperparameters per task, dataset and combination", _table(picked)),
-        ],
-    )
-    ranks = scores.decomposition_ranks(bars)
-    if ranks["decomposition"].nunique() > 1:
-        per_config = ranks.pivot_table(index=["task", "value_learning", "extraction"], columns="decomposition", values="rank")
-        heading = "Decompositions ranked within each configuration (the paper's count; 0: incomplete)"
-        section.tables.append((heading, _table(per_config.reset_index())))
-        if "mix" in set(ranks["decomposition"]):
-            placed = scores.times_placed(bars, "mix")
-            section.caption += (
-                f" The paper's count: Mix is best in {placed['best']} and runner-up in {placed['runner_up']} of the "
-                f"{placed['configurations']} configurations (task x value learning x extraction) every decomposition completed, ranked "
-                "against each other; values equal at two decimals tie."
-            )
+    section.tables += [
+        ("Robust view (rliable): IQM over the reporting seeds and datasets, 95% stratified bootstrap CI", _table(robust)),
+        ("Chosen hyperparameters per task, dataset and combination", _table(scores.cells(chosen))),
+    ]
     left_out = scores.unscored(runs)
     if len(left_out):
         columns = [c for c in ("task", "dataset", "env_layout") if c in left_out]
@@ -101,7 +83,61 @@ def main_section(results: Results) -> list[Section]:
         section.caption += f" {len(left_out)} evaluated runs are left out: not scored (their dataset's layout has no reference)."
         section.tables.append(("Runs left out: no normalized score", _table(counts)))
     held = _held_out(runs)
-    return [section] + ([held] if held else []) + statistics_sections(chosen)
+    return sections + ([held] if held else []) + statistics_sections(chosen)
+
+
+SELECTION_TEXT = {
+    "in_sample": "in-sample, the paper's statistic: the same seeds choose alpha / expectile and report, so bars are optimistic",
+    "crossfit": "crossfit: each seed is scored at the alpha / expectile its cell's other seeds choose, so no seed scores its own choice",
+}
+
+
+def _main_figure_section(runs: pd.DataFrame, selection: str, resamples: int) -> Section:
+    """The main figure under one selection, its marks carrying P(best) / P(top 2) over `resamples`
+    bootstrap resamples of the seeds (analysis.ranking), and the paper's count with its interval."""
+    from analysis import ranking
+
+    d = ranking.draws(runs, selection, resamples)
+    bars = ranking.rank_probabilities(d, ["task"])
+    top = ranking.rank_probabilities(ranking.marginal(d, "extraction"), ["task"])
+    right = ranking.rank_probabilities(ranking.marginal(d, "value_learning"), ["task"])
+    label = "in-sample" if selection == "in_sample" else "crossfit"
+    title = f"Best performance per design choice ({label}: best over alpha, mean over seeds and datasets)"
+    section = Section(
+        "main" if selection == "in_sample" else "main_crossfit",
+        "Best performance per design choice" + ("" if selection == "in_sample" else ", crossfit selection (no peeking)"),
+        figures.main_figure(bars, top, right, title),
+        "Runs at the recipe's normalization (mix: SVN, others: actor-side remedy). "
+        f"Selection: {SELECTION_TEXT[selection]} ({scores.PAPER.describe()}). Each best and runner-up is labelled with "
+        f"its value, its mark and the share of {resamples:,} bootstrap resamples of the seeds (within each cell, the whole "
+        f"selection redone) in which it keeps that mark: P(best) for the best, P(top 2) for the runner-up; below "
+        f"{figures.CONFIDENCE} it is drawn lighter and dotted (unresolved). Hatched 'n/a' slots: no runs; '//' bars: a "
+        "dataset (or, for a marginal, a cell) is absent, so they are not ranked. Top panel: mean over extraction; right "
+        "panel: mean over value learning.",
+    )
+    table = bars.assign(bar=bars["rank"].map({1: "best", 2: "runner-up"}).fillna("")).drop(columns="rank")
+    section.tables.append((f"Bars ({label}; mean over datasets of the best-over-alpha mean over seeds), rank probabilities", _table(table)))
+    ranks = scores.decomposition_ranks(d.bars)
+    if ranks["decomposition"].nunique() > 1:
+        per_config = ranks.pivot_table(index=["task", "value_learning", "extraction"], columns="decomposition", values="rank")
+        heading = "Decompositions ranked within each configuration (the paper's count; 0: incomplete)"
+        section.tables.append((heading, _table(per_config.reset_index())))
+        if "mix" in set(ranks["decomposition"]):
+            placed = ranking.placed(d, "mix")
+            section.caption += (
+                f" The paper's count ({label}): Mix is best in {placed['best']} and runner-up in {placed['runner_up']} of the "
+                f"{placed['configurations']} configurations (task x value learning x extraction) every decomposition completed, ranked "
+                f"against each other; values equal at two decimals tie. Best or runner-up: {placed['best_or_runner_up']} of "
+                f"{placed['configurations']}, 95% interval [{placed['low']:.0f}, {placed['high']:.0f}] over the resamples; Mix's "
+                f"top-2 membership is resolved (P >= {ranking.CONFIDENCE} or <= {1 - ranking.CONFIDENCE:.2f}) in "
+                f"{placed['resolved']} of {placed['configurations']}."
+            )
+            count = pd.DataFrame(
+                [{k: placed[k] for k in ("best", "runner_up", "best_or_runner_up", "low", "high", "mean", "resolved", "configurations")}]
+            )
+            section.tables.append((f"The paper's count with its 95% interval ({label})", _table(count)))
+            section.tables.append((f"Mix per configuration: P(best), P(top 2), resolved ({label})", _table(placed["per_configuration"])))
+    return section
 
 
 def statistics_sections(chosen: pd.DataFrame) -> list[Section]:
@@ -361,9 +397,10 @@ def completion(results: Results, spec_path: Path | None) -> tuple[str, pd.DataFr
     if getattr(spec, "search", None):  # a search chooses its runs as it goes: no fixed list to compare with
         counts = stored.value_counts().to_dict()
         return f"{spec_path} is a search: missing runs unknown", None, {k: int(v) for k, v in counts.items()}
+    from sweeps.adaptive import is_adaptive, runs_now
     from sweeps.plan import STATES, dataset_changes, run_states, state_counts
 
-    configs = expand(spec)
+    configs = runs_now(spec, results.runs) if is_adaptive(spec) else expand(spec)  # adaptive: the seeds its results call for
     axes = [*spec.axes, "seed"]
     expected = pd.DataFrame([{"run_id": c.run_id(), **{k: str(a.get(k, "-")) for k in axes}} for c in configs for a in [c.active()]])
     recorded = [c for c in ("status", "dataset_version", "dataset_checksum") if c in results.runs]
@@ -472,6 +509,7 @@ def render_report(
     dpi: int = 110,
     baseline: str | Path | None = None,
     baseline_metric: str | None = None,
+    resamples: int = RESAMPLES,
 ) -> dict:
     """Write `out_dir/index.html` and its images from one results store or several (with one spec
     per store, or none), and a published marl-eval file's results beside ours (`baseline`); return
@@ -493,7 +531,7 @@ def render_report(
         try:
             if results.runs.empty:
                 raise Skip("the store has no finished runs yet")
-            sections += build(results)
+            sections += build(results, resamples) if build is main_section else build(results)
         except Skip as reason:
             skipped.append((label, str(reason)))
     if baseline is not None:
