@@ -57,9 +57,11 @@ E = {"brac": 0.0, "awr": 0.2}
         ("agree", lambda c: D[c.decomposition] + V[c.value_learning] + E[c.extraction], (AGREES, AGREES, AGREES)),
         (
             "disagree",  # mix last, BRAC ahead, value learning the largest effect
-            lambda c: {"cen": 0.3, "mix": 0.1, "vdn": 0.3, "dec": 0.3}[c.decomposition]
-            + {"td": 0.0, "sarsa": 0.5, "iql": 1.0}[c.value_learning]
-            + {"brac": 0.1, "awr": 0.0}[c.extraction],
+            lambda c: (
+                {"cen": 0.3, "mix": 0.1, "vdn": 0.3, "dec": 0.3}[c.decomposition]
+                + {"td": 0.0, "sarsa": 0.5, "iql": 1.0}[c.value_learning]
+                + {"brac": 0.1, "awr": 0.0}[c.extraction]
+            ),
             (DISAGREES, DISAGREES, DISAGREES),
         ),
         ("unresolved", lambda c: 0.5 + noise(c, 0.2), (UNRESOLVED, UNRESOLVED, UNRESOLVED)),

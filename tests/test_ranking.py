@@ -49,7 +49,7 @@ def test_the_point_bars_are_the_main_figures_and_the_resampled_ones_take_the_han
 
 
 def test_the_draws_are_seeded_and_reproducible(hand):
-    a, b, c = ranking.draws(hand, resamples=500, seed=1), ranking.draws(hand, resamples=500, seed=1), ranking.draws(hand, resamples=500, seed=2)
+    a, b, c = (ranking.draws(hand, resamples=500, seed=s) for s in (1, 1, 2))
     assert np.array_equal(a.samples, b.samples) and not np.array_equal(a.samples, c.samples)
 
 
