@@ -83,20 +83,22 @@ def _draw_bars(ax, positions, rows: pd.DataFrame, horizontal: bool = False, widt
             xy = (row.score, pos) if horizontal else (pos, row.score)
             label = f"{row.score:.{TIE_DECIMALS}f}" + (" tie" if shared.get(row.rank, 0) > 1 else "")
             if not np.isnan(p):
-                label += ("\n" if upright else " ") + f"{'best' if row.rank == 1 else 'top-2'} {p:.2f}"
+                mark = "best" if row.rank == 1 else "top-2"
+                label += f"\n{mark}\n{p:.2f}" if upright else f" {mark} {p:.2f}"  # level labels: narrow lines, neighbours close by
             ax.annotate(
                 label,
                 xy,
                 xytext=(3, 0) if horizontal else (0, 2),
                 textcoords="offset points",
-                fontsize=VALUE_LABEL_SIZE,
+                fontsize=VALUE_LABEL_SIZE - (upright and not np.isnan(p)),
+                linespacing=1.0,
                 rotation=0 if horizontal or upright else 90,  # level labels of narrow neighbouring bars would overlap
                 ha="left" if horizontal else "center",
                 va="center" if horizontal else "bottom",
                 gid="value",
             )
     # room for the labels inside the frame (longer with a probability)
-    room = (0.45 if horizontal else 0.3 if upright else 0.35) * (1.8 if "p_best" in rows else 1.0)
+    room = (0.45 if horizontal else 0.3 if upright else 0.35) * ((3.0 if upright else 1.8) if "p_best" in rows else 1.0)
     (ax.set_xlim if horizontal else ax.set_ylim)(min(low, 0.0), high + (high - low) * room)
 
 

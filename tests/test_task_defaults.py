@@ -49,6 +49,19 @@ def test_the_study_size_is_the_committed_small_studies():
         assert fixed["hidden_dim"] == study_size("2ant")["hidden_dim"] == 128, name
 
 
+@pytest.mark.parametrize("task", ENV_TASKS)
+def test_a_study_evaluates_over_the_papers_10_episodes_unless_its_spec_says_otherwise(task, tmp_path):
+    """A 3-episode evaluation's standard error (about 0.06 on 2ant) exceeds the gaps a ranking resolves
+    (issue 37): the study size reduces networks and batches, never the evaluation."""
+    online = {"mode": "online"} if task.startswith("mamujoco:") else {}
+    assert "eval_episodes" not in STUDY_SIZE["*"] and RunConfig(task=task, **online).eval_episodes == 10
+    spec = tmp_path / "s.yaml"
+    spec.write_text(f"name: s\nfixed: {{task: '{task}', mode: online}}\ngrid: {{decomposition: [mix]}}\n")
+    assert expand(load_spec(spec))[0].eval_episodes == 10
+    spec.write_text(f"name: s\nfixed: {{task: '{task}', mode: online, eval_episodes: 3}}\ngrid: {{decomposition: [mix]}}\n")
+    assert expand(load_spec(spec))[0].eval_episodes == 3
+
+
 def test_two_step_game_keeps_its_own_defaults():
     cfg = RunConfig(task="two_step_game")
     assert _sizes(cfg) == {**PAPER, "hidden_dim": 64, "hidden_layers": 2, "batch_sequences": 8, "sequence_length": 8}
