@@ -380,6 +380,28 @@ def _tracked(cfg, store, track: bool):
     return tracked(cfg, cfg.tracking_dir or store.root / "tensorboard", track)
 
 
+def _adaptive_rounds(args, spec, store, pool, todo, retried, wanted) -> dict:
+    """Adaptive seeds: train `todo`, then what the store's results call for next, round by round (sweeps.adaptive)."""
+    from jobs.driver import run_grid
+    from sweeps.adaptive import run_rounds
+    from sweeps.plan import load_study, study_states
+
+    again = {"ids": retried}
+
+    def next_round(tried: set[str]) -> list:
+        runs = load_study(args.spec, args.results, args.max_runs)[1]
+        states = study_states(spec, runs, store)[0]
+        # a failed run is retried once per call (--retry-failed): a run failing every time must not loop
+        batch = [r for r in runs if states[r.run_id()] == "missing" or (states[r.run_id()] in wanted and r.run_id() not in tried)]
+        again["ids"] = frozenset(r.run_id() for r in batch if states[r.run_id()] != "missing")
+        return [_tracked(r, store, args.track) for r in batch]
+
+    def train(batch: list) -> dict:
+        return run_grid(batch, pool, store, pack=spec.pack, progress=not args.no_progress, retry=again["ids"])
+
+    return run_rounds(todo, train, next_round)
+
+
 def cmd_sweep_run(args: argparse.Namespace) -> int:
     """Run what is missing (with --retry-failed, also what failed or was lost; with --rerun-stale,
     what finished on a dataset that has changed since, else exit 2 before running anything); exit 3
@@ -392,6 +414,7 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
 
     from analysis.marl_eval import imported_source
     from jobs.driver import build_tiers, make_pool, run_grid
+    from sweeps.adaptive import is_adaptive
     from sweeps.plan import failures, load_study, study_states
 
     spec, runs, store = load_study(args.spec, args.results, args.max_runs)
@@ -413,6 +436,7 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     wanted += ("stale",) if args.rerun_stale else ()
     todo = [_tracked(r, store, args.track) for r in runs if states[r.run_id()] in wanted]
     kind = f"search of {spec.search.trials} trials per cell" if spec.search else f"{len(runs)} runs"
+    kind += " so far (seeds {min}..{max} per configuration until resolved)".format(**vars(spec.seeds)) if is_adaptive(spec) else ""
     retried = frozenset(r.run_id() for r in todo if states[r.run_id()] != "missing")
     note = f" (of them {len(retried)} failed, lost or stale, run again)" if retried else ""
     print(f"{spec.name}: {kind}, {before['done']} done, {len(todo)} to run{note} -> {store.root}", file=sys.stderr)
@@ -432,6 +456,8 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
             from jobs.search import run_search
 
             counts = run_search(spec, pool, store, progress=not args.no_progress, track=args.track)
+        elif is_adaptive(spec):
+            counts = _adaptive_rounds(args, spec, store, pool, todo, retried, wanted)
         else:
             counts = run_grid(todo, pool, store, pack=spec.pack, progress=not args.no_progress, retry=retried)
     except KeyboardInterrupt:
@@ -447,7 +473,7 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 1
-    runs = load_study(args.spec, args.results, args.max_runs)[1] if spec.search else runs
+    runs = load_study(args.spec, args.results, args.max_runs)[1] if spec.search or is_adaptive(spec) else runs
     states, after, _ = study_states(spec, runs, store)
     ran = sum(counts.get(k, 0) for k in ("ok", "diverged", "failed", "lost"))
     print(
@@ -480,6 +506,7 @@ def cmd_sweep_status(args: argparse.Namespace) -> int:
     """Completion per factor: for every value of every axis, how many of its runs are done."""
     from collections import Counter
 
+    from sweeps import adaptive
     from sweeps.plan import axis_values, checkpointed, failures, load_study, planned, stale_reasons, study_states
 
     spec, runs, store = load_study(args.spec, args.results, args.max_runs)
@@ -502,10 +529,13 @@ def cmd_sweep_status(args: argparse.Namespace) -> int:
             "stale_reasons": stale_reasons(changed),
             "checkpointed": partial,
         }
+        summary.update({"adaptive": adaptive.summary(spec, store)} if adaptive.is_adaptive(spec) else {})
         print(json.dumps({**summary, "matrix": matrix, "failures": failed_runs}))
         return 0
     others = ", ".join(f"{k} {v}" for k, v in totals.items() if k != "done")
     print(f"{spec.name}: {totals['done']}/{planned(spec, runs)} done ({others}) in {store.root}")
+    for line in adaptive.lines(adaptive.summary(spec, store)) if adaptive.is_adaptive(spec) else []:
+        print(line)
     for key, cells in matrix.items():
         print(f"  {key:<16} " + "  ".join(f"{v} {c['done']}/{c['total']}" for v, c in cells.items()))
     if partial:
@@ -524,6 +554,7 @@ def cmd_sweep_plan(args: argparse.Namespace) -> int:
     import collections
     import time
 
+    from sweeps import adaptive
     from sweeps.plan import axis_values, load_study, planned, stale_reasons, study_states
 
     start = time.perf_counter()
@@ -532,11 +563,15 @@ def cmd_sweep_plan(args: argparse.Namespace) -> int:
     counts = {key: dict(collections.Counter(values)) for key, values in axis_values(spec, runs).items()}
     stale = stale_reasons(changed)
     summary = {"name": spec.name, "total": planned(spec, runs), **totals, "stale_reasons": stale, "counts": counts}
+    size = f"{planned(spec, runs)} runs"
+    if adaptive.is_adaptive(spec):  # its size is a range; the counts are of the runs its store calls for so far
+        summary["adaptive"] = adaptive.summary(spec, store)
+        size = f"{summary['adaptive']['min_runs']}..{summary['adaptive']['max_runs']} runs, {planned(spec, runs)} so far"
     summary["plan_seconds"] = time.perf_counter() - start
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"{spec.name}: {planned(spec, runs)} runs ({', '.join(f'{k} {v}' for k, v in totals.items())}) in {store.root}")
+        print(f"{spec.name}: {size} ({', '.join(f'{k} {v}' for k, v in totals.items())}) in {store.root}")
         for key, values in summary["counts"].items():
             print(f"  {key:<16} " + "  ".join(f"{v}: {n}" for v, n in values.items()))
         _say_stale(changed)

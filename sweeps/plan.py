@@ -61,7 +61,8 @@ def stale_reasons(changed: Mapping[str, str]) -> dict[str, int]:
 
 
 def load_study(spec_path: str, results: str | None = None, max_runs: int | None = None):
-    """The spec, its runs (for a search: those of the trials asked so far) and its results store
+    """The spec, its runs (for a search: those of the trials asked so far; for adaptive seeds: the
+    seeds the store's results call for so far) and its results store
     (`results`, default results/<spec name>)."""
     from pathlib import Path
 
@@ -76,6 +77,10 @@ def load_study(spec_path: str, results: str | None = None, max_runs: int | None 
         from jobs.search import known_runs
 
         return spec, known_runs(spec, store), store
+    from sweeps.adaptive import flat, is_adaptive, study_configurations
+
+    if is_adaptive(spec):  # the seeds each configuration has, given what the store holds
+        return spec, flat(study_configurations(spec, store)), store
     return spec, expand(spec), store
 
 

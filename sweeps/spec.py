@@ -9,7 +9,9 @@
     zip:                                             # groups of values that vary together
       - [{task: 2ant, dataset: expert}, {task: 3hopper, dataset: expert}]
     exclude: [{decomposition: dec, extraction: awr}]  # a run matching every key is dropped
-    seeds: 8                                         # 0..7, or a list
+    seeds: 8                                         # 0..7, or a list, or adaptive (sweeps/adaptive.py):
+    # seeds: {min: 3, max: 8, until_resolved: {axis: decomposition, within: [task, value_learning, extraction],
+    #         confidence: 0.95, tolerance: 0.01}}        #   more seeds only where the axis's order is unresolved
     resources: {cpus: 1, gpus: 0}
     pack: auto                                       # runs per task that share one graph: auto (measured), or N
     search:                                          # optional: Optuna picks these per design cell
@@ -145,6 +147,26 @@ class Search(BaseModel):
         return v
 
 
+class UntilResolved(BaseModel):
+    """Where adaptive seeds stop: the order of `axis`'s options within each configuration (the runs
+    sharing the values of `within`) is resolved at `confidence`, or a tie within `tolerance`."""
+
+    model_config = ConfigDict(extra="forbid")
+    axis: str
+    within: list[str]
+    confidence: float = Field(0.95, gt=0.5, lt=1)
+    tolerance: float = Field(0.01, ge=0)
+
+
+class AdaptiveSeeds(BaseModel):
+    """Seeds 0..min-1 of every run, then one more per round where the ranking is unresolved, up to max."""
+
+    model_config = ConfigDict(extra="forbid")
+    min: int = Field(ge=1)
+    max: int = Field(ge=1)
+    until_resolved: UntilResolved
+
+
 class SweepSpec(BaseModel):
     model_config = ConfigDict(extra="forbid")
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
@@ -153,7 +175,7 @@ class SweepSpec(BaseModel):
     conditional: list[Conditional] = []
     zip: list[list[dict[str, Any]]] = []
     exclude: list[dict[str, Any]] = []
-    seeds: int | list[int] = 1
+    seeds: int | list[int] | AdaptiveSeeds = 1
     resources: Resources = Resources()
     pack: Annotated[int, Field(ge=1)] | Literal["auto"] = "auto"  # runs per task sharing one graph; auto: as many as measured faster here
     search: Search | None = None
@@ -219,12 +241,48 @@ class SweepSpec(BaseModel):
             _check_match(rule, f"exclude[{i}]")
         return v
 
-    @field_validator("seeds")
+    @field_validator("seeds", mode="before")
     @classmethod
-    def _seeds(cls, v: int | list[int]) -> int | list[int]:
+    def _seeds(cls, v: Any) -> Any:
+        if isinstance(v, dict):  # adaptive: its errors name their key under seeds.
+            try:
+                adaptive = AdaptiveSeeds(**v)
+            except ValidationError as exc:
+                first = exc.errors()[0]
+                loc = ".".join(str(p) for p in first["loc"])
+                raise ValueError(f"seeds.{loc}: {first['msg'].removeprefix('Value error, ')}") from None
+            if adaptive.max < adaptive.min:
+                raise ValueError(f"seeds.max: {adaptive.max} is below seeds.min {adaptive.min}")
+            return adaptive
         if (isinstance(v, int) and v < 1) or (isinstance(v, list) and (not v or min(v) < 0)):
-            raise ValueError("seeds: give a count >= 1 or a non-empty list of seeds >= 0")
+            raise ValueError("seeds: give a count >= 1, a non-empty list of seeds >= 0, or {min, max, until_resolved}")
         return v
+
+    @model_validator(mode="after")
+    def _adaptive_seeds(self) -> SweepSpec:
+        """The ranking averages over every key it is not told about: each varied key must be the axis,
+        a `within` key, the dataset, or a tunable hyperparameter (the selection takes the best over them)."""
+        if not isinstance(self.seeds, AdaptiveSeeds):
+            return self
+        rule, where = self.seeds.until_resolved, "seeds.until_resolved"
+        if self.search:  # a trial's value is told to Optuna once, over its seeds: more seeds later would not reach it
+            raise ValueError(f"{where} and search: adaptive seeds do not combine with a search; give `seeds: N` or drop `search`")
+        _check_key(rule.axis, f"{where}.axis")
+        if rule.axis not in self.axes:
+            raise ValueError(f"{where}.axis: '{rule.axis}' is not a key this spec varies (it varies {', '.join(self.axes) or 'nothing'})")
+        for i, key in enumerate(rule.within):
+            _check_key(key, f"{where}.within[{i}]")
+            if key == rule.axis:
+                raise ValueError(f"{where}.within[{i}]: '{key}' is the axis being ranked")
+        from recipe.config import flagged
+
+        others = [k for k in self.axes if k not in (rule.axis, "dataset", *rule.within, *flagged("tunable"))]
+        if others:
+            raise ValueError(
+                f"{where}.within: the spec also varies {', '.join(others)}, which the ranking would average over; "
+                "add them to `within` (or fix them)"
+            )
+        return self
 
     @model_validator(mode="after")
     def _fixed_dataset_of_fixed_task(self) -> SweepSpec:
@@ -247,6 +305,9 @@ class SweepSpec(BaseModel):
 
     @property
     def seed_list(self) -> list[int]:
+        """The seeds a run may have: for adaptive seeds, up to `max` (sweeps.adaptive says which now)."""
+        if isinstance(self.seeds, AdaptiveSeeds):
+            return list(range(self.seeds.max))
         return list(range(self.seeds)) if isinstance(self.seeds, int) else list(self.seeds)
 
 
@@ -339,7 +400,8 @@ def run_config(spec: SweepSpec, values: dict[str, Any]) -> RunConfig:
 
 def expand(spec: SweepSpec) -> list[RunConfig]:
     """Every run of a grid study, in a stable order, each once (by run_id). A search study's runs
-    are chosen as it goes (jobs.search)."""
+    are chosen as it goes (jobs.search); adaptive seeds: every run up to `max` seeds, of which
+    sweeps.adaptive.runs_now picks those the store calls for."""
     if spec.search:
         raise SpecError(f"spec '{spec.name}': a search study has no fixed list of runs; Optuna picks them as it goes")
     runs: dict[str, RunConfig] = {}
