@@ -68,9 +68,11 @@ def main_section(results: Results, resamples: int = RESAMPLES) -> list[Section]:
         raise Skip(str(exc)) from None
     chosen = scores.select(scores.recipe_runs(runs))
     sections = [_main_figure_section(runs, "in_sample", resamples)]
+    section = sections[0]
     if (chosen.groupby(["task", "dataset", *scores.DESIGN])["seed"].nunique() >= 2).all():
         sections.append(_main_figure_section(runs, "crossfit", resamples))
-    section = sections[0]
+    else:
+        section.caption += " No crossfit figure: a cell has one seed, so no other seed can choose for it."
     robust = scores.aggregates(chosen, ["task", *scores.COMBINATION], reps=200, names=("iqm",))  # a CI per cell: few reps suffice
     section.tables += [
         ("Robust view (rliable): IQM over the reporting seeds and datasets, 95% stratified bootstrap CI", _table(robust)),

@@ -55,4 +55,4 @@ def test_toys_train_sweep_and_report(toys, tmp_path, monkeypatch, capsys):
     report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert "main" in report["rendered"]
     page = (results / "report" / "index.html").read_text()
-    assert "wvdn" in page and "n/a" not in page.split("Bars (score")[1].split("</table>")[0]  # the grid is the runs', no empty groups
+    assert "wvdn" in page and "n/a" not in page.split("Bars (in-sample")[1].split("</table>")[0]  # the grid is the runs', no empty groups

@@ -96,7 +96,7 @@ def test_every_figure_with_data_renders(full_report):
     out, summary = full_report
     statistics = ["aggregates_decomposition", "improvement", "profiles"]  # rliable's, over the main figure's runs
     figures = ["didactic_td_brac", "svn_2ant", "discrete", "offline_to_online", "learning_curves", "compatibility"]
-    assert summary["rendered"] == ["main", *statistics, *figures]
+    assert summary["rendered"] == ["main", "main_crossfit", *statistics, *figures]
     assert summary["skipped"] == []
     for name in summary["rendered"]:
         assert (out / f"{name}.png").stat().st_size > 10_000 and (out / f"{name}.pdf").stat().st_size > 5_000
@@ -128,7 +128,7 @@ seeds: 2
     page = (tmp_path / "report" / "index.html").read_text()
     for label in ("(b) didactic Q_tot matrices", "(c) SVN analysis curves", "(d) discrete control", "(e) offline-to-online"):
         assert label in page.split("Skipped (data absent)")[1]
-    assert "n/a" in page.split("Bars (score")[1]  # the bars table marks the 20 absent combinations
+    assert "n/a" in page.split("Bars (in-sample")[1]  # the bars table marks the 20 absent combinations
     assert "synthetic failure" in page  # the failed run's last error line
     per_axis = page.split("Runs per axis value, by state")[1].split("</details>")[0]
     assert re.findall(r"<th>(\w+)</th>", per_axis) == ["axis", "value", "done", "failed", "missing", "total"]  # its states
