@@ -20,8 +20,13 @@ ROOT = Path(__file__).resolve().parent.parent
 _ALONE = [
     "didactic", "svn_ablation", "svn_long", "design_space", "design_space_v2", "mix_longer", "mixer_stability_2ant",
     "mixer_stability_6halfcheetah", "offline_to_online", "discrete", "compatibility_small", "svn_200k", "design_space_10x",
+    "didactic_adaptive",
 ]  # fmt: skip
-_SPEC = {"didactic": "sweeps/didactic.yaml", "compatibility_small": "sweeps/small/compatibility.yaml"}
+_SPEC = {
+    "didactic": "sweeps/didactic.yaml",
+    "didactic_adaptive": "sweeps/didactic_adaptive.yaml",
+    "compatibility_small": "sweeps/small/compatibility.yaml",
+}
 _COMBINED = ["didactic", "svn_ablation", "svn_long", "design_space", "mix_longer", "offline_to_online", "discrete"]
 
 # name -> (stores, one spec per store, output folder)

@@ -375,6 +375,47 @@ def learning_curves_section(results: Results) -> list[Section]:
     ]
 
 
+def claims_section(results: Results, resamples: int = RESAMPLES) -> list[Section]:
+    """The paper's claims measured on this store (analysis/claims, as `recipe claims`): statistic,
+    95% interval over resampled seeds and verdict, in-sample and, where every cell has two seeds, crossfit."""
+    from analysis.claims import Study, evaluate, seeds
+
+    runs = results.runs[results.runs["status"] != "failed"]
+    name = results.root.name
+    rows = [r for r in evaluate(Study(name, runs, results.curves, "in_sample", resamples)) if not r["absent"]]
+    if not rows:
+        raise Skip("no claim of the paper compares what this store holds (analysis/claims)")
+    cross = {}
+    if seeds(runs)[0] >= 2:
+        cross = {r["claim"]: r for r in evaluate(Study(name, runs, results.curves, "crossfit", resamples))}
+
+    def shown(r):
+        return "n/a" if r is None or r["value"] is None else f"{r['value']:.3g} [{r['low']:.3g}, {r['high']:.3g}]"
+
+    table = pd.DataFrame(
+        [
+            {
+                "claim": r["claim"],
+                "in-sample": shown(r),
+                "verdict": r["verdict"],
+                "crossfit": shown(cross.get(r["claim"])),
+                "crossfit verdict": cross[r["claim"]]["verdict"] if r["claim"] in cross else "n/a",
+                "the paper": r["paper"],
+                "parts resolved": f"{r['resolved']} of {r['parts']}",
+                "what": r["detail"],
+                "scale": r["scale"],
+            }
+            for r in rows
+        ]
+    )
+    caption = (
+        f"Each claim's statistic with its 95% interval over {resamples:,} bootstrap resamples of the seeds, and its verdict: "
+        "agrees (the interval beyond the null, on the paper's side), disagrees (beyond it, on the other), unresolved (it "
+        "holds the null), not tested at this scale (shorter or fewer seeds than the claim needs). `recipe claims` gives the same."
+    )
+    return [Section("claims", "The paper's claims on this store", None, caption, [("Claims", _table(table))])]
+
+
 FIGURES: list[tuple[str, Callable[[Results], list[Section]]]] = [
     ("(a) main figure", main_section),
     ("(b) didactic Q_tot matrices", didactic_sections),
@@ -383,7 +424,9 @@ FIGURES: list[tuple[str, Callable[[Results], list[Section]]]] = [
     ("(e) offline-to-online", offline_to_online_section),
     ("(f) learning curves", learning_curves_section),
     ("(g) compatibility of Mix", compatibility_section),
+    ("(h) the paper's claims", claims_section),
 ]
+RESAMPLED = (main_section, claims_section)  # take `recipe report --resamples`
 
 
 def completion(results: Results, spec_path: Path | None) -> tuple[str, pd.DataFrame | None, dict[str, int]]:
@@ -533,7 +576,7 @@ def render_report(
         try:
             if results.runs.empty:
                 raise Skip("the store has no finished runs yet")
-            sections += build(results, resamples) if build is main_section else build(results)
+            sections += build(results, resamples) if build in RESAMPLED else build(results)
         except Skip as reason:
             skipped.append((label, str(reason)))
     if baseline is not None:

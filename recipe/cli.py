@@ -46,6 +46,14 @@ class _TrainHelp(argparse.RawDescriptionHelpFormatter):
 _CONFIG_KEYS = "{config keys}"
 
 
+def _positive(text: str) -> int:
+    """argparse type: an integer >= 1 (a bootstrap needs at least one resample)."""
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"give an integer >= 1 (got {text})")
+    return value
+
+
 def _jsonable(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
@@ -604,6 +612,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             spec=args.spec,
             baseline=args.baseline,
             baseline_metric=args.baseline_metric,
+            resamples=args.resamples,
         )
     except (SpecError, FileNotFoundError, ValueError) as exc:
         print(f"recipe report: {exc}", file=sys.stderr)
@@ -612,6 +621,58 @@ def cmd_report(args: argparse.Namespace) -> int:
     if "baseline" in summary["why_skipped"]:  # asked for by name: say why it is not drawn
         print(f"recipe report: baseline skipped: {summary['why_skipped']['baseline']}", file=sys.stderr)
     print(json.dumps(summary))
+    return 0
+
+
+def cmd_claims(args: argparse.Namespace) -> int:
+    """Each claim of the paper measured on results stores: statistic, 95% interval, verdict (analysis/claims)."""
+    from pathlib import Path
+
+    from analysis.claims import committed_stores, evaluate, load_study, readme_block, seeds, write_readme
+    from sweeps.spec import SpecError
+
+    if not args.results and not args.readme:
+        print("recipe claims: give a results store (or --readme FILE, which reads every committed store under results/)", file=sys.stderr)
+        return 2
+    for store in args.results:
+        if not (Path(store) / "runs").is_dir():
+            print(f"recipe claims: {store} is not a results store (it has no runs/ folder)", file=sys.stderr)
+            return 2
+    if args.spec and len(args.spec) != len(args.results):
+        print(
+            f"recipe claims: give one --spec per results store ({len(args.results)} stores, {len(args.spec)} specs) or none",
+            file=sys.stderr,
+        )
+        return 2
+    if args.readme:
+        try:
+            changed = write_readme(args.readme, readme_block(args.results or committed_stores(), args.resamples, args.seed))
+        except ValueError as exc:
+            print(f"recipe claims: {exc}", file=sys.stderr)
+            return 2
+        print(f"recipe claims: {args.readme} {'updated' if changed else 'already up to date'}", file=sys.stderr)
+        return 0
+    rows = []
+    for store, spec in zip(args.results, args.spec or [None] * len(args.results), strict=True):
+        try:
+            study = load_study(store, spec, args.selection, args.resamples, args.seed)
+        except (SpecError, FileNotFoundError, ValueError) as exc:
+            print(f"recipe claims: {exc}", file=sys.stderr)
+            return 2
+        if args.selection == "crossfit" and len(study.runs) and seeds(study.runs)[0] < 2:
+            print(
+                f"recipe claims: --selection crossfit: {store} has a cell with one seed; crossfit scores each seed at the others' choice",
+                file=sys.stderr,
+            )
+            return 2
+        rows += evaluate(study)
+    for row in rows:
+        shown = "n/a" if row["value"] is None else f"{row['value']:.3g} [{row['low']:.3g}, {row['high']:.3g}]"
+        print(f"{row['store']:<24} {row['claim']:<22} {row['verdict']:<25} {shown:<28} {row['detail']}")
+    if args.json:
+        keys = ("claim", "statistic", "value", "low", "high", "paper", "verdict", "scale", "seeds", "resolved")
+        extra = ("parts", "null", "detail", "selection", "store")
+        print(json.dumps({"claims": [{k: row[k] for k in (*keys, *extra)} for row in rows]}))
     return 0
 
 
@@ -786,7 +847,18 @@ def main(argv: list[str] | None = None) -> int:
         metavar="NAME",
         help="the baseline's return metric (default: the first of episode_return, mean_episode_return, return it has)",
     )
+    p.add_argument("--resamples", type=_positive, default=2000, help="bootstrap resamples of the seeds behind each rank probability")
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("claims", help="the paper's claims measured on results stores: statistic, 95% interval over the seeds, verdict")
+    p.add_argument("results", metavar="STORE", nargs="*", help="one results store or several (with --readme: default every committed one)")
+    p.add_argument("--spec", action="append", help="only the runs of this study spec (once per store)")
+    p.add_argument("--selection", choices=["in_sample", "crossfit"], default="in_sample", help="the paper's, or no peeking")
+    p.add_argument("--resamples", type=_positive, default=2000, help="bootstrap resamples of the seeds (default 2000)")
+    p.add_argument("--seed", type=int, default=0, help="the resampling's seed (default 0)")
+    p.add_argument("--json", action="store_true", help='last line of stdout: {"claims": [...]}')
+    p.add_argument("--readme", metavar="FILE", help="write the findings table (both selections) into FILE's generated block instead")
+    p.set_defaults(func=cmd_claims)
 
     p = sub.add_parser("export", help="write a results store in another tool's format")
     p.add_argument("format", choices=["marl-eval"])

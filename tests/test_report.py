@@ -152,7 +152,7 @@ def test_cli_report_and_bad_input(tmp_path, capsys):
     write_synthetic_store(tmp_path / "store", configs, lambda c: 7.0, status=lambda c: "failed")  # no figure to draw: fast
     assert main(["report", str(tmp_path / "store"), "--out", str(tmp_path / "out")]) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert summary["rendered"] == [] and len(summary["skipped"]) == 7 and summary["completion"] == {"failed": 6}
+    assert summary["rendered"] == [] and len(summary["skipped"]) == 8 and summary["completion"] == {"failed": 6}
     assert "synthetic failure" in (tmp_path / "out" / "index.html").read_text()
     assert main(["report", str(tmp_path / "nowhere")]) == 2
     assert "not a results store" in capsys.readouterr().err
