@@ -11,6 +11,7 @@ import yaml
 from recipe.cli import main
 from recipe.config import SIZE_FIELDS, RunConfig, parse_overrides
 from recipe.tasks import STUDY_SIZE, get_task, study_size, task_names
+from sweeps.adaptive import is_adaptive
 from sweeps.spec import expand, load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -147,9 +148,14 @@ def test_every_committed_spec_keeps_its_runs(path):
     """A committed store keeps every run of its spec (nothing missing, so still done); a paper-scale
     spec keeps its pinned runs and the paper's sizes wherever it names none."""
     spec = load_spec(path)
-    runs = expand(spec)
-    ids = sorted(cfg.run_id() for cfg in runs)
     store = _store(path)
+    if is_adaptive(spec):  # its runs are what its stored results call for (sweeps/adaptive.py)
+        from sweeps.plan import load_study
+
+        runs = load_study(str(path), str(store) if store else None)[1]
+    else:
+        runs = expand(spec)
+    ids = sorted(cfg.run_id() for cfg in runs)
     if store is not None:
         from analysis import load
 
