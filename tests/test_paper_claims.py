@@ -138,8 +138,11 @@ def test_every_claim_declares_what_the_json_and_the_readme_show():
         assert claim.statement and claim.statistic and claim.paper and claim.direction in (1, -1)
 
 
-def test_recipe_claims_json_gives_the_design_space_count_with_its_interval(capsys):
-    assert main(["claims", str(ROOT / "results/design_space_10x"), "--json"]) == 0
+def test_recipe_claims_json_gives_the_design_space_count_with_its_interval(capsys, tmp_path):
+    # its first 3 seeds (issue 40 adds seeds where the ranking is unresolved): the spec as it was, seeds: 3
+    spec = (ROOT / "sweeps/small/design_space_10x.yaml").read_text().split("\nseeds:")[0] + "\nseeds: 3\n"
+    (tmp_path / "design_space_10x.yaml").write_text(spec)
+    assert main(["claims", str(ROOT / "results/design_space_10x"), "--spec", str(tmp_path / "design_space_10x.yaml"), "--json"]) == 0
     rows = {r["claim"]: r for r in json.loads(capsys.readouterr().out.strip().splitlines()[-1])["claims"]}
     mix = rows["mix_count"]
     assert set(mix) >= {"claim", "statistic", "value", "low", "high", "paper", "verdict", "scale", "seeds", "resolved"}

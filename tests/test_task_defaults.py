@@ -128,7 +128,7 @@ def _store(spec_path: Path) -> Path | None:
 
 # Studies whose committed store is still filling (checkpointed, resumed by each session's `recipe
 # sweep run`): their stored runs must be the spec's; the rest is to come.
-IN_PROGRESS: set[str] = set()  # design_space_10x landed in session 15
+IN_PROGRESS: set[str] = {"design_space_10x"}  # issue 40: seeds 3-7 where its ranking is unresolved, landing since session 16
 
 
 # The paper-scale specs have no committed store: their run ids are pinned here instead (a digest of
