@@ -165,3 +165,34 @@ def test_the_readme_findings_table_is_what_recipe_claims_says():
     block = readme_block(committed_stores(ROOT / "results"))
     stored = text[text.index(block.splitlines()[0]) :].split("<!-- claims: end -->")[0] + "<!-- claims: end -->"
     assert stored == block, "README's claims table is stale: run `recipe claims --readme README.md`"
+
+
+def _with_final(root: Path, final) -> None:
+    """Rewrite a synthetic store's final evaluation: final(config row) = the last normalized score."""
+    path = root / "runs" / "part-synthetic.parquet"
+    runs = pq.read_table(path).to_pandas()
+    runs["eval_normalized_mean"] = [final(row) for row in runs.itertuples()]
+    pq.write_table(pa.Table.from_pandas(runs, preserve_index=False), path)
+
+
+@pytest.mark.parametrize(
+    ("drop", "expected"),
+    [
+        ({"brac": lambda s: 0.3, "awr": lambda s: 0.0}, AGREES),
+        ({"brac": lambda s: 0.0, "awr": lambda s: 0.3}, DISAGREES),
+        ({"brac": lambda s: (0.0, 0.1, 0.2)[s % 3], "awr": lambda s: (0.2, 0.1, 0.0)[s % 3]}, UNRESOLVED),
+    ],
+)
+def test_the_extraction_stability_claim_reads_the_drop_from_best_to_last(tmp_path, drop, expected):
+    configs = [
+        RunConfig(**{**DESIGN, "num_updates": 50_000}, decomposition=d, value_learning="td", extraction=e, seed=s)
+        for d in ("mix", "vdn")
+        for e in ("brac", "awr")
+        for s in range(3)
+    ]
+    root = write_synthetic_store(tmp_path / "long", configs, lambda c: 0.8)
+    _with_final(root, lambda row: 0.8 - drop[row.extraction](row.seed))
+    got = {row["claim"]: row for row in evaluate(load_study(root, resamples=1000))}
+    assert got["extraction_stability"]["verdict"] == expected
+    short = write_synthetic_store(tmp_path / "short", [c.model_copy(update={"num_updates": 10_000}) for c in configs], lambda c: 0.8)
+    assert {r["claim"]: r for r in evaluate(load_study(short))}["extraction_stability"]["verdict"] == NOT_TESTED

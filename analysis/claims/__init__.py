@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from analysis.claims import awr_vs_brac, didactic, mix_count, svn_bounds, value_learning_least  # noqa: F401
+from analysis.claims import awr_vs_brac, didactic, extraction_stability, mix_count, svn_bounds, value_learning_least  # noqa: F401
 from analysis.claims.base import CLAIMS, NOT_TESTED, Measure, NotTested, Study, scale, seeds, verdict
 
 
