@@ -50,4 +50,5 @@ class ExtractionStability(Claim):
         samples = np.stack(parts, axis=1)
         low, high = interval(samples.mean(axis=1))
         detail = f"BRAC drops more in {sum(p > 0 for p in points)} of {len(points)}"
-        return Measure(float(np.mean(points)), low, high, sum(beyond(samples[:, k], 0.0) for k in range(len(points))), len(points), detail, runs)
+        resolved = sum(beyond(samples[:, k], 0.0) for k in range(len(points)))
+        return Measure(float(np.mean(points)), low, high, resolved, len(points), detail, runs)
