@@ -900,6 +900,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:  # Ctrl-C: one line, not a traceback (a sweep says how to resume itself)
         print(f"\nrecipe {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `recipe sweep status SPEC | head`: the reader stopped reading, no fault of ours
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # the interpreter's last flush must not raise again
+        return 141
 
 
 if __name__ == "__main__":

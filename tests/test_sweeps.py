@@ -122,3 +122,17 @@ def test_committed_stores_hold_every_run_of_their_spec(store, spec):
     root = Path(__file__).resolve().parents[1]
     stored = set(load(root / "results" / store).runs["run_id"])
     assert {cfg.run_id() for cfg in expand(load_spec(root / spec))} <= stored
+
+
+def test_a_reader_that_stops_reading_gets_no_traceback():
+    """`recipe sweep plan SPEC | head -1`: the pipe closes early; the command ends quietly (141, as a shell's SIGPIPE)."""
+    import os
+    import sys
+
+    script = "import sys; from recipe.cli import main; sys.exit(main(['sweep', 'plan', 'sweeps/figure_main.yaml']))"
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}  # each line written as printed, as to a terminal
+    proc = subprocess.Popen([sys.executable, "-c", script], cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    proc.stdout.close()  # the reader is gone before the first line (the child is still importing)
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) in (0, 141) and "Traceback" not in err, err
