@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parent.parent
 _ALONE = [
     "didactic", "svn_ablation", "svn_long", "design_space", "design_space_v2", "mix_longer", "mixer_stability_2ant",
     "mixer_stability_6halfcheetah", "offline_to_online", "discrete", "compatibility_small", "svn_200k", "design_space_10x",
-    "didactic_adaptive",
+    "didactic_adaptive", "extraction_stability",
 ]  # fmt: skip
 _SPEC = {
     "didactic": "sweeps/didactic.yaml",

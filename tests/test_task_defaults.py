@@ -128,7 +128,8 @@ def _store(spec_path: Path) -> Path | None:
 
 # Studies whose committed store is still filling (checkpointed, resumed by each session's `recipe
 # sweep run`): their stored runs must be the spec's; the rest is to come.
-IN_PROGRESS: set[str] = {"design_space_10x"}  # issue 40: seeds 3-7 where its ranking is unresolved, landing since session 16
+# issue 40, landing since session 16: design_space_10x's seeds 3-7 where its ranking is unresolved; extraction_stability
+IN_PROGRESS: set[str] = {"design_space_10x", "extraction_stability"}
 
 
 # The paper-scale specs have no committed store: their run ids are pinned here instead (a digest of
