@@ -672,7 +672,7 @@ def cmd_claims(args: argparse.Namespace) -> int:
     if args.json:
         keys = ("claim", "statistic", "value", "low", "high", "paper", "verdict", "scale", "seeds", "resolved")
         extra = ("parts", "null", "detail", "selection", "store")
-        print(json.dumps({"claims": [{k: row[k] for k in (*keys, *extra)} for row in rows]}))
+        print(json.dumps({"claims": [{k: _jsonable(row[k]) for k in (*keys, *extra)} for row in rows]}))
     return 0
 
 
