@@ -19,7 +19,8 @@
       params: {alpha: {low: 0.03, high: 10, log: true}, expectile: {low: 0.5, high: 0.99}}
       objective: best_eval_normalized_mean           #   a runs column, averaged over the seeds
 
-A value in `when` or `exclude` may be a list: it matches any of its values. Every key is a
+A value in `when` or `exclude` may be a list: it matches any of its values. Both see every key a
+run has (fixed, grid, zip, an earlier conditional); a key that none of them sets is refused. Every key is a
 RunConfig field and every value (in `when`, `exclude` and `zip` too) is checked against that
 field's type before anything runs, tasks and their datasets included; the entries of one `zip`
 group have the same keys; a key given twice in the YAML is refused; a grid larger than
@@ -285,6 +286,19 @@ class SweepSpec(BaseModel):
         return self
 
     @model_validator(mode="after")
+    def _rules_name_keys_a_run_has(self) -> SweepSpec:
+        """A `when` or `exclude` key that neither `fixed`, the grid, a zip nor a conditional sets
+        would match no run: the rule would silently apply nowhere."""
+        given = set(self.fixed) | set(self.axes)
+        rules = [(f"conditional[{i}].when", c.when) for i, c in enumerate(self.conditional)]
+        rules += [(f"exclude[{i}]", rule) for i, rule in enumerate(self.exclude)]
+        for where, rule in rules:
+            for key in rule:
+                if key not in given:
+                    raise ValueError(f"{where}.{key}: no fixed setting or axis gives '{key}', so this rule would match no run")
+        return self
+
+    @model_validator(mode="after")
     def _fixed_dataset_of_fixed_task(self) -> SweepSpec:
         _check_dataset(self.fixed.get("task"), self.fixed.get("dataset"), "fixed.dataset")
         return self
@@ -378,15 +392,18 @@ def _product(grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
 
 
 def cells(spec: SweepSpec) -> list[dict[str, Any]]:
-    """The grid's combinations (fixed settings included, seeds not), exclusions dropped."""
+    """The grid's combinations (fixed settings included, seeds not), exclusions dropped. A
+    conditional's `when` and an `exclude` rule see every key a run has, from `fixed`, `grid`, `zip`
+    or an earlier conditional alike."""
     combos = _product(spec.grid)
-    for cond in spec.conditional:
-        combos = [{**c, **extra} for c in combos for extra in (_product(cond.grid) if _matches(c, cond.when) else [{}])]
     for group in spec.zip:
         combos = [{**c, **values} for c in combos for values in group]
-    out = [{**spec.fixed, **c} for c in combos if not any(_matches(c, rule) for rule in spec.exclude)]
+    combos = [{**spec.fixed, **c} for c in combos]
+    for cond in spec.conditional:
+        combos = [{**c, **extra} for c in combos for extra in (_product(cond.grid) if _matches(c, cond.when) else [{}])]
+    out = [c for c in combos if not any(_matches(c, rule) for rule in spec.exclude)]
     if not out:
-        raise SpecError(f"spec '{spec.name}': the grid is empty (every run excluded?)")
+        raise SpecError(f"{spec._path or f'spec {spec.name!r}'}: the grid is empty (every run excluded?)")
     return out
 
 

@@ -2,6 +2,7 @@
 multiply the runs they do not apply to, and malformed specs are refused naming the key."""
 
 import json
+import re
 import subprocess
 from pathlib import Path
 
@@ -136,3 +137,83 @@ def test_a_reader_that_stops_reading_gets_no_traceback():
     proc.stdout.close()  # the reader is gone before the first line (the child is still importing)
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=120) in (0, 141) and "Traceback" not in err, err
+
+
+def test_a_rule_sees_the_keys_of_zip_and_fixed(tmp_path):
+    """`when` and `exclude` match on every key a run has (issue 41): before, a `when` naming a zip key
+    and an `exclude` naming a fixed key applied to no run, silently."""
+    zipped = """
+name: t
+grid: {decomposition: [mix, vdn]}
+zip: [[{task: two_step_game, dataset: uniform}, {task: simple_spread, dataset: expert}]]
+conditional: [{when: {task: simple_spread}, grid: {num_updates: [200]}}]
+seeds: 2
+"""
+    runs = expand(load_spec(_write(tmp_path, zipped)))
+    spread = [r for r in runs if r.task == "simple_spread"]
+    assert len(spread) == 4 and all(r.num_updates == 200 for r in spread)
+    assert all(r.num_updates != 200 for r in runs if r.task == "two_step_game")
+    fixed = (
+        "name: t\nfixed: {task: two_step_game}\ngrid: {decomposition: [mix, vdn]}\nexclude: [{task: two_step_game, decomposition: vdn}]\n"
+    )
+    assert {r.decomposition for r in expand(load_spec(_write(tmp_path, fixed)))} == {"mix"}
+
+
+@pytest.mark.parametrize(
+    ("rule", "where"),
+    [
+        ("conditional: [{when: {mode: online}, grid: {alpha: [1.0]}}]", "conditional[0].when.mode"),
+        ("exclude: [{alpha: 1.0}]", "exclude[0].alpha"),
+    ],
+)
+def test_a_rule_on_a_key_no_run_sets_is_refused_in_one_line(tmp_path, rule, where):
+    path = _write(tmp_path, f"name: t\ngrid: {{decomposition: [mix, vdn]}}\n{rule}\n")
+    with pytest.raises(SpecError, match=rf"{path}: {re.escape(where)}: no fixed setting or axis gives") as err:
+        load_spec(path)
+    assert "\n" not in str(err.value)
+
+
+def test_excluding_every_run_names_the_spec_file(tmp_path):
+    path = _write(tmp_path, "name: t\ngrid: {alpha: [1]}\nexclude: [{alpha: 1}]\n")
+    with pytest.raises(SpecError, match=rf"^{re.escape(str(path))}: the grid is empty"):
+        expand(load_spec(path))
+
+
+# Every committed spec's runs (a digest of their sorted ids), as they expanded before rules saw zip
+# and fixed keys: the change made none of them mean anything else.
+EXPANSIONS = {
+    "compatibility.yaml": (80, "b87264f402dbbcd5"),
+    "didactic.yaml": (20, "401c6f9af6827cac"),
+    "didactic_adaptive.yaml": (20, "401c6f9af6827cac"),
+    "discrete.yaml": (192, "07f9e4d27205938d"),
+    "figure_main.yaml": (16384, "54207b4df72175ef"),
+    "offline_to_online.yaml": (48, "4f7814615031dbe1"),
+    "quick.yaml": (16, "46897a5c14b4231b"),
+    "small/compatibility.yaml": (96, "af7365407b9e0ca7"),
+    "small/design_space.yaml": (288, "6c615d5f83dd07bc"),
+    "small/design_space_10x.yaml": (1536, "f2bad186104029c1"),
+    "small/design_space_v2.yaml": (216, "8b01298ece2fd88c"),
+    "small/discrete.yaml": (48, "8ff66879e68e332a"),
+    "small/extraction_stability.yaml": (40, "5bcdbe970190a5c9"),
+    "small/mix_longer.yaml": (16, "b6ac4f249b1e71e0"),
+    "small/mixer_stability_2ant.yaml": (39, "8270e2b35dcff2fd"),
+    "small/mixer_stability_6halfcheetah.yaml": (39, "5689e9671ffa3fb1"),
+    "small/offline_to_online.yaml": (8, "d6b5a8b0917df258"),
+    "small/svn_200k.yaml": (9, "fbc55b381f3dd81e"),
+    "small/svn_ablation.yaml": (21, "b97941bd7fe818a5"),
+    "small/svn_long.yaml": (4, "cbfb4de2fd8462b9"),
+    "svn_ablation.yaml": (40, "ee669f4b4dd9cabf"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(EXPANSIONS))
+def test_every_committed_spec_expands_to_the_runs_it_always_had(name):
+    import hashlib
+
+    ids = sorted(c.run_id() for c in expand(load_spec(SWEEPS / name)))  # an adaptive spec: every seed up to its max
+    assert (len(ids), hashlib.sha256("\n".join(ids).encode()).hexdigest()[:16]) == EXPANSIONS[name]
+
+
+def test_every_committed_grid_spec_is_pinned():
+    specs = {str(p.relative_to(SWEEPS)) for p in SWEEPS.rglob("*.yaml") if not load_spec(p).search}
+    assert specs == set(EXPANSIONS), "a new committed spec: pin its expansion in EXPANSIONS"
