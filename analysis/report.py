@@ -124,6 +124,17 @@ def _main_figure_section(runs: pd.DataFrame, selection: str, resamples: int) -> 
         per_config = ranks.pivot_table(index=["task", "value_learning", "extraction"], columns="decomposition", values="rank")
         heading = "Decompositions ranked within each configuration (the paper's count; 0: incomplete)"
         section.tables.append((heading, _table(per_config.reset_index())))
+        chances = ranking.rank_probabilities(d, ranking.CONFIGURATION)
+        chances["P(best) / P(top 2)"] = [
+            "" if pd.isna(b) else f"{b:.2f} / {t:.2f}" for b, t in zip(chances["p_best"], chances["p_top2"], strict=True)
+        ]
+        each = chances.pivot_table(index=ranking.CONFIGURATION, columns="decomposition", values="P(best) / P(top 2)", aggfunc="first")
+        section.tables.append(
+            (
+                f"Each decomposition's P(best) / P(top 2) within its configuration ({label}; equal at two decimals, two share a mark)",
+                _table(each.reset_index()),
+            )
+        )
         if "mix" in set(ranks["decomposition"]):
             placed = ranking.placed(d, "mix")
             section.caption += (
