@@ -81,7 +81,7 @@ class _RunConfig(BaseModel):
     dataset_size: int = Field(0, ge=0)
     """Transitions of a built tier: 0 = its full size (about 1M for MA-MuJoCo); N = the first whole
     episodes reaching N (a replay tier: each policy's share shrunk alike), built and cached apart."""
-    seed: int = Field(0, ge=0)
+    seed: int = Field(0, ge=0, lt=2**63)  # stored as int64
     """Seed of network initialisation, batch sampling, exploration and evaluation."""
     layout: str = "auto"
     """Environment layout: auto (the one the dataset was recorded in: `recipe env info TASK` lists

@@ -255,8 +255,14 @@ class SweepSpec(BaseModel):
             if adaptive.max < adaptive.min:
                 raise ValueError(f"seeds.max: {adaptive.max} is below seeds.min {adaptive.min}")
             return adaptive
+        if isinstance(v, bool) or (isinstance(v, list) and any(isinstance(s, bool) for s in v)):  # YAML's yes / true
+            raise ValueError(
+                f"seeds: {v!r} is not a count; give a count >= 1, a non-empty list of seeds >= 0, or {{min, max, until_resolved}}"
+            )
         if (isinstance(v, int) and v < 1) or (isinstance(v, list) and (not v or min(v) < 0)):
             raise ValueError("seeds: give a count >= 1, a non-empty list of seeds >= 0, or {min, max, until_resolved}")
+        if (isinstance(v, int) and v > 2**63) or (isinstance(v, list) and all(isinstance(s, int) for s in v) and max(v) >= 2**63):
+            raise ValueError("seeds: a seed is stored as a 64-bit integer; give seeds below 2**63")
         return v
 
     @model_validator(mode="after")
@@ -306,7 +312,7 @@ class SweepSpec(BaseModel):
     def size_bound(self) -> int:
         """At least as many runs as the spec can expand to (exclusions not subtracted), computed
         without expanding it."""
-        n = math.prod(len(v) for v in self.grid.values()) * len(self.seed_list)
+        n = math.prod(len(v) for v in self.grid.values()) * self.seed_count  # counted, never listed: `seeds: 10**12` is refused at once
         for cond in self.conditional:
             n *= max(1, math.prod(len(v) for v in cond.grid.values()))
         return n * math.prod(len(group) for group in self.zip)
@@ -316,6 +322,13 @@ class SweepSpec(BaseModel):
         """The config keys this spec varies, in order of appearance."""
         keys = list(self.grid) + [k for c in self.conditional for k in c.grid] + [k for g in self.zip for d in g for k in d]
         return list(dict.fromkeys(keys))
+
+    @property
+    def seed_count(self) -> int:
+        """How many seeds a cell may have (for adaptive seeds, `max`)."""
+        if isinstance(self.seeds, AdaptiveSeeds):
+            return self.seeds.max
+        return self.seeds if isinstance(self.seeds, int) else len(self.seeds)
 
     @property
     def seed_list(self) -> list[int]:

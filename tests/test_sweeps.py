@@ -217,3 +217,19 @@ def test_every_committed_spec_expands_to_the_runs_it_always_had(name):
 def test_every_committed_grid_spec_is_pinned():
     specs = {str(p.relative_to(SWEEPS)) for p in SWEEPS.rglob("*.yaml") if not load_spec(p).search}
     assert specs == set(EXPANSIONS), "a new committed spec: pin its expansion in EXPANSIONS"
+
+
+@pytest.mark.parametrize(
+    ("seeds", "message"),
+    [
+        ("true", "seeds: True is not a count"),
+        ("[0, yes]", "is not a count"),
+        ("[9223372036854775808]", "below 2\\*\\*63"),
+        ("1000000000000000", "more than --max-runs"),  # counted, not listed: refused at once, not after building 10**15 seeds
+    ],
+)
+def test_seeds_that_mean_nothing_or_too_much_are_refused_in_one_line(tmp_path, seeds, message):
+    path = _write(tmp_path, f"name: t\ngrid: {{decomposition: [mix]}}\nseeds: {seeds}\n")
+    with pytest.raises(SpecError, match=message) as err:
+        load_spec(path)
+    assert "\n" not in str(err.value)
