@@ -70,7 +70,31 @@ def _check_value(key: str, value: Any, where: str) -> None:
         tp = Annotated[(field.annotation, *field.metadata)] if field.metadata else field.annotation
         TypeAdapter(tp).validate_python(value)
     except ValidationError as exc:
-        raise ValueError(f"{where}: {exc.errors()[0]['msg']} (got {value!r})") from None
+        raise ValueError(f"{where}: {exc.errors()[0]['msg']} (got {_quoted(value)})") from None
+
+
+def _quoted(value: Any, most: int = 120) -> str:
+    """A value as an error message quotes it: its repr, cut to `most` characters."""
+    import reprlib
+
+    short = reprlib.Repr()  # keyword arguments only from Python 3.12
+    short.maxstring, short.maxother, short.maxlist, short.maxdict, short.maxlevel = most, most, 8, 8, 3
+    shown = short.repr(value)
+    return shown if len(shown) <= most else shown[: most - 3] + "..."
+
+
+MAX_VALUES = 1_000_000  # values a spec may expand to through YAML aliases (`*a`): a "billion laughs" is refused at once
+
+
+def _expanded_size(value: Any, seen: dict[int, int] | None = None) -> int:
+    """How many values `value` holds once every alias is expanded, counted once per distinct object
+    (an alias shares its object), so a few hundred bytes that expand to billions count in a moment."""
+    seen = {} if seen is None else seen
+    if id(value) in seen:
+        return seen[id(value)]
+    children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else ()
+    seen[id(value)] = size = 1 + sum(_expanded_size(child, seen) for child in children)
+    return size
 
 
 def _check_match(rule: dict[str, Any], where: str) -> None:
@@ -375,6 +399,8 @@ def load_spec(path: str | Path, max_runs: int = MAX_RUNS) -> SweepSpec:
         raise SpecError(f"{path}: not valid YAML: {exc}") from None
     if not isinstance(raw, dict):
         raise SpecError(f"{path}: a spec is a mapping with at least `name`")
+    if (size := _expanded_size(raw)) > MAX_VALUES:
+        raise SpecError(f"{path}: expands to {size:.3g} values through YAML aliases, more than {MAX_VALUES:,}; write the values out")
     unknown = [k for k in raw if k not in SweepSpec.model_fields]
     if unknown:
         close = difflib.get_close_matches(unknown[0], list(SweepSpec.model_fields), n=1)

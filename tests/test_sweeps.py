@@ -233,3 +233,17 @@ def test_seeds_that_mean_nothing_or_too_much_are_refused_in_one_line(tmp_path, s
     with pytest.raises(SpecError, match=message) as err:
         load_spec(path)
     assert "\n" not in str(err.value)
+
+
+def test_a_yaml_alias_bomb_is_refused_at_once_and_errors_quote_values_short(tmp_path):
+    """A few hundred bytes of nested aliases expand to billions of values (issue 41, fault 3)."""
+    lines = ["name: t", "a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    lines += [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]" for i in range(1, 9)]
+    bomb = "\n".join(lines[:1] + ["fixed:", *(f"  {line}" for line in lines[1:]), "grid: {decomposition: [mix]}"]) + "\n"
+    with pytest.raises(SpecError, match="through YAML aliases") as err:
+        load_spec(_write(tmp_path, bomb))
+    assert "\n" not in str(err.value)
+    long = _write(tmp_path, f"name: t\nfixed: {{num_updates: [{', '.join(['1'] * 5000)}]}}\n")
+    with pytest.raises(SpecError) as err:
+        load_spec(long)
+    assert len(str(err.value)) < 400
