@@ -64,6 +64,21 @@ def _stderr_to(path: Path):
         os.close(saved)
 
 
+class Infeasible(ValueError):
+    """A run asks for more than any Ray node has: Ray would wait for it forever, without a word."""
+
+
+def _check_feasible(ray, cpus: float, gpus: float) -> None:
+    nodes = [n["Resources"] for n in ray.nodes() if n.get("Alive")]
+    most = {k: max((r.get(k, 0.0) for r in nodes), default=0.0) for k in ("CPU", "GPU")}
+    if cpus > most["CPU"] or gpus > most["GPU"]:
+        ray.shutdown()
+        raise Infeasible(
+            f"resources: a run asks for {cpus:g} CPUs and {gpus:g} GPUs, but the largest Ray node has {most['CPU']:g} CPUs "
+            f"and {most['GPU']:g} GPUs, so no run would ever start; lower `resources` in the spec"
+        )
+
+
 class RayPool:
     def __init__(
         self,
@@ -86,6 +101,7 @@ class RayPool:
         if not ray.is_initialized():
             with _stderr_to(Path(running_dir).parent / ".ray.log"):
                 ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
+        _check_feasible(ray, cpus, gpus)
         self._remote = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=retries, retry_exceptions=False)(_task)
         self.capacity = max_concurrent or max(1, int(ray.cluster_resources().get("CPU", 1) // cpus))
         self._cpus, self._running_dir, self._retries = cpus, str(running_dir), retries

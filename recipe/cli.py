@@ -410,6 +410,34 @@ def _adaptive_rounds(args, spec, store, pool, todo, retried, wanted) -> dict:
     return run_rounds(todo, train, next_round)
 
 
+def _refuse_stale(spec, changed: dict[str, str], rerun_stale: bool, resume: list[str]) -> bool:
+    """Whether stored runs on changed data stop the sweep before it trains anything (saying why)."""
+    import shlex
+
+    if not rerun_stale:  # training on would mix two datasets' results under one name
+        print(f"{spec.name}: {len(changed)} stored runs trained on a dataset that has since changed:", file=sys.stderr)
+        _say_stale(changed)
+        print(f"  nothing was run; `{shlex.join([*resume, '--rerun-stale'])}` trains them again on today's data", file=sys.stderr)
+        return True
+    if spec.search:
+        print(f"{spec.name}: a search's trials were told their values on the old data; start it again in a new --results", file=sys.stderr)
+        return True
+    return False
+
+
+def _pool(args: argparse.Namespace, spec, store, needed: bool) -> tuple:
+    """The pool the runs go to (None where nothing is to run), or why none can hold a run."""
+    from jobs.driver import make_pool
+    from jobs.ray_executor import Infeasible
+
+    if not needed:
+        return None, ""
+    try:
+        return make_pool(args.executor, spec.resources, store, args.address, args.max_concurrent), ""
+    except Infeasible as exc:  # Ray would queue the runs forever, saying nothing
+        return None, str(exc)
+
+
 def cmd_sweep_run(args: argparse.Namespace) -> int:
     """Run what is missing (with --retry-failed, also what failed or was lost; with --rerun-stale,
     what finished on a dataset that has changed since, else exit 2 before running anything); exit 3
@@ -421,7 +449,7 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     import signal
 
     from analysis.marl_eval import imported_source
-    from jobs.driver import build_tiers, make_pool, run_grid
+    from jobs.driver import build_tiers, run_grid
     from sweeps.adaptive import is_adaptive
     from sweeps.plan import failures, load_study, study_states
 
@@ -432,13 +460,7 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     states, before, changed = study_states(spec, runs, store)
     resume = ["recipe", "sweep", "run", args.spec, "--results", str(store.root)]  # the command that finishes the study
     resume += ["--executor", "serial"] if args.executor == "serial" else []
-    if changed and not args.rerun_stale:  # training on would mix two datasets' results under one name
-        print(f"{spec.name}: {len(changed)} stored runs trained on a dataset that has since changed:", file=sys.stderr)
-        _say_stale(changed)
-        print(f"  nothing was run; `{shlex.join([*resume, '--rerun-stale'])}` trains them again on today's data", file=sys.stderr)
-        return 2
-    if changed and spec.search:
-        print(f"{spec.name}: a search's trials were told their values on the old data; start it again in a new --results", file=sys.stderr)
+    if changed and _refuse_stale(spec, changed, args.rerun_stale, resume):
         return 2
     wanted = ("missing", "failed", "lost") if args.retry_failed else ("missing",)
     wanted += ("stale",) if args.rerun_stale else ()
@@ -451,11 +473,10 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     counts: dict = {}
     if todo and (args.executor == "serial" or not (args.address or os.environ.get("RAY_ADDRESS"))):
         build_tiers(todo)  # on this machine's cache, which a cluster's workers may not share
-    pool = (
-        make_pool(args.executor, spec.resources, store, args.address, args.max_concurrent)
-        if todo or (spec.search and before["missing"])
-        else None
-    )
+    pool, refused = _pool(args, spec, store, needed=bool(todo or (spec.search and before["missing"])))
+    if refused:
+        print(f"recipe sweep run: {args.spec}: {refused}", file=sys.stderr)
+        return 2
     signal.signal(signal.SIGTERM, _terminate_as_interrupt)  # after Ray's start, which installs a handler of its own
     try:
         if pool is None:
@@ -822,7 +843,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--results", help="results folder (default results/<spec name>)")
     p.add_argument("--executor", choices=["ray", "serial"], default="ray")
     p.add_argument("--address", help="an existing Ray cluster (default: RAY_ADDRESS, else an embedded local Ray)")
-    p.add_argument("--max-concurrent", type=int, help="runs in flight at once (default: as many as the CPUs allow)")
+    p.add_argument("--max-concurrent", type=_positive, help="runs in flight at once (default: as many as the CPUs allow)")
     p.add_argument("--retry-failed", action="store_true", help="also rerun the runs that failed or were lost (after fixing the cause)")
     p.add_argument("--rerun-stale", action="store_true", help="also train again the runs whose dataset has changed since")
     p.add_argument("--track", action="store_true", help="live TensorBoard curves of every run under RESULTS/tensorboard")

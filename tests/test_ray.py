@@ -87,3 +87,25 @@ def test_rays_own_start_up_lines_stay_out_of_the_terminal(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "authentication token" in (store / ".ray.log").read_text()
     assert "authentication token" not in done.stderr and "kill: 2 runs" in done.stderr  # the sweep's own lines stay
+
+
+@pytest.mark.parametrize("resources", ["{cpus: 64}", "{gpus: 1}"])
+def test_a_run_no_ray_node_can_hold_is_refused_in_one_line_not_queued_forever(tmp_path, resources):
+    """Ray would queue such a task forever without a word (issue 41, fault 4); the sweep says why, exit 2.
+    (A machine with a GPU passes `gpus: 1`: that case then trains, which is right.)"""
+    if "gpus" in resources:
+        import torch
+
+        if torch.cuda.is_available():
+            pytest.skip("this machine has a GPU: gpus: 1 is feasible here")
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(f"name: t\nfixed: {{task: two_step_game, num_updates: 50}}\ngrid: {{decomposition: [mix]}}\nresources: {resources}\n")
+    proc = subprocess.run(
+        [*_recipe(), "sweep", "run", str(spec), "--results", str(tmp_path / "r"), "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    lines = [line for line in proc.stderr.strip().splitlines() if line.startswith("recipe sweep run:")]
+    assert proc.returncode == 2 and len(lines) == 1 and "no run would ever start" in lines[0], proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr

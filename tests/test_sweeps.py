@@ -247,3 +247,11 @@ def test_a_yaml_alias_bomb_is_refused_at_once_and_errors_quote_values_short(tmp_
     with pytest.raises(SpecError) as err:
         load_spec(long)
     assert len(str(err.value)) < 400
+
+
+def test_max_concurrent_below_one_is_refused_by_the_parser(capsys):
+    from recipe.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["sweep", "run", "sweeps/quick.yaml", "--max-concurrent", "-1"])
+    assert exit_.value.code == 2 and "--max-concurrent: give an integer >= 1" in capsys.readouterr().err
