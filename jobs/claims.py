@@ -80,6 +80,15 @@ class Claims:
             self._running.add(run_id)
         return True
 
+    def done_at(self, run_id: str) -> float | None:
+        """When the run's claim was marked done (its file's mtime), or None where it is not done."""
+        path = self.dir / run_id
+        claim = self._read(path)
+        try:
+            return path.stat().st_mtime if claim and claim.get("state") == "done" else None
+        except FileNotFoundError:
+            return None
+
     def done(self, run_id: str) -> None:
         """The run is committed: its claim says so for good."""
         with self._lock:

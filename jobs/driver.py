@@ -153,18 +153,37 @@ class Driver:
         return {**self.counts, "seconds": round(time.perf_counter() - self._start, 2)}
 
 
+class _Committed:
+    """Which runs the store holds, read again whenever a `done` claim is newer than the last read:
+    a done claim whose run the store has lost (a runs part damaged, cut short or deleted after its
+    commit) is trained again, while one another driver has just committed is left alone."""
+
+    def __init__(self, store: ResultsStore, claims: Claims):
+        self.store, self.claims, self.read_at, self.ids = store, claims, float("-inf"), set()
+
+    def lost(self, run_id: str) -> bool:
+        since = self.claims.done_at(run_id)
+        if since is None:
+            return False
+        if self.read_at <= since:  # read after the claim went done, so its commit is in what is read
+            self.read_at, self.ids = time.time(), set(self.store.statuses())
+        return run_id not in self.ids
+
+
 def run_grid(
     configs: list[RunConfig], pool, store: ResultsStore, pack: int | str = 1, progress: bool = True, retry: frozenset[str] = frozenset()
 ) -> dict[str, float]:
     """Train `configs` (`retry`: run_ids of failed runs trained again on purpose); a run another
-    driver has claimed is left to it (counted as `elsewhere`)."""
+    driver has claimed is left to it (counted as `elsewhere`), and one whose claim says done but
+    whose rows the store no longer has is trained again."""
     driver = Driver(pool, store, total=len(configs), progress=progress)
+    committed = _Committed(store, driver.claims)
     elsewhere = 0
     try:
         for p in make_packs(configs, pack, getattr(pool, "cores", None), progress):
             while driver.full:
                 driver.collect()
-            mine = [c for c in p if driver.claims.take(c.run_id(), again=c.run_id() in retry)]
+            mine = [c for c in p if driver.claims.take(c.run_id(), again=c.run_id() in retry or committed.lost(c.run_id()))]
             elsewhere += len(p) - len(mine)
             driver.skip(len(p) - len(mine))
             if mine:

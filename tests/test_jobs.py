@@ -8,6 +8,7 @@ import subprocess
 
 import numpy as np
 import pyarrow.dataset as ds
+import pytest
 
 from tests.test_train import _recipe
 
@@ -115,3 +116,22 @@ def test_a_packed_sweep_writes_one_row_per_run_equal_to_the_runs_trained_alone(t
     assert (alone["pack_size"] == 1).all() and (packed["pack_size"] == 2).all()  # seconds: each run's share of its pack's wall
     for column in ("best_eval_return_mean", "eval_return_mean", "q_tot_2_11"):
         assert np.allclose(alone[column], packed[column], atol=1e-3), column
+
+
+@pytest.mark.slow  # four sweeps: ~20 s on 2 shared cores
+def test_a_runs_part_damaged_or_deleted_after_its_commit_is_trained_again(tmp_path):
+    """Its runs' claims still say done (issue 41, fault 1): before, `sweep run` counted them as run
+    elsewhere and trained nothing, forever. Now the store is asked, and what it lost is trained again."""
+    assert _sweep(tmp_path, "run", "2")["done"] == 4  # 4 runs: fresh files, compacted into one part at the end
+    runs = tmp_path / "store" / "runs"
+    (part,) = [p for p in runs.iterdir() if p.name.startswith("part-")]
+    part.write_bytes(part.read_bytes()[:100])  # cut short: unreadable
+    again = _sweep(tmp_path, "run", "2")
+    assert (again["ran"], again["ok"], again["done"], again["missing"]) == (4, 4, 4, 0)
+    table = ds.dataset(runs, format="parquet").to_table()  # plain pyarrow reads the folder again: the bad part is quarantined
+    assert table.num_rows == 4 == len(set(table.column("run_id").to_pylist()))
+    assert (tmp_path / "store" / "quarantine" / "runs" / part.name).exists()
+    for p in [p for p in runs.iterdir() if p.name.startswith("part-")]:
+        p.unlink()  # deleted outright
+    assert _sweep(tmp_path, "run", "2")["ran"] == 4
+    assert _sweep(tmp_path, "run", "2")["ran"] == 0  # and a finished store runs nothing
