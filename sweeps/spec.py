@@ -194,7 +194,7 @@ class AdaptiveSeeds(BaseModel):
 
 class SweepSpec(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$", max_length=100)  # results/<name>: a folder name every filesystem takes
     fixed: dict[str, Any] = {}
     grid: dict[str, list[Any]] = {}
     conditional: list[Conditional] = []
@@ -395,6 +395,10 @@ def load_spec(path: str | Path, max_runs: int = MAX_RUNS) -> SweepSpec:
         raw = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader
     except FileNotFoundError:
         raise SpecError(f"{path}: no such spec file") from None
+    except IsADirectoryError:
+        raise SpecError(f"{path}: is a folder; give a spec file (e.g. {path}/<name>.yaml)") from None
+    except UnicodeDecodeError as exc:
+        raise SpecError(f"{path}: not UTF-8 text (byte {exc.start}); save the spec as UTF-8") from None
     except yaml.YAMLError as exc:
         raise SpecError(f"{path}: not valid YAML: {exc}") from None
     if not isinstance(raw, dict):

@@ -255,3 +255,15 @@ def test_max_concurrent_below_one_is_refused_by_the_parser(capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["sweep", "run", "sweeps/quick.yaml", "--max-concurrent", "-1"])
     assert exit_.value.code == 2 and "--max-concurrent: give an integer >= 1" in capsys.readouterr().err
+
+
+def test_a_folder_a_non_utf8_file_or_a_300_character_name_is_refused_in_one_line(tmp_path):
+    cases = {tmp_path: "is a folder"}
+    latin = tmp_path / "latin.yaml"
+    latin.write_bytes("name: t\nfixed: {task: caf\xe9}\n".encode("latin-1"))
+    cases[latin] = "not UTF-8"
+    cases[_write(tmp_path, f"name: {'n' * 300}\n")] = "at most 100 characters"
+    for path, message in cases.items():
+        with pytest.raises(SpecError, match=message) as err:
+            load_spec(path)
+        assert "\n" not in str(err.value)
