@@ -47,9 +47,12 @@ class Draws:
     samples: np.ndarray
     selection: str
 
-    def sub(self, mask: np.ndarray | pd.Series) -> Draws:
-        mask = np.asarray(mask, bool)
-        return Draws(self.bars[mask].reset_index(drop=True), self.samples[:, mask], self.selection)
+
+def _scored(runs: pd.DataFrame, rule: Selection) -> pd.DataFrame:
+    """Every scored run (every seed, every hyperparameter point) of the cells the selection keeps;
+    scores.select refuses runs that differ in more than the design axes and hyperparameters."""
+    kept = scores.select(runs, rule)[["task", "dataset", *DESIGN]].drop_duplicates()
+    return scores.with_score(runs, rule.metric).merge(kept)
 
 
 def crossfit(runs: pd.DataFrame, rule: Selection = scores.PAPER) -> pd.DataFrame:
@@ -57,8 +60,7 @@ def crossfit(runs: pd.DataFrame, rule: Selection = scores.PAPER) -> pd.DataFrame
     other seeds choose (best mean over them; ties to the first in sorted order, as `scores.select`).
     Columns: the keys, `seed`, `score`, and the chosen hyperparameters. Raises ValueError naming a
     cell with one seed, which has no other seeds to choose for it."""
-    df = scores.select(runs, rule)[["task", "dataset", *DESIGN, "seed"]].drop_duplicates()  # the clash check, once
-    df = scores.with_score(runs, rule.metric).merge(df[["task", "dataset", *DESIGN]].drop_duplicates())
+    df = _scored(runs, rule)
     group = ["task", "dataset", *DESIGN]
     seeds = df.groupby(group, dropna=False)["seed"].nunique()
     if (seeds < 2).any():
@@ -85,8 +87,7 @@ def _units(runs: pd.DataFrame, selection: str, rule: Selection) -> tuple[pd.Data
     if rule.per != "dataset" or rule.choose_seeds is not None:
         raise ValueError("rank confidence resamples the paper's selection per dataset (Selection(per='dataset'), every seed reporting)")
     if selection == "in_sample":
-        scored = scores.select(runs, rule)  # the clash check; then every seed of every hyperparameter point
-        scored = scores.with_score(runs, rule.metric).merge(scored[["task", "dataset", *DESIGN]].drop_duplicates())
+        scored = _scored(runs, rule)
         keys = ["task", "dataset", *DESIGN, *HYPERPARAMETERS]
     elif selection == "crossfit":
         scored, keys = crossfit(runs, rule), ["task", "dataset", *DESIGN]

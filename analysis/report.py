@@ -389,7 +389,7 @@ def learning_curves_section(results: Results) -> list[Section]:
 def claims_section(results: Results, resamples: int = RESAMPLES) -> list[Section]:
     """The paper's claims measured on this store (analysis/claims, as `recipe claims`): statistic,
     95% interval over resampled seeds and verdict, in-sample and, where every cell has two seeds, crossfit."""
-    from analysis.claims import Study, evaluate, seeds
+    from analysis.claims import Study, evaluate, seeds, shown
 
     runs = results.runs[results.runs["status"] != "failed"]
     name = results.root.name
@@ -399,9 +399,6 @@ def claims_section(results: Results, resamples: int = RESAMPLES) -> list[Section
     cross = {}
     if seeds(runs)[0] >= 2:
         cross = {r["claim"]: r for r in evaluate(Study(name, runs, results.curves, "crossfit", resamples))}
-
-    def shown(r):
-        return "n/a" if r is None or r["value"] is None else f"{r['value']:.3g} [{r['low']:.3g}, {r['high']:.3g}]"
 
     table = pd.DataFrame(
         [

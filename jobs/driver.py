@@ -170,6 +170,11 @@ class _Committed:
         return run_id not in self.ids
 
 
+def _take(claims: Claims, committed: _Committed, run_id: str, retry: frozenset[str]) -> bool:
+    """Claim a run; where its claim says done, ask the store only then whether it still holds it."""
+    return claims.take(run_id, again=run_id in retry) or (committed.lost(run_id) and claims.take(run_id, again=True))
+
+
 def run_grid(
     configs: list[RunConfig], pool, store: ResultsStore, pack: int | str = 1, progress: bool = True, retry: frozenset[str] = frozenset()
 ) -> dict[str, float]:
@@ -183,7 +188,7 @@ def run_grid(
         for p in make_packs(configs, pack, getattr(pool, "cores", None), progress):
             while driver.full:
                 driver.collect()
-            mine = [c for c in p if driver.claims.take(c.run_id(), again=c.run_id() in retry or committed.lost(c.run_id()))]
+            mine = [c for c in p if _take(driver.claims, committed, c.run_id(), retry)]
             elsewhere += len(p) - len(mine)
             driver.skip(len(p) - len(mine))
             if mine:

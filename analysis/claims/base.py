@@ -75,7 +75,7 @@ class Study:
 
     def draws(self, runs: pd.DataFrame, metric: str = "best") -> ranking.Draws:
         """analysis.ranking's draws of `runs` at this study's selection (cached per set of runs)."""
-        key = (tuple(sorted(runs["run_id"])), metric)
+        key = (tuple(sorted(runs["run_id"])), metric, self.selection)
         if key not in self._draws:
             self._draws[key] = ranking.draws(runs, self.selection, self.resamples, self.seed, rule=scores.Selection(metric=metric))
         return self._draws[key]
@@ -131,6 +131,37 @@ def interval(samples: np.ndarray) -> tuple[float, float]:
     """The 2.5 and 97.5 percentiles of a statistic's resamples."""
     low, high = np.nanpercentile(samples, [2.5, 97.5])
     return float(low), float(high)
+
+
+def paired(d: ranking.Draws, axis: str, x: str, y: str) -> tuple[list[tuple], np.ndarray, np.ndarray] | None:
+    """Bars of option x minus option y of `axis`, matched on task and the other design axes (both
+    complete): the matched keys, the point differences and their resamples [B, pairs]; None if no pair."""
+    bars = d.bars.reset_index(drop=True)
+    others = [c for c in ("task", *scores.COMBINATION) if c != axis]
+    index = {tuple(r): i for i, r in enumerate(bars[[*others, axis]].itertuples(index=False))}
+    keys = [
+        tuple(key)
+        for key in bars[others].drop_duplicates().itertuples(index=False)
+        if (*key, x) in index and (*key, y) in index and bars.loc[index[(*key, x)], "complete"] and bars.loc[index[(*key, y)], "complete"]
+    ]
+    if not keys:
+        return None
+    i, j = np.array([(index[(*k, x)], index[(*k, y)]) for k in keys]).T
+    return keys, bars["score"].to_numpy()[i] - bars["score"].to_numpy()[j], d.samples[:, i] - d.samples[:, j]
+
+
+def arm_gaps(groups, column: str, by: str, arms: tuple[str, str], rng: np.random.Generator, resamples: int):
+    """Per group (a DataFrame groupby, in its order) with both arms of `by`: arm 0's mean of `column`
+    minus arm 1's, and its resamples (each arm's runs drawn with replacement): (points, [B, groups])."""
+    points, parts = [], []
+    for _, group in groups:
+        values = [group.loc[group[by] == a, column].to_numpy(float) for a in arms]
+        if not all(len(v) for v in values):
+            continue
+        points.append(values[0].mean() - values[1].mean())
+        means = [v[rng.integers(0, len(v), (resamples, len(v)))].mean(axis=1) for v in values]
+        parts.append(means[0] - means[1])
+    return np.array(points), (np.stack(parts, axis=1) if parts else np.empty((resamples, 0)))
 
 
 def beyond(samples: np.ndarray, null: float) -> bool:

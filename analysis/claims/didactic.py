@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from analysis.claims.base import Claim, Measure, Needs, NotTested, Study, beyond, interval, register
+from analysis.claims.base import Claim, Measure, Needs, NotTested, Study, beyond, interval, paired, register
 
 
 @register
@@ -26,15 +26,11 @@ class Didactic(Claim):
             d = study.draws(runs, metric="final")  # the greedy policy the run ends with, as the paper's matrices
         except ValueError as exc:
             return NotTested(str(exc), absent=True, runs=runs)  # a stability study's arms, not a design space
-        bars = d.bars.reset_index(drop=True)
-        mix, vdn = (bars[bars["decomposition"] == k].set_index("extraction") for k in ("mix", "vdn"))
-        both = [e for e in mix.index if e in vdn.index and mix.at[e, "complete"] and vdn.at[e, "complete"]]
-        if not both:
+        got = paired(d, "decomposition", "mix", "vdn")
+        if got is None:
             return NotTested("no extraction with both Mix + TD and VDN + TD complete", runs=runs)
-        i = [int(bars.index[(bars["decomposition"] == "mix") & (bars["extraction"] == e)][0]) for e in both]
-        j = [int(bars.index[(bars["decomposition"] == "vdn") & (bars["extraction"] == e)][0]) for e in both]
-        diff = d.samples[:, i] - d.samples[:, j]
-        point = bars["score"].to_numpy()[i] - bars["score"].to_numpy()[j]
+        keys, point, diff = got
         low, high = interval(diff.mean(axis=1))
-        shown = ", ".join(f"{e}: Mix {mix.at[e, 'score']:.2f}, VDN {vdn.at[e, 'score']:.2f}" for e in both)
-        return Measure(float(point.mean()), low, high, sum(beyond(diff[:, k], 0.0) for k in range(len(both))), len(both), shown, runs)
+        score = d.bars.set_index(["decomposition", "extraction"])["score"]
+        shown = ", ".join(f"{k[-1]}: Mix {score[('mix', k[-1])]:.2f}, VDN {score[('vdn', k[-1])]:.2f}" for k in keys)
+        return Measure(float(point.mean()), low, high, sum(beyond(diff[:, k], 0.0) for k in range(len(keys))), len(keys), shown, runs)

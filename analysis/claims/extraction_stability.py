@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from analysis import ranking, scores
-from analysis.claims.base import Claim, Measure, Needs, NotTested, Study, beyond, interval, register
+from analysis.claims.base import Claim, Measure, Needs, NotTested, Study, arm_gaps, beyond, interval, register
 
 PAIR = ["task", "dataset", "decomposition", "value_learning"]
 
@@ -36,18 +36,10 @@ class ExtractionStability(Claim):
         except ValueError as exc:
             return NotTested(str(exc), absent=True, runs=runs)
         chosen = chosen.assign(drop=chosen["best_eval_normalized_mean"] - chosen["eval_normalized_mean"]).dropna(subset=["drop"])
-        rng = ranking._rng(study.seed, cls.name)
-        points, parts = [], []
-        for _, group in chosen.groupby(PAIR, sort=True):
-            arms = [group.loc[group["extraction"] == e, "drop"].to_numpy(float) for e in ("brac", "awr")]
-            if not all(len(a) for a in arms):
-                continue
-            points.append(arms[0].mean() - arms[1].mean())
-            draws = [a[rng.integers(0, len(a), (study.resamples, len(a)))].mean(axis=1) for a in arms]
-            parts.append(draws[0] - draws[1])
-        if not points:
+        groups = chosen.groupby(PAIR, sort=True)
+        points, samples = arm_gaps(groups, "drop", "extraction", ("brac", "awr"), ranking._rng(study.seed, cls.name), study.resamples)
+        if not len(points):
             return NotTested("no configuration with both BRAC and AWR", absent=True, runs=runs)
-        samples = np.stack(parts, axis=1)
         low, high = interval(samples.mean(axis=1))
         detail = f"BRAC drops more in {sum(p > 0 for p in points)} of {len(points)}"
         resolved = sum(beyond(samples[:, k], 0.0) for k in range(len(points)))

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import ranking
-from analysis.claims.base import Claim, Measure, Needs, NotTested, Study, beyond, interval, register
+from analysis.claims.base import Claim, Measure, Needs, NotTested, Study, arm_gaps, beyond, interval, register
 from recipe.config import EXECUTION_FIELDS, RunConfig
 
 ARMS = ("none", "svn")  # Mix without normalization, and with the paper's SVN (and its actor-side remedy)
@@ -46,14 +46,8 @@ class SvnBounds(Claim):
             return NotTested("no Mix setting run both without normalization and with SVN", absent=True)
         if short := cls.check_scale(matched):
             return short
-        rng = ranking._rng(study.seed, cls.name)
-        parts, points = [], []
-        for _, group in matched.groupby("setting", sort=True):
-            arms = [group.loc[group["normalization"] == a, "log_peak"].to_numpy() for a in ARMS]
-            points.append(arms[0].mean() - arms[1].mean())
-            draws = [a[rng.integers(0, len(a), (study.resamples, len(a)))].mean(axis=1) for a in arms]  # seeds resampled per arm
-            parts.append(draws[0] - draws[1])
-        samples = np.stack(parts, axis=1)
+        groups = matched.groupby("setting", sort=True)
+        points, samples = arm_gaps(groups, "log_peak", "normalization", ARMS, ranking._rng(study.seed, cls.name), study.resamples)
         low, high = interval(samples.mean(axis=1))
         value = float(np.mean(points))
         detail = f"{10**value:,.1f}x, over {len(points)} matched setting{'s' * (len(points) != 1)}"
