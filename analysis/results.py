@@ -93,6 +93,14 @@ def _empty_runs() -> pd.DataFrame:
     return pd.DataFrame({"run_id": pd.Series(dtype="str"), "status": pd.Series(dtype="str")})
 
 
+def runs_frame(runs_table) -> pd.DataFrame:
+    """The runs rows of a store's runs table (ResultsStore.read_table): one row per run (its latest),
+    config defaults filled, `dataset_content` added; an empty frame for a store without runs."""
+    if runs_table is None:
+        return _empty_runs()
+    return with_dataset_content(with_config_defaults(latest_rows(runs_table).to_pandas()))
+
+
 def load(path: str | Path) -> Results:
     start = time.perf_counter()
     root = Path(path)
@@ -101,7 +109,7 @@ def load(path: str | Path) -> Results:
     store = ResultsStore(root)
     (runs_table, runs_files), (curves_table, curves_files) = store.read_table("runs"), store.read_table("curves")
     before = runs_table.num_rows if runs_table is not None else 0
-    runs = with_dataset_content(with_config_defaults(latest_rows(runs_table).to_pandas())) if runs_table is not None else _empty_runs()
+    runs = runs_frame(runs_table)
     if curves_table is not None:
         curves = curves_table.to_pandas()
         # Curves of a run whose runs row is not yet committed are not a result yet.

@@ -42,15 +42,9 @@ def is_adaptive(spec: SweepSpec) -> bool:
 
 def stored_runs(store) -> pd.DataFrame:
     """The store's runs rows as analysis.results.load(store).runs has them, without reading the curves."""
-    from analysis.results import with_config_defaults, with_dataset_content
-    from jobs.store import latest_rows
+    from analysis.results import runs_frame
 
-    table, _ = store.read_table("runs") if store.runs_dir.is_dir() else (None, 0)
-    return (
-        pd.DataFrame({"run_id": [], "status": []}, dtype=str)
-        if table is None
-        else with_dataset_content(with_config_defaults(latest_rows(table).to_pandas()))
-    )
+    return runs_frame(store.read_table("runs")[0] if store.runs_dir.is_dir() else None)
 
 
 def _label(values: tuple) -> tuple[str, ...]:
