@@ -18,63 +18,70 @@ from torch import nn
 from recipe.batch import Batch
 from recipe.config import RunConfig
 from recipe.envs.base import EnvSpec
+from recipe.flat import Flat, flatten
 from recipe.nets import polyak_update
-from recipe.optim import build_optimizer
+from recipe.optim import build_optimizer, load_optimizer_state
 from recipe.options import DECOMPOSITIONS, EXTRACTIONS, NORMALIZATIONS, VALUE_LEARNING
 
 Metrics = dict[str, torch.Tensor]
+NETWORKS = ("actor", "critic", "value")  # each its own flat buffer, in this order
 
 
 class Updates:
     """One update, shared by a run alone (Agent) and a packed run (PackedAgent): the summed loss
     (compiled on first use where asked), one backward, the gradient norm, one optimizer step, the
     Polyak target update; replayed as a CUDA graph when cuda_graphs is on and the batch is on CUDA.
-    Subclasses give `loss_inputs` (what their `forward` takes), `trainable_parameters` and `grad_norm`."""
+    Each network's parameters and gradients are one flat [K, P] buffer (recipe.flat; K = 1 alone),
+    so a run alone and a pack's member take the same arithmetic. Subclasses give `loss_inputs`
+    (what their `forward` takes) and `flats`."""
 
     cfg: RunConfig
     optimizer: torch.optim.Optimizer  # or recipe.optim.Optimizers (SGD critic beside Adam)
+    flats: list[Flat]  # actor, critic, value (those with trainable parameters), in that order
     polyak_pairs: tuple[list[torch.Tensor], list[torch.Tensor]]
     _loss_fn: Callable | None = None  # forward, or its compiled form
     _graphed: GraphedUpdate | None = None
     updates: int = 0  # updates done (a resumed run sets it): actor_every counts on it
     max_grad_norm: float = 0.0  # each network's gradient clipped to this norm (0: not clipped); the value option's
-
-    def gradient_groups(self) -> list[list[torch.Tensor]]:
-        """The trainable parameters network by network (actor, critic, the value option's own)."""
-        raise NotImplementedError
-
-    def clip_gradients(self) -> None:
-        """Each network's gradient scaled to norm <= max_norm, as torch.nn.utils.clip_grad_norm_
-        does (coefficient max_norm / (norm + 1e-6), at most 1), per member in a pack."""
-        for params in self.gradient_groups():
-            grads = [p.grad for p in params if p.grad is not None]
-            if not grads:
-                continue
-            coef = (self.max_grad_norm / (self.grad_norm(grads) + 1e-6)).clamp(max=1.0)  # [] alone, [K] packed
-            for g in grads:
-                g.mul_(coef.reshape(*coef.shape, *([1] * (g.dim() - coef.dim()))))
+    members_axis: bool = False  # metrics per member [K] (a pack) or one value [] (a run alone)
 
     def loss_inputs(self, batch: Batch) -> tuple:
         return (batch,)
 
-    def grad_norm(self, grads: list[torch.Tensor]) -> torch.Tensor:
-        return torch.nn.utils.get_total_norm(grads)
+    def zero_grads(self) -> None:
+        for f in self.flats:
+            f.grads.zero_()
+
+    def grad_norm(self) -> torch.Tensor:
+        """Each member's gradient norm over every network (the divergence check reads it)."""
+        per_net = torch.stack([torch.linalg.vector_norm(f.grads, dim=-1) for f in self.flats], dim=-1)  # [K, nets]
+        norm = torch.linalg.vector_norm(per_net, dim=-1)  # rows, not columns: the same rounding for any K
+        return norm if self.members_axis else norm[0]
+
+    def clip_gradients(self) -> None:
+        """Each network's gradient scaled to norm <= max_norm, as torch.nn.utils.clip_grad_norm_
+        does (coefficient max_norm / (norm + 1e-6), at most 1), per member."""
+        for f in self.flats:
+            coef = (self.max_grad_norm / (torch.linalg.vector_norm(f.grads, dim=-1, keepdim=True) + 1e-6)).clamp(max=1.0)
+            f.grads.mul_(coef)
 
     def step(self, batch: Batch) -> Metrics:
-        inputs, params = self.loss_inputs(batch), self.trainable_parameters()
+        inputs = self.loss_inputs(batch)
         if self._loss_fn is None:
-            self._loss_fn = compile_with_fallback(self.forward, *inputs, params=params) if self.cfg.compile else self.forward
+            self._loss_fn = compile_with_fallback(self.forward, *inputs, clear=self.zero_grads) if self.cfg.compile else self.forward
         total, metrics = self._loss_fn(*inputs)
-        self.optimizer.zero_grad(set_to_none=True)
-        total.sum().backward()  # packed: members share no parameter, so each slice gets its own member's gradient
-        grad_norm = self.grad_norm([p.grad for p in params if p.grad is not None])  # before clipping: what divergence reads
+        self.zero_grads()
+        total.sum().backward()  # into the flat buffers; packed: members share no parameter, so each row is its own member's
+        grad_norm = self.grad_norm()  # before clipping: what divergence reads
         if self.max_grad_norm:
             self.clip_gradients()
         self.updates += 1
-        if self.updates % self.cfg.actor_every:  # a delayed actor: Adam skips parameters without a gradient
-            for p in self.actor_parameters():
-                p.grad = None
+        delayed = [f for f in self.flats if f.name == "actor"] if self.updates % self.cfg.actor_every else []
+        for f in delayed:  # a delayed actor: Adam skips a buffer without a gradient
+            f.params.grad = None
         self.optimizer.step()
+        for f in delayed:
+            f.params.grad = f.grads
         polyak_update(*self.polyak_pairs, self.cfg.polyak)
         return {**metrics, "grad_norm": grad_norm}
 
@@ -104,17 +111,30 @@ class Agent(Updates, nn.Module):
         self.trainable = [p for p in self.parameters() if p.requires_grad]
         targets, onlines = self.value.target_pairs()  # OMIGA's V has a target of its own
         self.polyak_pairs = (list(self.target_critic.parameters()) + targets, list(self.critic.parameters()) + onlines)
-        self.optimizer = build_optimizer(cfg, self.trainable, self.critic)
         self.max_grad_norm = self.value.max_grad_norm
+        self.flats: list[Flat] = []
+        self.build_flats()
+
+    def build_flats(self) -> None:
+        """The flat buffers and the optimizer over them, on the parameters' current device (again
+        after .to(), which moves each parameter apart from its buffer)."""
+        groups = {net: [p for p in getattr(self, net).parameters() if p.requires_grad] for net in NETWORKS}
+        if sum(len(g) for g in groups.values()) != len(self.trainable):
+            raise ValueError("Agent: a trainable parameter outside actor, critic and value (recipe.flat needs each in one network)")
+        self.flats = [flatten(net, params, stacked=False) for net, params in groups.items() if params]
+        self.optimizer = build_optimizer(self.cfg, self.flats)
+
+    def _apply(self, fn, recurse=True):
+        out = super()._apply(fn, recurse)
+        if self.flats and self.flats[0].params.device != self.trainable[0].device:
+            self.build_flats()
+        return out
 
     def trainable_parameters(self) -> list[nn.Parameter]:
         return self.trainable
 
-    def gradient_groups(self) -> list[list[nn.Parameter]]:
-        return [[p for p in net.parameters() if p.requires_grad] for net in (self.actor, self.critic, self.value)]
-
-    def actor_parameters(self) -> list[nn.Parameter]:
-        return list(self.actor.parameters())
+    def load_optimizer(self, saved: dict) -> None:
+        load_optimizer_state(self.optimizer, saved, self.flats, self.trainable)
 
     def losses(self, batch: Batch) -> dict[str, tuple[torch.Tensor, Metrics]]:
         cfg = self.cfg
@@ -172,10 +192,10 @@ def autocast(precision: str, device: torch.device) -> contextlib.AbstractContext
     return contextlib.nullcontext()
 
 
-def compile_with_fallback(fn: Callable, *args, params: list[torch.Tensor]) -> Callable:
+def compile_with_fallback(fn: Callable, *args, clear: Callable[[], None]) -> Callable:
     """torch.compile(fn), compiled now on a probe forward and backward of fn(*args) (the gradients of
     `params` are discarded), so that a failure (no C++ compiler, an unsupported op) falls back to
-    eager here rather than in the middle of a run. Shapes are static; alpha and expectile are
+    eager here rather than in the middle of a run (`clear` then zeroes the probe's gradients). Shapes are static; alpha and expectile are
     tensors, so runs that differ only in them reuse the compiled code."""
     compiled = torch.compile(fn, dynamic=False)
     try:
@@ -184,8 +204,7 @@ def compile_with_fallback(fn: Callable, *args, params: list[torch.Tensor]) -> Ca
         warnings.warn(f"torch.compile failed, running eagerly: {type(exc).__name__}: {exc}", stacklevel=2)
         return fn
     finally:
-        for p in params:
-            p.grad = None
+        clear()
     return compiled
 
 

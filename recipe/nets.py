@@ -52,12 +52,40 @@ class EnsembleMLP(nn.Module):
             x = x.expand(self.heads, *x.shape)
         last = len(self.weights) - 1
         for i in range(last):
-            x = torch.baddbmm(self.biases[i], x, self.weights[i])  # [H, B, d_out]
+            x = batched_linear(x, self.weights[i], self.biases[i])  # [H, B, d_out]
             if self.layernorm:  # per-head affine in one op (layer_norm's own weight cannot differ by head)
                 x = torch.addcmul(self.ln_shifts[i], F.layer_norm(x, x.shape[-1:]), self.ln_scales[i])
             x = F.relu_(x)  # in place: neither baddbmm's nor addcmul's backward needs its output; a new buffer costs as much as the op
         with full_precision(x):
-            return torch.baddbmm(self.biases[last], x.float(), self.weights[last])  # [H, B, out_dim]
+            return batched_linear(x.float(), self.weights[last], self.biases[last])  # [H, B, out_dim]
+
+
+def batched_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    """[G, B, D] @ [G, D, O] + [G, 1, O], written so that one group's result is bit for bit the same
+    whatever G is. A packed run (vmap over stacked members) multiplies G = K x heads groups where
+    its run alone multiplies `heads`, so each member must not depend on how many run beside it:
+    - the bias is added apart: baddbmm's fused add rounds differently under vmap;
+    - a one-column output is a product and a sum, not a matmul: bmm of one group takes a
+      matrix-vector kernel that rounds differently from the batched one.
+    (tests/test_packed.py trains packs and runs alone side by side and compares every row.)"""
+    if weight.shape[-1] == 1:
+        return (x * weight.transpose(-1, -2)).sum(-1, keepdim=True) + bias
+    return torch.bmm(x, weight) + bias
+
+
+def _layer(linear: nn.Linear, x: torch.Tensor) -> torch.Tensor:
+    """linear(x) as batched_linear computes it (one group): nn.Linear's fused addmm and its mm
+    weight gradient round differently under a pack's vmap (for narrow inputs)."""
+    flat = x.reshape(1, -1, x.shape[-1])
+    return batched_linear(flat, linear.weight.t().unsqueeze(0), linear.bias).view(*x.shape[:-1], -1)
+
+
+class Linear(nn.Linear):
+    """nn.Linear (same parameters, same initialisation) computed as `_layer`: for the critic's own
+    small networks (the mixers' hypernetworks), so a packed member equals its run alone."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return _layer(self, x)
 
 
 def mlp(in_dim: int, out_dim: int, hidden_dim: int, hidden_layers: int) -> nn.Sequential:
@@ -83,14 +111,16 @@ class Actor(nn.Module):
         self.net = mlp(obs_dim + n_agents, action_dim, hidden_dim, hidden_layers)
         self.log_std = None if discrete else nn.Parameter(torch.zeros(action_dim))
 
-    def logits(self, obs: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:
-        """[B, N, O], [B, N, A] -> masked logits (discrete) or pre-tanh means (continuous) [B, N, A]."""
+    def logits(self, obs: torch.Tensor, legal: torch.Tensor, training: bool = False) -> torch.Tensor:
+        """[B, N, O], [B, N, A] -> masked logits (discrete) or pre-tanh means (continuous) [B, N, A].
+        `training`: the losses' path, each layer one batched matmul (see `_layer`); acting keeps
+        nn.Linear's, which the committed behaviour policies' tier checksums were recorded with."""
         *trunk, head = self.net
         x = with_agent_ids(obs)
         for layer in trunk:
-            x = layer(x)
+            x = _layer(layer, x) if training and isinstance(layer, nn.Linear) else layer(x)
         with full_precision(x):
-            out = head(x.float())
+            out = _layer(head, x.float()) if training else head(x.float())
         return out.masked_fill(~legal, ILLEGAL_LOGIT) if self.discrete else out
 
     def mode(self, obs: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:
@@ -102,12 +132,12 @@ class Actor(nn.Module):
 
     def relaxed(self, obs: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:
         """Differentiable action for BRAC [B, N, A]: softmax over legal actions, or tanh(mean)."""
-        out = self.logits(obs, legal)
+        out = self.logits(obs, legal, training=True)
         return torch.softmax(out, -1) if self.discrete else torch.tanh(out)
 
     def log_prob(self, obs: torch.Tensor, legal: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Log-likelihood of the given actions [B, N]."""
-        out = self.logits(obs, legal)
+        out = self.logits(obs, legal, training=True)
         if self.discrete:
             return (torch.log_softmax(out, -1) * actions).sum(-1)
         log_std = self.log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
@@ -121,7 +151,7 @@ class Actor(nn.Module):
     def relaxed_and_bc(self, obs: torch.Tensor, legal: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """BRAC's two terms from one forward pass: the relaxed action [B, N, A] and the BC loss [B, N]
         (for continuous actions the mode is the relaxed action, tanh(mean))."""
-        out = self.logits(obs, legal)
+        out = self.logits(obs, legal, training=True)
         if self.discrete:
             return torch.softmax(out, -1), -(torch.log_softmax(out, -1) * actions).sum(-1)
         relaxed = torch.tanh(out)

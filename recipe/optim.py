@@ -1,4 +1,5 @@
-"""The agent's optimizer: one Adam over every trainable parameter (the paper's), or, with
+"""The agent's optimizer: one Adam over every trainable parameter (the paper's; each network's
+parameters one flat buffer, recipe.flat), or, with
 `critic_optimizer=sgd`, SGD with momentum for the critic (its utilities and the mixer) beside Adam
 for the rest. Adam divides each parameter's step by a running estimate of its own gradient's scale,
 so a scalar on the critic's loss that moves slower than that estimate (about 1 / (1 - beta2) =
@@ -10,7 +11,8 @@ from __future__ import annotations
 from collections import ChainMap
 
 import torch
-from torch import nn
+
+from recipe.flat import Flat, convert_state
 
 
 class Optimizers:
@@ -44,11 +46,21 @@ class Optimizers:
             part.load_state_dict(saved)
 
 
-def build_optimizer(cfg, trainable: list[nn.Parameter], critic: nn.Module) -> torch.optim.Optimizer | Optimizers:
-    """Adam over every trainable parameter, in their order (a plain torch Adam: checkpoints of earlier
-    runs load), or SGD on the critic's at critic_lr (0: lr) with critic_momentum, and Adam on the rest."""
+def build_optimizer(cfg, flats: list[Flat]) -> torch.optim.Optimizer | Optimizers:
+    """Adam over every network's flat buffer (recipe.flat), or SGD on the critic's at critic_lr
+    (0: lr) with critic_momentum, and Adam on the others'."""
     if cfg.critic_optimizer == "adam":
-        return torch.optim.Adam(trainable, lr=cfg.lr, fused=True)  # one kernel per tensor: 3x faster than foreach on the CPU
-    owned = {id(p) for p in critic.parameters()}
-    sgd = torch.optim.SGD([p for p in trainable if id(p) in owned], lr=cfg.critic_lr or cfg.lr, momentum=cfg.critic_momentum)
-    return Optimizers([sgd, torch.optim.Adam([p for p in trainable if id(p) not in owned], lr=cfg.lr, fused=True)])
+        return torch.optim.Adam([f.params for f in flats], lr=cfg.lr, fused=True)
+    sgd = torch.optim.SGD([f.params for f in flats if f.name == "critic"], lr=cfg.critic_lr or cfg.lr, momentum=cfg.critic_momentum)
+    return Optimizers([sgd, torch.optim.Adam([f.params for f in flats if f.name != "critic"], lr=cfg.lr, fused=True)])
+
+
+def load_optimizer_state(optimizer: torch.optim.Optimizer | Optimizers, saved: dict, flats: list[Flat], order: list[torch.Tensor]) -> None:
+    """Load a checkpoint's optimizer state, written in the flat layout or in the per-tensor one
+    that came before it (`order`: the trainable tensors in the order that layout listed them)."""
+    parts = optimizer.parts if isinstance(optimizer, Optimizers) else [optimizer]
+    states = saved["parts"] if isinstance(optimizer, Optimizers) else [saved]
+    for part, state in zip(parts, states, strict=True):
+        mine = [f for f in flats if any(f.params is p for g in part.param_groups for p in g["params"])]
+        owned = {id(t) for f in mine for t in f.tensors}
+        part.load_state_dict(convert_state(state, mine, [t for t in order if id(t) in owned]))

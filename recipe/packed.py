@@ -25,14 +25,16 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
-from recipe.agent import Agent, Metrics, Updates
+from recipe.agent import NETWORKS, Agent, Metrics, Updates
 from recipe.batch import Batch
 from recipe.config import EXECUTION_FIELDS, RunConfig, flagged
 from recipe.data.offline import OfflineData
 from recipe.device import resolve_device
 from recipe.evaluate import EvalEnvs
+from recipe.flat import flatten
 from recipe.loop import Member, Trainee, run_loop, save_checkpoint
 from recipe.machine import run_threads
+from recipe.optim import build_optimizer, load_optimizer_state
 from recipe.options import AXES, VALUE_LEARNING
 from recipe.tracking import open_tracker
 from recipe.train import RunResult, checkpoint_every, load_checkpoint, open_run, run_provenance, score_key, train
@@ -71,28 +73,32 @@ class PackedAgent(Updates):
     """K agents of one structure trained as one (see the module docstring). `agents[k]` stays a
     usable Agent whose parameters are views of member k's slice (evaluation, results)."""
 
+    members_axis = True
+
     def __init__(self, agents: list[Agent]):
         self.agents = agents
         self.template = agents[0]  # the structure functional_call runs; any member would do
-        self.cfg = cfg = self.template.cfg
+        self.cfg = self.template.cfg
         self.params = {
             name: torch.stack([a.get_parameter(name).detach() for a in agents]).requires_grad_(p.requires_grad)
             for name, p in self.template.named_parameters()
         }
         self.buffers = {name: torch.stack([a.get_buffer(name) for a in agents]) for name, _ in self.template.named_buffers()}
-        self.optimizer = torch.optim.Adam(self.trainable_parameters(), lr=cfg.lr, fused=True)
         self.max_grad_norm = self.template.max_grad_norm
+        self._flatten()
+
+    def _flatten(self) -> None:
+        """The stacked parameters into flat [K, P] buffers, network by network as Agent's (recipe.flat)."""
+        self.flats = [flatten(net, group, stacked=True) for net, group in self._groups().items() if group]
+        self.optimizer = build_optimizer(self.cfg, self.flats)
         self._bind_views()
+
+    def _groups(self) -> dict[str, list[torch.Tensor]]:
+        """The trainable stacked tensors per network (actor.*, critic.*, value.*), as Agent.build_flats."""
+        return {net: [p for n, p in self.params.items() if n.startswith(f"{net}.") and p.requires_grad] for net in NETWORKS}
 
     def trainable_parameters(self) -> list[torch.Tensor]:
         return [p for p in self.params.values() if p.requires_grad]
-
-    def actor_parameters(self) -> list[torch.Tensor]:
-        return [p for n, p in self.params.items() if n.startswith("actor.")]
-
-    def gradient_groups(self) -> list[list[torch.Tensor]]:
-        """As Agent's, by the parameters' names (actor.*, critic.*, value.*)."""
-        return [[p for n, p in self.params.items() if n.startswith(f"{net}.") and p.requires_grad] for net in ("actor", "critic", "value")]
 
     def _bind_views(self) -> None:
         for k, agent in enumerate(self.agents):
@@ -114,26 +120,27 @@ class PackedAgent(Updates):
     def loss_inputs(self, batch: Batch) -> tuple:
         return (self.params, self.buffers, batch)
 
-    def grad_norm(self, grads: list[torch.Tensor]) -> torch.Tensor:
-        """Per member as torch.nn.utils.get_total_norm does it alone: the norm of the per-tensor norms."""
-        return torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g.flatten(1), dim=1) for g in grads]), dim=0)
-
     def keep(self, members: list[int]) -> None:
-        """Only these members go on (the others diverged): their slices of parameters, buffers and
+        """Only these members go on (the others diverged): their rows of parameters, buffers and
         Adam state move into new, smaller stacks. The dropped agents keep their last parameters."""
         index = torch.tensor(members, device=next(iter(self.params.values())).device)
-        old_trainable, old_state = self.trainable_parameters(), self.optimizer.state
+        old_state = [self.optimizer.state.get(f.params, {}) for f in self.flats]
+        for agent in self.agents:  # the dropped agents' views into the old buffers become their own tensors
+            for p in agent.parameters():
+                p.data = p.data.clone()
         self.params = {n: p.detach()[index].requires_grad_(p.requires_grad) for n, p in self.params.items()}
         self.buffers = {n: b[index] for n, b in self.buffers.items()}
         self.agents = [self.agents[k] for k in members]
         self.template = self.agents[0]
-        self.cfg = cfg = self.template.cfg
-        self.optimizer = torch.optim.Adam(self.trainable_parameters(), lr=cfg.lr, fused=True)
-        for old, new in zip(old_trainable, self.trainable_parameters(), strict=True):
-            if old in old_state:  # Adam's step count is one scalar for all members (they step together)
-                self.optimizer.state[new] = {k: v.clone() if k == "step" else v[index] for k, v in old_state[old].items()}
-        self._bind_views()
+        self.cfg = self.template.cfg
+        self._flatten()
+        for flat, state in zip(self.flats, old_state, strict=True):
+            if state:  # Adam's step count is one scalar for all members (they step together)
+                self.optimizer.state[flat.params] = {k: v.clone() if k == "step" else v[index] for k, v in state.items()}
         self._loss_fn, self._graphed = None, None  # new shapes: compile and capture again
+
+    def load_optimizer(self, saved: dict) -> None:
+        load_optimizer_state(self.optimizer, saved, self.flats, self.trainable_parameters())
 
 
 def sample_members(data: OfflineData, generators: list[torch.Generator], sequences: int, length: int) -> Batch:
@@ -297,7 +304,7 @@ class _Pack(Trainee):
                 p.copy_(payload["params"][name])  # through the agents' views too
             for name, b in packed.buffers.items():
                 b.copy_(payload["buffers"][name])
-        packed.optimizer.load_state_dict(payload["optimizer"])
+        packed.load_optimizer(payload["optimizer"])
         self.step = packed.updates = int(payload["step"])
 
 

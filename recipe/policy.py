@@ -26,7 +26,8 @@ def save_policy(
     """`extraction`: the option whose actor this is (it rebuilds the actor: MAC-Flow's differs)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    state = {k: v.detach().cpu() if torch.is_tensor(v) else v for k, v in actor.state_dict().items()}  # MAC-Flow's: its generator's state
+    # cloned: a parameter is a view of its network's flat buffer (recipe.flat), which torch.save would write whole
+    state = {k: v.detach().cpu().clone() if torch.is_tensor(v) else v for k, v in actor.state_dict().items()}  # MAC-Flow's: generator state
     payload = {
         "actor": state,
         "spec": {**dataclasses.asdict(spec), "obs_dims": list(spec.obs_dims)},

@@ -223,7 +223,7 @@ class _Run(Trainee):
         self.step, self.member.rows = int(payload["step"]), list(payload["rows"])
         self.agent.load_state_dict(payload["agent"])
         self.agent.updates = self.step
-        self.agent.optimizer.load_state_dict(payload["optimizer"])
+        self.agent.load_optimizer(payload["optimizer"])
         self.member.generator.set_state(payload["generator"])
         if payload["phase"] == "online":
             self.start_online()

@@ -9,8 +9,8 @@ import torch
 from recipe.agent import Agent
 from recipe.config import RunConfig
 from recipe.packed import PackedAgent, auto_pack_size, pack_key, sample_members, train_packed
-from recipe.train import TIMING_KEYS, train
-from tests.conftest import CONTINUOUS, random_data, tiny_config
+from recipe.train import train
+from tests.conftest import CONTINUOUS, random_data, tiny_config, without_timings
 
 
 def _quick(**overrides) -> RunConfig:
@@ -19,17 +19,16 @@ def _quick(**overrides) -> RunConfig:
 
 
 def _assert_same_run(packed, alone) -> None:
+    """Bit for bit: every row a packed member logs is the row of its run alone (recipe.flat)."""
     assert packed.status == alone.status, (packed.status, alone.status, packed.error)
     assert [r["step"] for r in packed.rows] == [r["step"] for r in alone.rows]
-    for p, a in zip(packed.rows, alone.rows, strict=True):
+    for p, a in zip(without_timings(packed.rows), without_timings(alone.rows), strict=True):
         assert p.keys() == a.keys()
-        for key in p.keys() - set(TIMING_KEYS):
-            if isinstance(a[key], float) and not math.isfinite(a[key]):
-                assert not math.isfinite(p[key]), key
-            elif isinstance(a[key], float):
-                assert p[key] == pytest.approx(a[key], rel=1e-4, abs=1e-5), (p["step"], key)
+        for key in p:
+            if isinstance(a[key], float) and math.isnan(a[key]):
+                assert math.isnan(p[key]), key
             else:
-                assert p[key] == a[key], key
+                assert p[key] == a[key], (p["step"], key, p[key], a[key])
     assert packed.provenance == alone.provenance
 
 
@@ -55,7 +54,32 @@ def test_a_packed_member_equals_the_run_trained_alone(axes):
         assert result.summary()["run_id"] == alone.summary()["run_id"] and result.pack_size == 3
         # the member's agent view holds its own final parameters
         for (name, p), q in zip(result.agent.named_parameters(), alone.agent.parameters(), strict=True):
-            torch.testing.assert_close(p, q, rtol=1e-3, atol=1e-4, msg=name)
+            assert torch.equal(p, q), name
+
+
+# Every decomposition, value learning and packing extraction, on the discrete two-step game and on
+# continuous simple_spread (its Gaussian actor): 3,000 updates, where drift of the last bits used to
+# show (q_tot_mean 18% apart mid-run, issue 38) before recipe.flat and nets.batched_linear.
+LONG = [
+    ("two_step_game", dict(decomposition="mix", value_learning="td", extraction="brac")),
+    ("two_step_game", dict(decomposition="cen", value_learning="sarsa", extraction="brac")),
+    ("two_step_game", dict(decomposition="vdn", value_learning="iql", extraction="awr")),
+    ("two_step_game", dict(decomposition="dec", value_learning="iql", extraction="awr", normalization="none")),
+    ("two_step_game", dict(decomposition="lin", value_learning="omiga", extraction="omiga")),
+    ("two_step_game", dict(decomposition="mix", value_learning="omiga", extraction="omiga", omiga_grad_clip=0.05)),
+    ("simple_spread", dict(decomposition="mix", value_learning="iql", extraction="awr")),
+    ("simple_spread", dict(decomposition="vdn", value_learning="td", extraction="brac")),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task, axes", LONG, ids=[f"{t}-{a['decomposition']}-{a['value_learning']}-{a['extraction']}" for t, a in LONG])
+def test_a_packed_member_is_its_run_alone_bit_for_bit_over_3000_updates(task, axes):
+    extra = dict(dataset_size=3000) if task != "two_step_game" else {}
+    common = dict(task=task, num_updates=3000, log_every=100, eval_every=1500, **extra, **axes)
+    configs = [_quick(**common, seed=s, alpha=a, expectile=e) for s, a, e in [(0, 1.0, 0.7), (3, 3.0, 0.9)]]
+    packed = train_packed(configs)
+    _assert_same_run(packed[1], train(configs[1]))
 
 
 def test_a_diverging_member_ends_alone_and_leaves_the_others_unchanged():

@@ -89,7 +89,12 @@ def test_agent_update_moves_only_through_cached_parameter_lists():
     agent = _agent()
     before = copy.deepcopy(agent.state_dict())
     _updates(agent, 1)
-    assert agent.trainable_parameters() is agent.trainable and len(agent.trainable) == len(agent.optimizer.param_groups[0]["params"])
+    assert agent.trainable_parameters() is agent.trainable
+    # the optimizer steps one flat buffer per network, and every trainable parameter is a view of one
+    assert agent.optimizer.param_groups[0]["params"] == [f.params for f in agent.flats]
+    assert [f.name for f in agent.flats] == ["actor", "critic"]
+    buffers = {f.params.untyped_storage().data_ptr() for f in agent.flats}
+    assert all(p.untyped_storage().data_ptr() in buffers for p in agent.trainable)
     moved = {k for k, v in agent.state_dict().items() if not torch.equal(v, before[k])}
     assert any(k.startswith("target_critic.") for k in moved) and any(k.startswith("actor.") for k in moved)
 

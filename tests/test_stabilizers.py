@@ -118,9 +118,10 @@ def test_an_sgd_critic_steps_by_its_gradient_and_the_actor_keeps_adam():
     agent = Agent(cfg, CONTINUOUS)
     assert isinstance(agent.optimizer, Optimizers)
     sgd, adam = agent.optimizer.parts
-    critic_ids = {id(p) for p in agent.critic.parameters()}
-    assert {id(p) for g in sgd.param_groups for p in g["params"]} == critic_ids
-    assert not critic_ids & {id(p) for g in adam.param_groups for p in g["params"]}
+    flats = {f.name: f for f in agent.flats}  # the optimizers step each network's flat buffer (recipe.flat)
+    assert [p for g in sgd.param_groups for p in g["params"]] == [flats["critic"].params]
+    assert {id(t) for t in flats["critic"].tensors} == {id(p) for p in agent.critic.parameters()}
+    assert [p for g in adam.param_groups for p in g["params"]] == [flats["actor"].params]
     batch = random_data(CONTINUOUS).sample(4, 5, torch.Generator().manual_seed(0))
     before = [p.detach().clone() for p in agent.critic.parameters()]
     agent.update(batch)

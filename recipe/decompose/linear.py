@@ -10,14 +10,15 @@ from torch import nn
 
 from recipe.decompose.base import AgentUtilities, Decomposition
 from recipe.envs.base import EnvSpec
+from recipe.nets import Linear
 from recipe.options import DECOMPOSITIONS
 
 
 class LinearMixer(nn.Module):
     def __init__(self, n_agents: int, state_dim: int, hidden_dim: int):
         super().__init__()
-        self.hidden = nn.Sequential(nn.Linear(state_dim, hidden_dim), nn.ReLU())
-        self.w, self.b = nn.Linear(hidden_dim, n_agents), nn.Linear(hidden_dim, 1)
+        self.hidden = nn.Sequential(Linear(state_dim, hidden_dim), nn.ReLU())
+        self.w, self.b = Linear(hidden_dim, n_agents), Linear(hidden_dim, 1)
 
     def forward(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """[B, S] -> weights w(s) [B, N] >= 0 and bias b(s) [B, 1]."""

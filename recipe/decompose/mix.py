@@ -14,7 +14,7 @@ from torch import nn
 
 from recipe.decompose.base import AgentUtilities, Decomposition
 from recipe.envs.base import EnvSpec
-from recipe.nets import full_precision
+from recipe.nets import Linear, full_precision
 from recipe.options import DECOMPOSITIONS, STABILIZERS
 from recipe.stabilize.base import MixerStabilizer
 
@@ -24,11 +24,11 @@ class MonotonicMixer(nn.Module):
         super().__init__()
         self.n_agents, self.embed_dim = n_agents, embed_dim
         self.hyper_w1 = nn.Sequential(
-            nn.Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), nn.Linear(hypernet_hidden_dim, n_agents * embed_dim)
+            Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), Linear(hypernet_hidden_dim, n_agents * embed_dim)
         )
-        self.hyper_b1 = nn.Linear(state_dim, embed_dim)
-        self.hyper_w2 = nn.Sequential(nn.Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), nn.Linear(hypernet_hidden_dim, embed_dim))
-        self.hyper_b2 = nn.Sequential(nn.Linear(state_dim, embed_dim), nn.ReLU(), nn.Linear(embed_dim, 1))
+        self.hyper_b1 = Linear(state_dim, embed_dim)
+        self.hyper_w2 = nn.Sequential(Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), Linear(hypernet_hidden_dim, embed_dim))
+        self.hyper_b2 = nn.Sequential(Linear(state_dim, embed_dim), nn.ReLU(), Linear(embed_dim, 1))
         self.stabilizer = stabilizer if stabilizer is not None else STABILIZERS["none"](n_agents, state_dim)
 
     def forward(self, agent_qs: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
