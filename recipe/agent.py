@@ -20,7 +20,7 @@ from recipe.config import RunConfig
 from recipe.envs.base import EnvSpec
 from recipe.flat import Flat, flatten
 from recipe.nets import polyak_update
-from recipe.optim import build_optimizer, load_optimizer_state
+from recipe.optim import build_optimizer, load_optimizer_state, optimizer_state
 from recipe.options import DECOMPOSITIONS, EXTRACTIONS, NORMALIZATIONS, VALUE_LEARNING
 
 Metrics = dict[str, torch.Tensor]
@@ -31,8 +31,8 @@ class Updates:
     """One update, shared by a run alone (Agent) and a packed run (PackedAgent): the summed loss
     (compiled on first use where asked), one backward, the gradient norm, one optimizer step, the
     Polyak target update; replayed as a CUDA graph when cuda_graphs is on and the batch is on CUDA.
-    Each network's parameters and gradients are one flat [K, P] buffer (recipe.flat; K = 1 alone),
-    so a run alone and a pack's member take the same arithmetic. Subclasses give `loss_inputs`
+    Each network's parameters and gradients are one flat buffer (recipe.flat), so a run alone and
+    a pack's member take the same arithmetic. Subclasses give `loss_inputs`
     (what their `forward` takes) and `flats`."""
 
     cfg: RunConfig
@@ -52,18 +52,35 @@ class Updates:
         for f in self.flats:
             f.grads.zero_()
 
+    members: int = 1  # K: a pack's tensors are stacked [K, ...]; a run alone's are not
+
+    def _rows(self, flat: Flat) -> list[torch.Tensor]:
+        """A network's gradients, each as [K, elements]."""
+        return [t.grad.view(self.members, -1) for t in flat.tensors]
+
+    def _norms(self, flat: Flat) -> torch.Tensor:
+        """Each member's gradient norm over one network [K]: the norm of its per-tensor norms, as
+        torch.nn.utils.get_total_norm, reduced along rows (a column reduction rounds differently for each K)."""
+        return torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g, dim=1) for g in self._rows(flat)], dim=-1), dim=-1)
+
     def grad_norm(self) -> torch.Tensor:
         """Each member's gradient norm over every network (the divergence check reads it)."""
-        per_net = torch.stack([torch.linalg.vector_norm(f.grads, dim=-1) for f in self.flats], dim=-1)  # [K, nets]
-        norm = torch.linalg.vector_norm(per_net, dim=-1)  # rows, not columns: the same rounding for any K
+        norm = torch.linalg.vector_norm(torch.stack([self._norms(f) for f in self.flats], dim=-1), dim=-1)  # [K]
         return norm if self.members_axis else norm[0]
 
     def clip_gradients(self) -> None:
         """Each network's gradient scaled to norm <= max_norm, as torch.nn.utils.clip_grad_norm_
         does (coefficient max_norm / (norm + 1e-6), at most 1), per member."""
         for f in self.flats:
-            coef = (self.max_grad_norm / (torch.linalg.vector_norm(f.grads, dim=-1, keepdim=True) + 1e-6)).clamp(max=1.0)
-            f.grads.mul_(coef)
+            coef = (self.max_grad_norm / (self._norms(f) + 1e-6)).clamp(max=1.0).unsqueeze(1)  # [K, 1]
+            for g in self._rows(f):
+                g.mul_(coef)
+
+    def optimizer_state(self) -> dict:
+        return optimizer_state(self.optimizer, self.flats, self.trainable_parameters())
+
+    def load_optimizer(self, saved: dict) -> None:
+        load_optimizer_state(self.optimizer, saved, self.flats, self.trainable_parameters())
 
     def step(self, batch: Batch) -> Metrics:
         inputs = self.loss_inputs(batch)
@@ -121,7 +138,7 @@ class Agent(Updates, nn.Module):
         groups = {net: [p for p in getattr(self, net).parameters() if p.requires_grad] for net in NETWORKS}
         if sum(len(g) for g in groups.values()) != len(self.trainable):
             raise ValueError("Agent: a trainable parameter outside actor, critic and value (recipe.flat needs each in one network)")
-        self.flats = [flatten(net, params, stacked=False) for net, params in groups.items() if params]
+        self.flats = [flatten(net, params) for net, params in groups.items() if params]
         self.optimizer = build_optimizer(self.cfg, self.flats)
 
     def _apply(self, fn, recurse=True):
@@ -132,9 +149,6 @@ class Agent(Updates, nn.Module):
 
     def trainable_parameters(self) -> list[nn.Parameter]:
         return self.trainable
-
-    def load_optimizer(self, saved: dict) -> None:
-        load_optimizer_state(self.optimizer, saved, self.flats, self.trainable)
 
     def losses(self, batch: Batch) -> dict[str, tuple[torch.Tensor, Metrics]]:
         cfg = self.cfg

@@ -64,13 +64,12 @@ def batched_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) ->
     """[G, B, D] @ [G, D, O] + [G, 1, O], written so that one group's result is bit for bit the same
     whatever G is. A packed run (vmap over stacked members) multiplies G = K x heads groups where
     its run alone multiplies `heads`, so each member must not depend on how many run beside it:
-    - the bias is added apart: baddbmm's fused add rounds differently under vmap;
-    - a one-column output is a product and a sum, not a matmul: bmm of one group takes a
-      matrix-vector kernel that rounds differently from the batched one.
-    (tests/test_packed.py trains packs and runs alone side by side and compares every row.)"""
+    a one-column output is a product and a sum, not a matmul (a matmul of one group takes a
+    matrix-vector kernel that rounds differently from the batched one, and baddbmm's fused bias
+    rounds differently under vmap there). tests/test_packed.py compares packs and runs alone row by row."""
     if weight.shape[-1] == 1:
         return (x * weight.transpose(-1, -2)).sum(-1, keepdim=True) + bias
-    return torch.bmm(x, weight) + bias
+    return torch.baddbmm(bias, x, weight)
 
 
 def _layer(linear: nn.Linear, x: torch.Tensor) -> torch.Tensor:

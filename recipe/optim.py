@@ -12,7 +12,7 @@ from collections import ChainMap
 
 import torch
 
-from recipe.flat import Flat, convert_state
+from recipe.flat import Flat, convert_state, per_tensor_state
 
 
 class Optimizers:
@@ -55,12 +55,23 @@ def build_optimizer(cfg, flats: list[Flat]) -> torch.optim.Optimizer | Optimizer
     return Optimizers([sgd, torch.optim.Adam([f.params for f in flats if f.name != "critic"], lr=cfg.lr, fused=True)])
 
 
-def load_optimizer_state(optimizer: torch.optim.Optimizer | Optimizers, saved: dict, flats: list[Flat], order: list[torch.Tensor]) -> None:
-    """Load a checkpoint's optimizer state, written in the flat layout or in the per-tensor one
-    that came before it (`order`: the trainable tensors in the order that layout listed them)."""
-    parts = optimizer.parts if isinstance(optimizer, Optimizers) else [optimizer]
-    states = saved["parts"] if isinstance(optimizer, Optimizers) else [saved]
-    for part, state in zip(parts, states, strict=True):
+def _parts(optimizer, flats: list[Flat], order: list[torch.Tensor]):
+    """Each torch optimizer of `optimizer` with its flats and the tensors of `order` they hold."""
+    for part in optimizer.parts if isinstance(optimizer, Optimizers) else [optimizer]:
         mine = [f for f in flats if any(f.params is p for g in part.param_groups for p in g["params"])]
         owned = {id(t) for f in mine for t in f.tensors}
-        part.load_state_dict(convert_state(state, mine, [t for t in order if id(t) in owned]))
+        yield part, mine, [t for t in order if id(t) in owned]
+
+
+def optimizer_state(optimizer: torch.optim.Optimizer | Optimizers, flats: list[Flat], order: list[torch.Tensor]) -> dict:
+    """The optimizer's state for a checkpoint, per tensor of `order` (recipe.flat.per_tensor_state)."""
+    parts = [per_tensor_state(part.state_dict(), mine, tensors) for part, mine, tensors in _parts(optimizer, flats, order)]
+    return {"parts": parts} if isinstance(optimizer, Optimizers) else parts[0]
+
+
+def load_optimizer_state(optimizer: torch.optim.Optimizer | Optimizers, saved: dict, flats: list[Flat], order: list[torch.Tensor]) -> None:
+    """Load a checkpoint's per-tensor optimizer state (`optimizer_state`'s, or a torch optimizer's
+    over the tensors of `order`, as checkpoints before recipe.flat were written) into the flats."""
+    states = saved["parts"] if isinstance(optimizer, Optimizers) else [saved]
+    for (part, mine, tensors), state in zip(_parts(optimizer, flats, order), states, strict=True):
+        part.load_state_dict(convert_state(state, mine, tensors))

@@ -34,7 +34,7 @@ from recipe.evaluate import EvalEnvs
 from recipe.flat import flatten
 from recipe.loop import Member, Trainee, run_loop, save_checkpoint
 from recipe.machine import run_threads
-from recipe.optim import build_optimizer, load_optimizer_state
+from recipe.optim import build_optimizer
 from recipe.options import AXES, VALUE_LEARNING
 from recipe.tracking import open_tracker
 from recipe.train import RunResult, checkpoint_every, load_checkpoint, open_run, run_provenance, score_key, train
@@ -88,8 +88,9 @@ class PackedAgent(Updates):
         self._flatten()
 
     def _flatten(self) -> None:
-        """The stacked parameters into flat [K, P] buffers, network by network as Agent's (recipe.flat)."""
-        self.flats = [flatten(net, group, stacked=True) for net, group in self._groups().items() if group]
+        """The stacked parameters into flat buffers, network by network as Agent's (recipe.flat)."""
+        self.members = len(self.agents)
+        self.flats = [flatten(net, group) for net, group in self._groups().items() if group]
         self.optimizer = build_optimizer(self.cfg, self.flats)
         self._bind_views()
 
@@ -124,7 +125,8 @@ class PackedAgent(Updates):
         """Only these members go on (the others diverged): their rows of parameters, buffers and
         Adam state move into new, smaller stacks. The dropped agents keep their last parameters."""
         index = torch.tensor(members, device=next(iter(self.params.values())).device)
-        old_state = [self.optimizer.state.get(f.params, {}) for f in self.flats]
+        state = self.optimizer_state()  # per tensor [K, ...]; Adam's step count is one scalar for all (they step together)
+        state["state"] = {i: {k: v if k == "step" else v[index] for k, v in s.items()} for i, s in state["state"].items()}
         for agent in self.agents:  # the dropped agents' views into the old buffers become their own tensors
             for p in agent.parameters():
                 p.data = p.data.clone()
@@ -134,13 +136,8 @@ class PackedAgent(Updates):
         self.template = self.agents[0]
         self.cfg = self.template.cfg
         self._flatten()
-        for flat, state in zip(self.flats, old_state, strict=True):
-            if state:  # Adam's step count is one scalar for all members (they step together)
-                self.optimizer.state[flat.params] = {k: v.clone() if k == "step" else v[index] for k, v in state.items()}
+        self.load_optimizer(state)
         self._loss_fn, self._graphed = None, None  # new shapes: compile and capture again
-
-    def load_optimizer(self, saved: dict) -> None:
-        load_optimizer_state(self.optimizer, saved, self.flats, self.trainable_parameters())
 
 
 def sample_members(data: OfflineData, generators: list[torch.Generator], sequences: int, length: int) -> Batch:
@@ -283,7 +280,7 @@ class _Pack(Trainee):
             ],
             "params": {n: p.detach() for n, p in packed.params.items()},
             "buffers": packed.buffers,
-            "optimizer": packed.optimizer.state_dict(),
+            "optimizer": packed.optimizer_state(),  # per tensor, so that it splits by member
         }
 
     def restore(self, payload: dict) -> None:

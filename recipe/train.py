@@ -210,7 +210,7 @@ class _Run(Trainee):
             "phase": phase,
             "rows": self.member.rows,
             "agent": self.agent.state_dict(),
-            "optimizer": self.agent.optimizer.state_dict(),
+            "optimizer": self.agent.optimizer_state(),
             "generator": self.member.generator.get_state(),
         }
         if phase == "online":

@@ -122,6 +122,20 @@ def test_an_interrupted_pack_resumes_from_its_checkpoint_to_the_rows_of_one_left
     assert [r.status for r in resumed] == ["ok", "diverged", "ok"]
 
 
+def test_checkpoints_keep_the_optimizer_state_per_tensor_as_before_flat_buffers(tmp_path):
+    # Studies in flight when recipe.flat landed hold per-tensor Adam states, and a pack's checkpoint
+    # splits by member: checkpoints keep that layout (one entry per trainable tensor, in its shape).
+    cfg = _quick(checkpoint_every=30, checkpoint_dir=str(tmp_path), num_updates=90)
+    straight = train(cfg.model_copy(update={"checkpoint_dir": ""}))
+    assert train(cfg, stop_at=30).status == "interrupted"
+    (saved,) = tmp_path.glob("*.pt")
+    state = torch.load(saved, weights_only=True)["optimizer"]["state"]
+    trainable = straight.agent.trainable
+    assert sorted(state) == list(range(len(trainable)))
+    assert all(state[i]["exp_avg"].shape == p.shape for i, p in enumerate(trainable))
+    _assert_same_run(train(cfg), straight)
+
+
 def test_a_nan_in_one_member_does_not_reach_the_others_parameters():
     spec = CONTINUOUS
     data = random_data(spec)

@@ -23,9 +23,7 @@ class MonotonicMixer(nn.Module):
     def __init__(self, n_agents: int, state_dim: int, embed_dim: int, hypernet_hidden_dim: int, stabilizer: MixerStabilizer | None = None):
         super().__init__()
         self.n_agents, self.embed_dim = n_agents, embed_dim
-        self.hyper_w1 = nn.Sequential(
-            Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), Linear(hypernet_hidden_dim, n_agents * embed_dim)
-        )
+        self.hyper_w1 = nn.Sequential(Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), Linear(hypernet_hidden_dim, n_agents * embed_dim))
         self.hyper_b1 = Linear(state_dim, embed_dim)
         self.hyper_w2 = nn.Sequential(Linear(state_dim, hypernet_hidden_dim), nn.ReLU(), Linear(hypernet_hidden_dim, embed_dim))
         self.hyper_b2 = nn.Sequential(Linear(state_dim, embed_dim), nn.ReLU(), Linear(embed_dim, 1))
