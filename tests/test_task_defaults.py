@@ -128,8 +128,9 @@ def _store(spec_path: Path) -> Path | None:
 
 # Studies whose committed store is still filling (checkpointed, resumed by each session's `recipe
 # sweep run`): their stored runs must be the spec's; the rest is to come.
-# issue 40, landing since session 16: design_space_10x's seeds 3-7 where its ranking is unresolved; extraction_stability
-IN_PROGRESS: set[str] = {"design_space_10x", "extraction_stability"}
+# issue 40, landing since session 16: design_space_10x's seeds 3-7 where its ranking is unresolved (extraction_stability
+# completed in session 17)
+IN_PROGRESS: set[str] = {"design_space_10x"}
 
 
 # The paper-scale specs have no committed store: their run ids are pinned here instead (a digest of
