@@ -3,8 +3,10 @@ machine at hand rather than assumed. Packing K small runs shares out each update
 (Python, dispatch, small kernels); on a CPU, wide networks gain nothing from it (their matmuls
 already fill the cores) and lose cache. Which side a structure falls on depends on the CPU, so it
 is timed: the structure's own update alone, and K of them packed, on random batches of the task's
-shapes, with the threads its runs will get. A few seconds per structure, then cached on disk per
-CPU, torch version, threads and structure (`<cache>/speed/pack.json`).
+shapes, with the threads its runs will get, compiled where the runs are (`compile: true`), with the
+seconds compiling takes. A few seconds per structure (under compile, its compiling), then cached
+on disk per CPU, torch version, threads and structure (`<cache>/speed/pack.json`). The choice
+weighs the group's whole length: compiling, then every update.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ def _cache_file() -> Path:
 def _key(cfg: RunConfig, spec, members: int, threads: int) -> str:
     c = cpu()
     parts = {
+        "measured": 2,  # 2: compiled where the runs are, with compile seconds (1 timed every structure eager)
         "cpu": c["cpu_model"],
         "units": c["cpu_units"],
         "torch": torch.__version__,
@@ -71,26 +74,40 @@ def _rate(update, seconds: float, device: torch.device) -> tuple[float, float]:
 
 
 def measure(cfg: RunConfig, spec, members: int, seconds: float = 0.4) -> dict:
-    """Aggregate updates/s of one run alone and of `members` packed (random batches of the spec's shapes)."""
+    """Aggregate updates/s of one run alone and of `members` packed (random batches of the spec's
+    shapes), and under `compile: true` the seconds each one's compiling took (`*_compile_s`): once
+    per structure and process, which short runs feel and long ones do not (`pack_size`)."""
     from recipe.data.offline import random_data
     from recipe.device import resolve_device
     from recipe.packed import PackedAgent, sample_members
 
     device = resolve_device(cfg.device)
     data = VALUE_LEARNING[cfg.value_learning].prepare(random_data(spec, 5_000).to(device), cfg)  # as the run's (n-step: its view)
-    solo_cfg = cfg.model_copy(update={"compile": False})
     torch.manual_seed(0)
-    agent = Agent(solo_cfg, spec).to(device)
+    agent = Agent(cfg, spec).to(device)
     gen = torch.Generator(device=device).manual_seed(0)
-    solo, per_update = _rate(lambda: agent.update(data.sample(cfg.batch_sequences, cfg.sequence_length, gen)), seconds, device)
-    out = {"solo": solo, "packed": None}
+    solo_update = lambda: agent.update(data.sample(cfg.batch_sequences, cfg.sequence_length, gen))  # noqa: E731
+    out = {"solo": None, "packed": None, "solo_compile_s": _first(solo_update, device) if cfg.compile else 0.0}
+    out["solo"], per_update = _rate(solo_update, seconds, device)
     if members > 1 and per_update < SLOW_UPDATE_S:
-        agents = [Agent(solo_cfg.model_copy(update={"seed": s}), spec).to(device) for s in range(members)]
+        agents = [Agent(cfg.model_copy(update={"seed": s}), spec).to(device) for s in range(members)]
         packed = PackedAgent(agents)
         gens = [torch.Generator(device=device).manual_seed(s) for s in range(members)]
-        rate, _ = _rate(lambda: packed.update(sample_members(data, gens, cfg.batch_sequences, cfg.sequence_length)), seconds, device)
+        pack_update = lambda: packed.update(sample_members(data, gens, cfg.batch_sequences, cfg.sequence_length))  # noqa: E731
+        out["packed_compile_s"] = _first(pack_update, device) if cfg.compile else 0.0
+        rate, _ = _rate(pack_update, seconds, device)
         out["packed"] = members * rate
     return out
+
+
+def _first(update, device: torch.device) -> float:
+    """Seconds of a first update: under compile, its compiling."""
+    from recipe.device import synchronize
+
+    start = time.perf_counter()
+    update()
+    synchronize(device)
+    return time.perf_counter() - start
 
 
 def pack_size(group: list[RunConfig], cores: int | None = None) -> int:
@@ -122,4 +139,11 @@ def pack_size(group: list[RunConfig], cores: int | None = None) -> int:
         except OSError:  # a read-only cache: measured again next time
             pass
     got = cache[key]
-    return members if got["packed"] is not None and got["packed"] >= GAIN * got["solo"] else 1
+    if got["packed"] is None:
+        return 1
+    # Seconds for the group's updates, compiling included: a pack compiles its own graph once,
+    # runs alone share one graph (a second agent of a structure reuses the first's in a process).
+    work = members * cfg.num_updates
+    alone = got.get("solo_compile_s", 0.0) + work / got["solo"]
+    packed = got.get("packed_compile_s", 0.0) + work / got["packed"]
+    return members if alone >= GAIN * packed else 1

@@ -12,7 +12,7 @@ import recipe.train as train_module
 from jobs.driver import make_packs
 from recipe.machine import SMALL_WORK, cpu, run_threads, threads_for
 from recipe.packed import pack_key
-from tests.conftest import tiny_config
+from tests.conftest import CONTINUOUS, tiny_config
 
 
 @pytest.fixture
@@ -89,6 +89,25 @@ def test_pack_auto_measures_once_per_structure_and_caches_the_choice(tmp_path, m
     packs = make_packs(group + other, "auto", cores=1)
     assert sorted(len(p) for p in packs) == sorted(([4] if k == 4 else [1] * 4) + [2])
     assert all(len({pack_key(c) for c in p}) == 1 for p in packs)
+
+
+def test_pack_auto_weighs_compiling_against_the_runs_length(tmp_path, monkeypatch):
+    # Packed twice as fast, but compiling the pack takes a minute and the runs alone one second:
+    # short runs go alone, long ones pack (the measurement is cached per structure, not per length).
+    monkeypatch.setenv("RECIPE_DATA_DIR", str(tmp_path / "datasets"))
+    timed = {"solo": 100.0, "packed": 200.0, "solo_compile_s": 1.0, "packed_compile_s": 60.0}
+    monkeypatch.setattr(autopack, "measure", lambda cfg, spec, members, seconds=0.4: timed)
+    short = [tiny_config(num_updates=1_000, seed=s, compile=True) for s in range(4)]
+    long = [c.model_copy(update={"num_updates": 100_000}) for c in short]
+    assert autopack.pack_size(short, cores=1) == 1 and autopack.pack_size(long, cores=1) == 4
+
+
+@pytest.mark.slow
+def test_pack_auto_times_compiled_runs_compiled(tmp_path, monkeypatch, no_thread_override):
+    monkeypatch.setenv("RECIPE_DATA_DIR", str(tmp_path / "datasets"))
+    (entry,) = [autopack.measure(tiny_config(compile=True), CONTINUOUS, 2)]
+    assert entry["solo_compile_s"] > 0.5 and entry["packed_compile_s"] > 0.5  # compiling, not an eager first update
+    assert entry["solo"] > 0 and entry["packed"] > 0
 
 
 def test_pack_auto_leaves_runs_that_cannot_pack_alone(tmp_path, monkeypatch):
