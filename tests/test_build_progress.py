@@ -44,3 +44,25 @@ def test_a_sweep_builds_its_missing_tiers_first_and_its_bar_counts_every_run(tmp
     final = [line for line in err.replace("\r", "\n").splitlines() if "2/2" in line][-1]
     assert "done=2" in final and "running=0" in final, final  # the counts are those of the bar's own position
     assert unbuilt_tiers(runs) == []
+
+
+def test_a_tier_builds_on_fast_steps_to_the_same_checksum(tmp_path, monkeypatch):
+    # MA-MuJoCo builds step the body through evaluation's index maps (1.3-1.55x faster); the episodes,
+    # and so tiers.json's checksums, are those of gymnasium-robotics' own step.
+    from unittest import mock
+
+    from recipe.data.store import load_meta
+    from recipe.envs.mamujoco import MaMuJoCo
+
+    enabled, real = [], MaMuJoCo.enable_fast_steps
+
+    def spy(env):
+        enabled.append(real(env))
+        return enabled[-1]
+
+    sums = []
+    for name, fast in (("fast", spy), ("plain", lambda env: False)):
+        monkeypatch.setenv("RECIPE_DATA_DIR", str(tmp_path / name))
+        with mock.patch.object(MaMuJoCo, "enable_fast_steps", fast):
+            sums.append(load_meta(build("3hopper", "medium", get_task("3hopper").make_env, size=1500))["checksum"])
+    assert enabled == [True] and sums[0] == sums[1]

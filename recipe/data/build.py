@@ -232,6 +232,8 @@ def build(task_name: str, quality: str, make_env, force: bool = False, size: int
             f: (f, {"sha256": "", "step": 0}) if f in ("scripted", "random") else load_policy(POLICY_ROOT / task_name / f) for f in files
         }
         env = make_env()
+        if hasattr(env, "enable_fast_steps"):  # MA-MuJoCo: the same TimeSteps bit for bit (tests/test_evaluate_vectorized.py), faster
+            env.enable_fast_steps()
         threads = torch.get_num_threads()
         torch.set_num_threads(1)  # bitwise the same actions, so the same checksum, on any machine's thread count
         try:
