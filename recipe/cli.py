@@ -7,6 +7,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 
 def _config_help() -> str:
@@ -223,6 +224,22 @@ def _data_build(args: argparse.Namespace) -> None:
     print(json.dumps(dataset_info(str(path))))
 
 
+def _data_export(args: argparse.Namespace) -> None:
+    from recipe.data.build import build
+    from recipe.data.export import export_vault
+    from recipe.data.store import is_dataset
+    from recipe.tasks import get_task
+
+    if args.quality is None:
+        if not is_dataset(args.target):
+            raise ValueError(f"{args.target} is not a dataset folder of ours (meta.json and .npy files); a built tier: TASK QUALITY")
+        path = Path(args.target)
+    else:
+        path = build(args.target, args.quality, get_task(args.target).make_env, size=args.size)
+    out = export_vault(path, args.vault)
+    print(json.dumps({"vault": str(out), "from": str(path)}))
+
+
 def _data_record(args: argparse.Namespace) -> None:
     from recipe.data.build import record
     from recipe.tasks import get_task
@@ -348,6 +365,7 @@ DATA_COMMANDS = {
     "list": _data_list,
     "build": _data_build,
     "record": _data_record,
+    "export": _data_export,
     "download": _data_download,
     "policies": _data_policies,
     "info": _data_info,
@@ -770,6 +788,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("quality")
     p.add_argument("--force", action="store_true", help="rebuild even if cached")
     p.add_argument("--size", type=int, default=0, help="transitions (0: the tier's full size; N: the first whole episodes reaching N)")
+    p = data_sub.add_parser("export", help="a built tier (TASK QUALITY) or dataset folder (PATH) as OG-MARL vault DIR/<task>.vlt/<Quality>")
+    p.add_argument("target", help="TASK (with QUALITY) or a dataset folder")
+    p.add_argument("quality", nargs="?", help="the tier, e.g. medium (built into the cache first if need be)")
+    p.add_argument("--vault", required=True, help="the folder the <scenario>.vlt folder goes into")
+    p.add_argument("--size", type=int, default=0, help="a tier's first whole episodes reaching N transitions (0: full size)")
     p = data_sub.add_parser("record", help="maintainers: build every tier of TASK at full size, record checksums and reference")
     p.add_argument("task")
     p = data_sub.add_parser("download", help="download a published OG-MARL dataset, e.g. omiga/mamujoco/2ant")

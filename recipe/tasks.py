@@ -209,8 +209,24 @@ def _read(task: str, name: str, time_limit: TimeLimitEnds | None) -> OfflineData
         return open_dataset(folder)
     if in_vault(folder):
         key = ("vault", str(folder.resolve()), time_limit)
-        return cached(key, files_version(folder), lambda: OfflineData.from_steps(*read_vault(folder, time_limit=time_limit)))
+        data = cached(key, files_version(folder), lambda: OfflineData.from_steps(*read_vault(folder, time_limit=time_limit)))
+        return _as_tier(task, data)
     raise ValueError(f"dataset: task '{task}' has no dataset '{name}'; give a built tier, a published name or a dataset path")
+
+
+def _as_tier(task: str, data: OfflineData) -> OfflineData:
+    """A vault exported from one of this task's built tiers (`recipe data export`: its metadata names
+    the task and tier version, and its checksum is the one its steps have) scores as the tier does."""
+    from recipe.data.build import reference_key, tier_version, tiers_of
+    from recipe.references import register_reference
+
+    meta, ref = data.metadata, tiers_of(task).get("reference")
+    ours = meta.get("task") == task and meta.get("checksum") == data.checksum
+    if ours and str(meta.get("dataset_version")) == str(tier_version(task)) and ref is not None:
+        key = reference_key(task)
+        register_reference(key, ref["min"], ref["max"], source="marl-recipe built tiers (medium_replay min, expert max)")
+        meta["reference_key"] = key
+    return data
 
 
 def _published(name: str) -> tuple[str, Path] | None:

@@ -368,7 +368,7 @@ def _actions(vault: _Vault, raw: np.ndarray, legals: np.ndarray | None) -> tuple
 # --- public API ---------------------------------------------------------------------------------
 
 
-RECORDED_KEYS = ("task", "layout")  # what our writer records of where the data came from
+RECORDED_KEYS = ("task", "layout", "dataset_version", "checksum")  # what our writers record of where the data came from
 
 
 def _describe(vault: _Vault) -> dict[str, Any]:
