@@ -27,7 +27,7 @@ from typing import Any
 from jobs.driver import Driver, make_packs
 from jobs.store import ResultsStore
 from recipe.config import RunConfig
-from recipe.tracking import tracked
+from recipe.tracking import FOLDERS, tracked
 from sweeps.spec import SweepSpec, cells, run_config
 
 
@@ -113,7 +113,7 @@ class _SearchRun:
     """One call of `sweep run` on a search spec: resume the open trials, ask new ones as the pool
     has room, tell Optuna each trial's value once all its seeds are committed."""
 
-    def __init__(self, spec: SweepSpec, pool, store: ResultsStore, progress: bool, track: bool = False):
+    def __init__(self, spec: SweepSpec, pool, store: ResultsStore, progress: bool, track: str = ""):
         import optuna
 
         optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -152,8 +152,8 @@ class _SearchRun:
 
     def tracked(self, cfg: RunConfig, trial: _Trial) -> RunConfig:
         """The run logging under its trial's folder, when tracking is asked (an execution field: same run id)."""
-        root = Path(cfg.tracking_dir) if cfg.tracking_dir else self.store.root / "tensorboard"
-        return tracked(cfg, root / trial.study.study_name / f"trial{trial.number:04d}", self.track)
+        root = Path(cfg.tracking_dir) if cfg.tracking_dir else self.store.root / FOLDERS.get(self.track or cfg.tracking, "tensorboard")
+        return tracked(cfg, root / trial.study.study_name / f"trial{trial.number:04d}", self.track, project=self.spec.name)
 
     def record(self, trial: _Trial, run_id: str, status: str, value: float) -> None:
         from optuna.trial import TrialState
@@ -193,6 +193,6 @@ class _SearchRun:
         return {**summary, **self.counts}
 
 
-def run_search(spec: SweepSpec, pool, store: ResultsStore, progress: bool = True, track: bool = False) -> dict[str, float]:
-    """Run the search; `track`: every run's live curves under <results>/tensorboard, by trial."""
+def run_search(spec: SweepSpec, pool, store: ResultsStore, progress: bool = True, track: str = "") -> dict[str, float]:
+    """Run the search; `track` (tensorboard or wandb): every run's live curves under <results>/<track>, by trial."""
     return _SearchRun(spec, pool, store, progress, track).run()

@@ -399,11 +399,12 @@ def _terminate_as_interrupt(signum, frame) -> None:
     raise KeyboardInterrupt  # SIGTERM (a scheduler's stop) takes Ctrl-C's path: in-flight runs dropped, the store compacted
 
 
-def _tracked(cfg, store, track: bool):
-    """A sweep's live logs go under its store (--track turns them on; `tracking` in a spec too)."""
-    from recipe.tracking import tracked
+def _tracked(cfg, store, track: str, project: str):
+    """A sweep's live logs go under its store (--track turns them on; `tracking` in a spec too), W&B's
+    in the project of the study's name."""
+    from recipe.tracking import FOLDERS, tracked
 
-    return tracked(cfg, cfg.tracking_dir or store.root / "tensorboard", track)
+    return tracked(cfg, cfg.tracking_dir or store.root / FOLDERS.get(track or cfg.tracking, "tensorboard"), track, project)
 
 
 def _adaptive_rounds(args, spec, store, pool, todo, retried, wanted) -> dict:
@@ -420,7 +421,7 @@ def _adaptive_rounds(args, spec, store, pool, todo, retried, wanted) -> dict:
         # a failed run is retried once per call (--retry-failed): a run failing every time must not loop
         batch = [r for r in runs if states[r.run_id()] == "missing" or (states[r.run_id()] in wanted and r.run_id() not in tried)]
         again["ids"] = frozenset(r.run_id() for r in batch if states[r.run_id()] != "missing")
-        return [_tracked(r, store, args.track) for r in batch]
+        return [_tracked(r, store, args.track, spec.name) for r in batch]
 
     def train(batch: list) -> dict:
         return run_grid(batch, pool, store, pack=spec.pack, progress=not args.no_progress, retry=again["ids"])
@@ -482,7 +483,7 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
         return 2
     wanted = ("missing", "failed", "lost") if args.retry_failed else ("missing",)
     wanted += ("stale",) if args.rerun_stale else ()
-    todo = [_tracked(r, store, args.track) for r in runs if states[r.run_id()] in wanted]
+    todo = [_tracked(r, store, args.track, spec.name) for r in runs if states[r.run_id()] in wanted]
     kind = f"search of {spec.search.trials} trials per cell" if spec.search else f"{len(runs)} runs"
     kind += " so far (seeds {min}..{max} per configuration until resolved)".format(**vars(spec.seeds)) if is_adaptive(spec) else ""
     retried = frozenset(r.run_id() for r in todo if states[r.run_id()] != "missing")
@@ -869,7 +870,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-concurrent", type=_positive, help="runs in flight at once (default: as many as the CPUs allow)")
     p.add_argument("--retry-failed", action="store_true", help="also rerun the runs that failed or were lost (after fixing the cause)")
     p.add_argument("--rerun-stale", action="store_true", help="also train again the runs whose dataset has changed since")
-    p.add_argument("--track", action="store_true", help="live TensorBoard curves of every run under RESULTS/tensorboard")
+    p.add_argument(
+        "--track", nargs="?", const="tensorboard", default="", choices=("tensorboard", "wandb"),
+        help="live curves of every run: TensorBoard in RESULTS/tensorboard (the default) or W&B (offline unless set up) in RESULTS/wandb",
+    )  # fmt: skip
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_sweep_run)
     for name in ("plan", "status", "run"):  # a grid larger than this is refused before it is expanded

@@ -36,7 +36,7 @@ Precision = Literal["fp32", "bf16"]
 EXECUTION_FIELDS = frozenset(
     {
         "device", "checkpoint_dir", "checkpoint_interval", "policy_every", "policy_dir", "compile", "cuda_graphs", "tracking",
-        "tracking_dir",
+        "tracking_dir", "tracking_project",
     }
 )  # fmt: skip
 # The sizes a task's defaults may set below the paper's (the global defaults); paper_scale keeps the paper's.
@@ -199,12 +199,16 @@ class _RunConfig(BaseModel):
     """Save the actor as a behaviour policy (policy_dir/actor_<step>.pt) every N updates (0: never)."""
     policy_dir: str = ""
     """Folder of saved behaviour policies."""
-    tracking: Literal["none", "tensorboard"] = "none"
+    tracking: Literal["none", "tensorboard", "wandb"] = "none"
     """Live curves while a run trains (the Parquet store stays the record): tensorboard writes each
-    logged row to TensorBoard event files under tracking_dir (`tensorboard --logdir DIR`)."""
+    logged row to TensorBoard event files under tracking_dir (`tensorboard --logdir DIR`); wandb logs
+    it to a Weights & Biases run (offline unless W&B is configured: `wandb sync` uploads it later)."""
     tracking_dir: str = ""
-    """Root of the live logs (default ./tensorboard; a sweep's: <results>/tensorboard). A run logs to
-    <root>/<task>/<dataset>/<design cell>/seed<seed>-<run_id>, so TensorBoard groups runs by cell."""
+    """Root of the live logs (default ./tensorboard or ./wandb; a sweep's: <results>/tensorboard or
+    <results>/wandb). TensorBoard: <root>/<task>/<dataset>/<design cell>/seed<seed>-<run_id>, so it
+    groups runs by cell; W&B: its own run folders under <root>/wandb."""
+    tracking_project: str = ""
+    """The W&B project (default: a sweep's study name; a run alone's `marl-recipe`)."""
 
     @model_validator(mode="before")
     @classmethod
