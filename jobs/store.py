@@ -47,7 +47,7 @@ import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
 from recipe.config import RunConfig
-from recipe.io import SHARED_MODE, rows_table, write_parquet_atomic
+from recipe.io import CHECKED_READS, SHARED_MODE, rows_table, write_parquet_atomic
 from recipe.train import RunResult
 
 
@@ -171,7 +171,8 @@ class ResultsStore:
             if not files:
                 return None, 0
             try:
-                factory = ds.FileSystemDatasetFactory(pafs.LocalFileSystem(), [str(f) for f in files], ds.ParquetFileFormat())
+                checked = ds.ParquetFileFormat(default_fragment_scan_options=ds.ParquetFragmentScanOptions(**CHECKED_READS))
+                factory = ds.FileSystemDatasetFactory(pafs.LocalFileSystem(), [str(f) for f in files], checked)
                 schema = factory.inspect(promote_options="permissive")  # every file's schema, unified
                 present = [c for c in columns if c in schema.names] if columns else None
                 return factory.finish(schema).to_table(columns=present), len(files)  # rows in file order
@@ -180,7 +181,7 @@ class ResultsStore:
             except (pa.ArrowInvalid, OSError):
                 for f in files:
                     try:
-                        pq.read_table(f)
+                        pq.read_table(f, **CHECKED_READS)
                     except FileNotFoundError:
                         continue
                     except (pa.ArrowInvalid, OSError) as exc:
@@ -219,7 +220,7 @@ class ResultsStore:
     def _read_or_quarantine(self, f: Path, columns: list[str] | None = None) -> pa.Table | None:
         """The file's table; None if it is gone or unreadable (then moved into quarantine/, with a warning)."""
         try:
-            return pq.read_table(f, columns=columns)
+            return pq.read_table(f, columns=columns, **CHECKED_READS)
         except FileNotFoundError:
             return None
         except (pa.ArrowInvalid, OSError) as exc:
@@ -325,7 +326,7 @@ class ResultsStore:
         if folder == self.runs_dir:
             merged = latest_rows(merged)  # merged parts of an older store may repeat a run
         with open(hidden, "wb") as sink:
-            pq.write_table(merged, sink)
+            pq.write_table(merged, sink, write_page_checksum=True)
             sink.flush()
             os.fsync(sink.fileno())
         os.chmod(hidden, SHARED_MODE)

@@ -48,4 +48,10 @@ def rows_table(rows: list[dict[str, Any]]) -> pa.Table:
 
 
 def write_parquet_atomic(table: pa.Table, path: str | Path) -> Path:
-    return atomic_write(path, lambda tmp: pq.write_table(table, tmp))
+    return atomic_write(path, lambda tmp: pq.write_table(table, tmp, write_page_checksum=True))  # see CHECKED_READS
+
+
+# Parquet's page checksums (CRC32 of every data page), written by every writer of the store and
+# verified by every read of it: a flipped byte in a part's data reads as an error (the part is then
+# skipped, quarantined by the next write and its runs trained again), not as a changed value.
+CHECKED_READS = {"page_checksum_verification": True}

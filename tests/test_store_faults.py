@@ -165,3 +165,47 @@ def test_sigterm_stops_a_ray_driver_cleanly(tmp_path):
         assert crash not in err, err[-2000:]
     done = _last_json(_cli("sweep", "plan", str(spec), "--results", str(root), "--json"))["done"]
     assert done >= 1 and len(load(root).runs) == done
+
+
+def test_a_flipped_byte_in_a_parts_data_reads_as_damage_not_as_a_changed_value(tmp_path):
+    # Fault 2 of issue 41: single-byte flips in a part's data pages used to read back silently changed
+    # (critic_heads 2 -> 98956046499842). Page checksums make each one an unreadable part: skipped by
+    # reads, its runs missing (so a sweep run trains them again), quarantined by the next write.
+    import random
+
+    spec, root = _setup(tmp_path)
+    assert _write_and_kill(spec, root, "never") == 0
+    (part,) = (root / "runs").glob("part-*.parquet")
+    clean = part.read_bytes()
+    reference = ResultsStore(root).read_runs()
+    footer = len(clean) - 8 - int.from_bytes(clean[-8:-4], "little")  # the page data ends where the footer starts
+    rng = random.Random(0)
+    damaged = 0
+    for offset in rng.sample(range(4, footer), 40):
+        flipped = bytearray(clean)
+        flipped[offset] ^= 1 << rng.randrange(8)
+        part.write_bytes(bytes(flipped))
+        with pytest.warns(UserWarning) if _unreadable(part) else _nothing():
+            got = ResultsStore(root).read_runs()
+        if len(got) < len(reference):
+            damaged += 1  # the part skipped: its runs count as missing
+        else:
+            assert got.equals(reference), f"a flip at byte {offset} read back as changed data"
+    assert damaged > 0  # most flips land in pages: each one seen
+    part.write_bytes(clean)
+
+
+def _unreadable(part) -> bool:
+    import pyarrow.parquet as pq
+
+    try:
+        pq.read_table(part, page_checksum_verification=True)
+    except Exception:  # noqa: BLE001 - any read error is damage the store must see
+        return True
+    return False
+
+
+def _nothing():
+    import contextlib
+
+    return contextlib.nullcontext()
