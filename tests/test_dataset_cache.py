@@ -66,6 +66,26 @@ def test_the_recorded_checksum_is_the_hashed_one(tmp_path, monkeypatch):
     assert direct.to(direct.obs.device).obs.data_ptr() == direct.obs.data_ptr()  # to() its own device copies nothing
 
 
+def test_bit_rot_that_keeps_size_and_mtime_is_caught_on_the_next_boot_or_machine(tmp_path, monkeypatch):
+    # Fault 7 of issue 41: `.verified` stamped sizes and mtimes only, so a flipped bit on the disk was
+    # trusted forever and the run recorded the original checksum. It is hashed again once per boot.
+    from recipe.data import store
+
+    folder = tmp_path / "uniform"
+    _saved(folder)
+    load_dataset(folder)  # verified and stamped on this boot
+    obs = folder / "obs.npy"
+    before = obs.stat()
+    raw = bytearray(obs.read_bytes())
+    raw[-3] ^= 0x10  # inside the array's data
+    obs.write_bytes(bytes(raw))
+    os.utime(obs, ns=(before.st_atime_ns, before.st_mtime_ns))  # rot keeps the size and the mtime
+    load_dataset(folder)  # the same boot trusts its stamp (the cheap path every run takes)
+    monkeypatch.setattr(store, "machine_boot", lambda: "another-boot")
+    with pytest.raises(CorruptDataset, match="obs.npy"):
+        load_dataset(folder)
+
+
 def test_a_second_run_shares_the_first_runs_data(tmp_path):
     folder = tmp_path / "uniform"
     _saved(folder)

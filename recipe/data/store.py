@@ -5,6 +5,7 @@ so a crash never leaves half a dataset."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -99,10 +100,23 @@ def load_dataset(path: str | Path, mmap: bool = True, verify: bool = True) -> tu
     return steps, meta
 
 
+def machine_boot() -> str:
+    """This machine and boot (/etc/machine-id, the kernel's boot_id): a dataset's files are hashed
+    again once on each, so bit rot on a disk (which changes no size or mtime) is caught at the next
+    boot or on the next machine, at the cost of one hash of the files there (0.1-1 s per tier)."""
+    parts = []
+    for name in ("/etc/machine-id", "/proc/sys/kernel/random/boot_id"):
+        try:
+            parts.append(Path(name).read_text().strip())
+        except OSError:
+            parts.append("")
+    return hashlib.sha256(" ".join(parts).encode()).hexdigest()[:16]
+
+
 def _verify(path: Path, steps: dict[str, np.ndarray], meta: dict) -> None:
     stats = {k: (path / f"{k}.npy").stat() for k in STEP_FIELDS}
     stamp = {k: [st.st_size, st.st_mtime_ns] for k, st in stats.items()}
-    record = {"checksum": meta.get("checksum"), "files": stamp}
+    record = {"checksum": meta.get("checksum"), "files": stamp, "machine_boot": machine_boot()}
     try:
         if json.loads((path / VERIFIED).read_text()) == record:
             return
