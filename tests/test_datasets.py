@@ -2,6 +2,7 @@
 environment, our on-disk format, `recipe data info`, and the dataset/environment match check."""
 
 import json
+import re
 import subprocess
 
 import numpy as np
@@ -192,3 +193,42 @@ def test_record_writes_checksums_and_reference_and_builds_are_checked_against_th
     (policy_root / "simple_spread" / "tiers.json").write_text(json.dumps(on_disk))
     with pytest.warns(UserWarning, match="simple_spread/expert: checksum .* differs from the recorded 000000000000"):
         build_module.build("simple_spread", "expert", make_env, force=True)
+
+
+@pytest.mark.parametrize(
+    "field, damage, said",
+    [
+        ("rewards", lambda a: a.__setitem__((3, 0), np.nan), "'rewards' has 1 non-finite"),
+        ("obs", lambda a: a.__setitem__((5, 1, 0), np.inf), "'obs' has 1 non-finite"),
+        ("actions", lambda a: a.__imul__(50), "outside [-1, 1]"),
+    ],
+    ids=["nan-reward", "inf-observation", "actions-x50"],
+)
+def test_non_finite_or_out_of_range_data_is_refused_naming_the_field(tmp_path, field, damage, said, capsys):
+    # Fault 6 of issue 41: these trained to 'diverged' (or, actions x50, 'ok') results, and `data check`
+    # passed NaN rewards. Refused where data is read, in one line naming the field.
+    from recipe.cli import main
+    from recipe.data.offline import OfflineData, steps_checksums
+    from recipe.data.store import save_dataset
+    from recipe.envs.two_step import SPEC
+    from tests.conftest import random_data
+
+    data = random_data(SPEC)
+    steps = {
+        "obs": data.obs.numpy().copy(), "state": data.state.numpy().copy(), "actions": data.actions.numpy().copy(),
+        "legal": data.legal.numpy().copy(), "rewards": data.rewards.numpy().copy(),
+        "terminated": data.terminated.numpy().astype(bool), "truncated": np.zeros(len(data.obs), bool),
+    }  # fmt: skip
+    folder = tmp_path / "bad"
+    save_dataset(folder, steps, {"task": "two_step_game"})
+    damage(steps[field])
+    with pytest.raises(ValueError, match=re.escape(said)):
+        OfflineData.from_steps(steps)
+    # the same data in a folder written before this check (its checksums those of the damaged arrays)
+    np.save(folder / f"{field}.npy", steps[field])
+    meta = json.loads((folder / "meta.json").read_text())
+    meta["checksum"], meta["field_checksums"] = steps_checksums(steps)
+    (folder / "meta.json").write_text(json.dumps(meta))
+    assert main(["data", "check", str(folder), "--task", "two_step_game"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and said in err[0]

@@ -63,7 +63,7 @@ def test_sampler_follows_episode_boundaries():
         {
             "obs": np.arange(steps, dtype=np.float32).reshape(steps, 1, 1),
             "state": np.zeros((steps, 1), np.float32),
-            "actions": np.arange(steps, dtype=np.float32).reshape(steps, 1, 1),
+            "actions": np.arange(steps, dtype=np.float32).reshape(steps, 1, 1) / 10,  # inside [-1, 1], as actions are
             "legal": np.ones((steps, 1, 1), bool),
             "rewards": np.zeros((steps, 1), np.float32),
             "terminated": np.array([0, 0, 1, 0, 0], bool),
@@ -75,7 +75,7 @@ def test_sampler_follows_episode_boundaries():
     o, nxt, done = batch.obs.flatten(), batch.next_obs.flatten(), batch.done
     for a, b, d in zip(o.tolist(), nxt.tolist(), done.tolist(), strict=True):
         assert (a, b, d) in {(0, 1, 0), (1, 2, 0), (2, 2, 1), (3, 4, 0)}
-    torch.testing.assert_close(batch.next_actions.flatten(), nxt)
+    torch.testing.assert_close(batch.next_actions.flatten(), nxt / 10)
 
 
 def _recipe() -> list[str]:

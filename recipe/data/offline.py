@@ -61,6 +61,9 @@ def steps_checksums(steps: dict[str, np.ndarray]) -> tuple[str, dict[str, str]]:
     return whole.hexdigest(), fields
 
 
+ACTION_BOUND = 1.0 + 1e-3  # continuous actions live in [-1, 1] (float noise allowed); one-hot ones in {0, 1}
+
+
 def check_steps(steps: dict[str, np.ndarray]) -> None:
     """obs [T, N, O], state [T, S], actions and legal [T, N, A], rewards [T, N], flags [T]."""
     missing = [k for k in STEP_FIELDS if k not in steps]
@@ -81,6 +84,16 @@ def check_steps(steps: dict[str, np.ndarray]) -> None:
     illegal = ~np.asarray(steps["legal"], bool) & (np.asarray(steps["actions"]) != 0)  # one-hot on an illegal action
     if illegal.any():
         raise ValueError(f"dataset has {int(illegal.any(-1).sum())} agent-steps whose action is not legal")
+    for key in ("obs", "state", "actions", "rewards"):  # a NaN trains to a 'diverged' result that is the data's fault
+        bad = int(np.size(steps[key]) - np.count_nonzero(np.isfinite(steps[key])))
+        if bad:
+            raise ValueError(f"dataset field '{key}' has {bad} non-finite values (NaN or inf)")
+    largest = float(np.abs(steps["actions"]).max()) if np.size(steps["actions"]) else 0.0
+    if largest > ACTION_BOUND:
+        raise ValueError(
+            f"dataset field 'actions' reaches |a| = {largest:.4g}, outside [-1, 1]: the actors act through tanh (continuous) or "
+            "one-hot (discrete); rescale the actions to the environment's action box"
+        )
 
 
 def episode_stats(rewards: np.ndarray, terminated: np.ndarray, truncated: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
