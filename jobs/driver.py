@@ -146,7 +146,9 @@ class Driver:
         self.claims.stop()  # runs abandoned in flight: given back, a resume takes them at once
         self._bar.close()
         try:
-            self.store.compact()
+            # even one fresh file: a run trained again (--retry-failed, a lost run) replaces its older
+            # row in a part only when compacted, and until then pandas.read_parquet sees both
+            self.store.compact(min_files=1)
         except OSError as exc:  # a full disk: what is committed stays as it is; the next run compacts
             if exc.errno != errno.ENOSPC:
                 raise

@@ -7,6 +7,7 @@ import os
 import subprocess
 
 import numpy as np
+import pandas as pd
 import pyarrow.dataset as ds
 import pytest
 
@@ -135,3 +136,28 @@ def test_a_runs_part_damaged_or_deleted_after_its_commit_is_trained_again(tmp_pa
         p.unlink()  # deleted outright
     assert _sweep(tmp_path, "run", "2")["ran"] == 4
     assert _sweep(tmp_path, "run", "2")["ran"] == 0  # and a finished store runs nothing
+
+
+def test_a_one_run_retry_leaves_raw_pandas_one_row_per_run(tmp_path):
+    """Fault 10 of issue 41: a failed run compacted into a part, then retried alone, left its stale
+    row beside the new one (a single fresh file was never compacted): pandas read both."""
+    from recipe.data.vault import write_vault
+    from recipe.envs.omiga import OmigaMuJoCo
+    from tests.test_paper_layouts import _episodes, omiga_leaves
+
+    spec = tmp_path / "half.yaml"
+    small = "num_updates: 5, hidden_dim: 16, hidden_layers: 1, eval_episodes: 1"
+    spec.write_text(
+        f"name: half\nfixed: {{{small}}}\nzip:\n  - - {{task: two_step_game, dataset: uniform}}\n"
+        "    - {task: 2ant, dataset: omiga/mamujoco/2ant/Expert}\n"
+    )
+    cache, store = tmp_path / "cache", tmp_path / "store"
+    env = {**os.environ, "RECIPE_DATA_DIR": str(cache)}
+    cmd = [*_recipe(), "sweep", "run", str(spec), "--results", str(store), "--no-progress", "--executor", "serial"]
+    assert subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env).returncode == 3  # the 2ant run fails
+    assert [f.name.startswith("part-") for f in (store / "runs").glob("*.parquet")] == [True]  # both rows in one part
+    write_vault(cache / "og-marl/omiga/mamujoco/2ant.vlt/Expert", omiga_leaves(_episodes(OmigaMuJoCo("2ant"), 1, 0.1, seed=3)))
+    fixed = subprocess.run([*cmd, "--retry-failed"], capture_output=True, text=True, timeout=300, env=env)
+    assert fixed.returncode == 0, fixed.stderr
+    raw = pd.read_parquet(store / "runs")
+    assert len(raw) == 2 == raw["run_id"].nunique() and set(raw["status"]) == {"ok"}
