@@ -10,6 +10,7 @@ from collections import deque
 
 from jobs.store import Finished, finished
 from recipe.config import RunConfig
+from recipe.loop import full_disk
 from recipe.train import RunResult, train
 
 
@@ -36,6 +37,8 @@ def execute(configs: list[RunConfig], cores: int | None = None) -> list[Finished
         try:
             results, error = train_packed(configs, cores=cores), ""
         except Exception as exc:
+            if full_disk(exc):
+                raise
             results, error = [_failed(cfg, len(configs)) for cfg in configs], _error(exc)
         share = (time.perf_counter() - start) / len(configs)  # each run's share of the pack's wall time
         return [finished(result, share, error) for result in results]
@@ -43,6 +46,8 @@ def execute(configs: list[RunConfig], cores: int | None = None) -> list[Finished
     try:
         result, error = train(cfg, cores=cores), ""
     except Exception as exc:
+        if full_disk(exc):  # the driver stops the study cleanly; the run stays missing and resumes
+            raise
         result, error = _failed(cfg), _error(exc)
     return [finished(result, time.perf_counter() - start, error)]
 

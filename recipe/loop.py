@@ -10,6 +10,7 @@ log diagnostics every `log_every` updates (its only host synchronisation), evalu
 
 from __future__ import annotations
 
+import errno
 import math
 import time
 from dataclasses import dataclass, field
@@ -136,7 +137,18 @@ def _postfix(row: dict[str, Any]) -> dict[str, str]:
 
 
 def save_checkpoint(path: Path, payload: dict) -> None:
-    atomic_write(path, lambda tmp: torch.save(payload, tmp))  # a crash leaves the previous checkpoint intact
+    atomic_write(path, lambda tmp: _save(payload, tmp))  # a crash leaves the previous checkpoint intact
+
+
+def _save(payload: dict, tmp: str) -> None:
+    with open(tmp, "wb") as f:  # through a Python file: a full disk is OSError(ENOSPC), not torch's "enforce fail"
+        torch.save(payload, f)
+
+
+def full_disk(exc: BaseException) -> bool:
+    """A full disk: the study stops cleanly (recipe sweep run says so; the run resumes from its last
+    checkpoint) rather than storing the run as failed."""
+    return isinstance(exc, OSError) and exc.errno == errno.ENOSPC
 
 
 def due(cfg: RunConfig, step: int, end: int) -> tuple[bool, bool]:

@@ -32,7 +32,7 @@ from recipe.data.offline import OfflineData
 from recipe.device import resolve_device
 from recipe.evaluate import EvalEnvs
 from recipe.flat import flatten
-from recipe.loop import Member, Trainee, run_loop, save_checkpoint
+from recipe.loop import Member, Trainee, full_disk, run_loop, save_checkpoint
 from recipe.machine import run_threads
 from recipe.optim import build_optimizer
 from recipe.options import AXES, VALUE_LEARNING
@@ -355,6 +355,8 @@ def _train_packed(configs: list[RunConfig], progress: bool, data: OfflineData | 
             m.tracker = open_tracker(m.cfg) if m.status == "ok" else None
         run_loop(pack, "offline", cfg0.num_updates, bar, ckpt, checkpoint_every(cfg0), stop_at)
     except Exception as exc:  # a crash fails the members still training; finished ones keep their status
+        if full_disk(exc):
+            raise
         for m in members:
             if m.status == "ok":
                 m.status, m.error = "failed", f"{type(exc).__name__}: {exc}"

@@ -29,7 +29,7 @@ from recipe.data.replay import ReplayBuffer
 from recipe.device import resolve_device
 from recipe.evaluate import EvalEnvs
 from recipe.io import rows_table, write_parquet_atomic
-from recipe.loop import Member, Trainee, run_loop
+from recipe.loop import Member, Trainee, full_disk, run_loop
 from recipe.machine import run_threads
 from recipe.online import Collector
 from recipe.options import VALUE_LEARNING
@@ -279,6 +279,8 @@ def _train(cfg: RunConfig, data: OfflineData | None, progress: bool, stop_at: in
             if member.status != "ok":
                 break
     except Exception as exc:  # a crash in the loop is recorded as a failed run, keeping its rows
+        if full_disk(exc):
+            raise
         member.status, member.error = "failed", f"{type(exc).__name__}: {exc}"
     finally:
         bar.close()

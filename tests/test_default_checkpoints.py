@@ -91,3 +91,36 @@ def test_sweep_status_names_the_runs_held_mid_way_by_a_checkpoint(tmp_path, caps
     assert status["checkpointed"] == {mix[0].run_id(): 1000, mix[1].run_id(): 1000, vdn[0].run_id(): 500}
     assert main(["sweep", "status", str(spec), "--results", str(store)]) == 0
     assert "3 runs mid-way (1 at update 500 of 2,000, 2 at update 1,000 of 2,000)" in capsys.readouterr().out
+
+
+def test_a_full_disk_during_a_checkpoint_stops_cleanly_and_the_run_resumes(tmp_path, monkeypatch):
+    # Fault 5 of issue 41: torch's "enforce fail at inline_container.cc" from a checkpoint write on a
+    # full disk stored the run as failed. Now the write fails as OSError(ENOSPC), which stops the study
+    # (the driver's clean full-disk stop), the previous checkpoint intact, and a resume finishes it.
+    import errno
+
+    import recipe.loop as loop
+    from jobs.serial import execute
+    from recipe.train import train
+    from tests.conftest import without_timings
+
+    cfg = RunConfig(task="two_step_game", num_updates=90, log_every=30, eval_every=90, checkpoint_every=30, checkpoint_dir=str(tmp_path))
+    straight = train(cfg.model_copy(update={"checkpoint_dir": ""}))
+    real = loop.torch.save
+    calls = {"n": 0}
+
+    def fills_the_disk(payload, f):
+        calls["n"] += 1
+        if calls["n"] == 2:  # the second checkpoint: the disk is full
+            with open("/dev/full", "wb") as sink:
+                sink.write(b"\0" * (1 << 20))
+        real(payload, f)
+
+    monkeypatch.setattr(loop.torch, "save", fills_the_disk)
+    with pytest.raises(OSError) as stopped:
+        execute([cfg])
+    assert stopped.value.errno == errno.ENOSPC
+    assert [p.name for p in tmp_path.iterdir()] == [f"{cfg.run_id()}.pt"]  # the first checkpoint, no half of the second
+    monkeypatch.setattr(loop.torch, "save", real)
+    resumed = train(cfg)
+    assert resumed.status == "ok" and without_timings(resumed.rows) == without_timings(straight.rows)
