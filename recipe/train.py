@@ -124,21 +124,26 @@ def checkpoint_path(cfg: RunConfig) -> Path | None:
     return Path(cfg.checkpoint_dir) / f"{cfg.run_id()}.pt" if cfg.checkpoint_dir and checkpoint_every(cfg) else None
 
 
-def load_checkpoint(path: Path | None, device: torch.device) -> dict | None:
+def load_checkpoint(path: Path | None, device: torch.device, run_id: str | None = None) -> dict | None:
     """The checkpoint at `path`, or None: there is none, or it cannot be loaded (a file cut short,
-    say), and is then moved aside to `<name>.corrupt` with a warning so the run starts again from
-    update 0 rather than failing on it at every retry."""
+    say), or it is another run's (`run_id` given: a file copied or renamed under this run's name),
+    and is then moved aside to `<name>.corrupt` or `<name>.foreign` with a warning, so the run
+    starts again from update 0 rather than failing on it at every retry."""
     if path is None or not path.exists():
         return None
     try:
-        return torch.load(path, weights_only=True, map_location=device)
+        payload = torch.load(path, weights_only=True, map_location=device)
     except Exception as exc:  # noqa: BLE001 - unpickling errors have no common type
-        aside = path.with_name(path.name + ".corrupt")
-        os.replace(path, aside)
-        warnings.warn(
-            f"checkpoint {path} cannot be loaded ({type(exc).__name__}: {exc}); moved to {aside}; starting from update 0", stacklevel=2
-        )
-        return None
+        return _aside(path, "corrupt", f"cannot be loaded ({type(exc).__name__}: {exc})")
+    if run_id is not None and payload.get("run_id") != run_id:
+        return _aside(path, "foreign", f"belongs to run {payload.get('run_id')}, not {run_id}")
+    return payload
+
+
+def _aside(path: Path, why: str, said: str) -> None:
+    aside = path.with_name(f"{path.name}.{why}")
+    os.replace(path, aside)
+    warnings.warn(f"checkpoint {path} {said}; moved to {aside}; starting from update 0", stacklevel=3)
 
 
 class _Run(Trainee):
@@ -257,7 +262,7 @@ def _train(cfg: RunConfig, data: OfflineData | None, progress: bool, stop_at: in
     run = _Run(cfg, task, data.to(device) if data is not None else None, device)
     member = run.member
     ckpt = checkpoint_path(cfg)
-    payload = load_checkpoint(ckpt, device)
+    payload = load_checkpoint(ckpt, device, run_id=cfg.run_id())
     resumed_phase = run.restore(payload) if payload is not None else None
     resumed_from = run.step
     bar = tqdm(

@@ -124,3 +124,21 @@ def test_a_full_disk_during_a_checkpoint_stops_cleanly_and_the_run_resumes(tmp_p
     monkeypatch.setattr(loop.torch, "save", real)
     resumed = train(cfg)
     assert resumed.status == "ok" and without_timings(resumed.rows) == without_timings(straight.rows)
+
+
+def test_another_runs_checkpoint_under_this_runs_name_is_set_aside_not_failed_on(tmp_path):
+    # Fault 9 of issue 41 (its second half): a loadable checkpoint of another run under this run's
+    # name failed the run at every retry. It is moved aside with a warning, and the run trains from 0.
+    from recipe.train import train
+    from tests.conftest import without_timings
+
+    ckpt = dict(checkpoint_every=30, checkpoint_dir=str(tmp_path))
+    mine = RunConfig(task="two_step_game", num_updates=60, log_every=30, eval_every=60, seed=0, **ckpt)
+    other = mine.model_copy(update={"seed": 1})
+    assert train(other, stop_at=30).status == "interrupted"
+    os.replace(checkpoint_path(other), checkpoint_path(mine))  # a file copied under the wrong name
+    with pytest.warns(UserWarning, match=f"belongs to run {other.run_id()}"):
+        result = train(mine)
+    assert result.status == "ok" and result.resumed_from == 0
+    assert without_timings(result.rows) == without_timings(train(mine.model_copy(update={"checkpoint_dir": ""})).rows)
+    assert (tmp_path / f"{mine.run_id()}.pt.foreign").is_file()
