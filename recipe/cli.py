@@ -766,7 +766,7 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("didactic", help="the two-step game study: VDN vs Mix over seeds, Q_tot matrices")
-    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--seeds", type=_positive, default=5)
     p.add_argument("--value-learning", default="td", help="a registered value learning (recipe train --help lists them)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--no-progress", action="store_true")

@@ -232,3 +232,19 @@ def test_non_finite_or_out_of_range_data_is_refused_naming_the_field(tmp_path, f
     assert main(["data", "check", str(folder), "--task", "two_step_game"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and said in err[0]
+
+
+def test_a_meta_json_of_nothing_and_negative_didactic_seeds_get_one_line(tmp_path, capsys):
+    # Fault 11 of issue 41: a dataset meta.json of {} (KeyError) and `didactic --seeds -3` (a ValueError
+    # from the packer) were tracebacks.
+    from recipe.cli import main
+
+    folder = tmp_path / "empty"
+    folder.mkdir()
+    (folder / "meta.json").write_text("{}")
+    assert main(["data", "info", str(folder)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "meta.json lacks shapes, checksum" in err[0]
+    with pytest.raises(SystemExit) as refused:
+        main(["didactic", "--seeds", "-3"])
+    assert refused.value.code == 2 and "--seeds: give an integer >= 1 (got -3)" in capsys.readouterr().err

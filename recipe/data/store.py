@@ -69,7 +69,14 @@ def load_meta(path: str | Path) -> dict:
     meta_file = Path(path) / "meta.json"
     if not meta_file.is_file():
         raise FileNotFoundError(f"{path}: not a marl-recipe dataset (no meta.json)")
-    return json.loads(meta_file.read_text())
+    try:
+        meta = json.loads(meta_file.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise CorruptDataset(f"{meta_file} is not JSON ({exc})") from None
+    missing = [k for k in ("shapes", "checksum") if not isinstance(meta, dict) or k not in meta]
+    if missing:  # what save_dataset writes and every reader relies on
+        raise CorruptDataset(f"{meta_file} lacks {', '.join(missing)}: not written by recipe.data.store.save_dataset")
+    return meta
 
 
 class CorruptDataset(ValueError):
