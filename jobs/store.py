@@ -139,6 +139,13 @@ def finished(result: RunResult, seconds: float, error: str = "") -> Finished:
     return Finished(result.run_id, run_row(result, seconds, error), [{"run_id": result.run_id, **r} for r in result.rows])
 
 
+def _check_results_file(f: Path, table: pa.Table) -> pa.Table:
+    """`table` as read from `f`, if it is a results file: its rows keyed by a string run_id."""
+    if "run_id" not in table.schema.names or not pa.types.is_string(table.schema.field("run_id").type):
+        raise pa.ArrowTypeError(f"{f.name} has no string run_id column: not a file of this store")
+    return table
+
+
 class ResultsStore:
     def __init__(self, root: str | Path):
         self.root = Path(root)
@@ -178,13 +185,13 @@ class ResultsStore:
                 return factory.finish(schema).to_table(columns=present), len(files)  # rows in file order
             except FileNotFoundError:  # a compaction moved a file between the listing and the read: list again
                 continue
-            except (pa.ArrowInvalid, OSError):
+            except (pa.ArrowInvalid, pa.ArrowTypeError, OSError):
                 for f in files:
                     try:
-                        pq.read_table(f, **CHECKED_READS)
+                        _check_results_file(f, pq.read_table(f, **CHECKED_READS))
                     except FileNotFoundError:
                         continue
-                    except (pa.ArrowInvalid, OSError) as exc:
+                    except (pa.ArrowInvalid, pa.ArrowTypeError, OSError) as exc:
                         skipped.add(f)
                         warnings.warn(f"unreadable results file {f} skipped ({exc}); its runs count as missing", stacklevel=3)
         raise RuntimeError(f"{self.root / name}: its files kept changing while being read")
@@ -220,10 +227,10 @@ class ResultsStore:
     def _read_or_quarantine(self, f: Path, columns: list[str] | None = None) -> pa.Table | None:
         """The file's table; None if it is gone or unreadable (then moved into quarantine/, with a warning)."""
         try:
-            return pq.read_table(f, columns=columns, **CHECKED_READS)
+            return _check_results_file(f, pq.read_table(f, columns=columns, **CHECKED_READS))
         except FileNotFoundError:
             return None
-        except (pa.ArrowInvalid, OSError) as exc:
+        except (pa.ArrowInvalid, pa.ArrowTypeError, OSError) as exc:
             target = self.root / "quarantine" / f.parent.name / f.name
             target.parent.mkdir(parents=True, exist_ok=True)
             os.replace(f, target)

@@ -6,6 +6,7 @@ import json
 import subprocess
 import uuid
 
+import pyarrow.parquet as pq
 import pytest
 
 from analysis import load
@@ -49,11 +50,11 @@ def test_a_damaged_store_on_a_read_only_mount_reads_its_good_runs(tmp_path, read
         spec.write_text(SPEC.replace("SEEDS", seeds))
         run = _cli("sweep", "run", str(spec), "--results", str(store), "--executor", "serial", "--no-progress")
         assert run.returncode == 0, run.stderr
-    fresh = [p for p in (store / "runs").glob("*.parquet") if not p.name.startswith("part-")]
-    assert len(fresh) == 1
+    # each sweep compacts at its end: the third run's part is the one with a single row
+    (third,) = [p for p in (store / "runs").glob("part-*.parquet") if pq.read_metadata(p).num_rows == 1]
     batch = store / ".compacting" / uuid.uuid4().hex[:12] / "runs"  # a compaction killed after moving it aside
     batch.mkdir(parents=True)
-    fresh[0].rename(batch / fresh[0].name)
+    third.rename(batch / third.name)
     bad = store / "runs" / "0123456789abcdef.parquet"
     bad.write_bytes(b"PAR1 cut short")
     before = sorted(str(p.relative_to(store)) for p in store.rglob("*"))

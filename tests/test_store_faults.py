@@ -209,3 +209,20 @@ def _nothing():
     import contextlib
 
     return contextlib.nullcontext()
+
+
+def test_a_stray_parquet_without_a_string_run_id_is_skipped_and_quarantined(tmp_path):
+    # Fault 11 of issue 41: a stray Parquet in runs/ with an int run_id, or none, was an ArrowTypeError traceback.
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    spec, root = _setup(tmp_path)
+    assert _write_and_kill(spec, root, "never") == 0
+    pq.write_table(pa.table({"run_id": [1, 2], "x": [1.0, 2.0]}), root / "runs" / "ints.parquet")
+    pq.write_table(pa.table({"x": [1.0]}), root / "runs" / "none.parquet")
+    status = _cli("sweep", "status", str(spec), "--results", str(root), "--json")
+    assert status.returncode == 0, status.stderr
+    assert "ints.parquet has no string run_id" in status.stderr and "none.parquet" in status.stderr
+    assert _last_json(status)["done"] == RUNS
+    assert _cli("sweep", "compact", str(root)).returncode == 0
+    assert sorted(p.name for p in (root / "quarantine" / "runs").iterdir()) == ["ints.parquet", "none.parquet"]
