@@ -457,6 +457,37 @@ def _pool(args: argparse.Namespace, spec, store, needed: bool) -> tuple:
         return None, str(exc)
 
 
+def _refused_store(root: Path, todo: list) -> str:
+    """Why the store under `root` cannot take this sweep ("" if it can): imported from marl-eval (its
+    rows another trainer's), or it could not be compacted, or with runs `todo` committed (a store
+    with nothing to run may be read-only). Checked before training any."""
+    import tempfile
+
+    from analysis.marl_eval import imported_source
+
+    if source := imported_source(root):
+        return f"{root} is imported from the marl-eval file {source}; give it its own --results"
+    lock = root / ".lock"
+    if lock.is_dir():
+        return f"{lock} is a directory where the store keeps its lock file; remove it"
+    if not todo:
+        return ""
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=root, prefix=".probe-"):
+            pass
+    except OSError as exc:
+        return f"cannot write the results folder {root} ({exc.strerror or exc})"
+    return ""
+
+
+def _results_folder(text: str) -> str:
+    """argparse type of --results: a folder name, not an empty string (leave it out for results/<spec name>)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("empty; give a folder, or leave --results out for results/<spec name>")
+    return text
+
+
 def cmd_sweep_run(args: argparse.Namespace) -> int:
     """Run what is missing (with --retry-failed, also what failed or was lost; with --rerun-stale,
     what finished on a dataset that has changed since, else exit 2 before running anything); exit 3
@@ -467,15 +498,11 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     import shutil
     import signal
 
-    from analysis.marl_eval import imported_source
     from jobs.driver import build_tiers, run_grid
     from sweeps.adaptive import is_adaptive
     from sweeps.plan import failures, load_study, study_states
 
     spec, runs, store = load_study(args.spec, args.results, args.max_runs)
-    if source := imported_source(store.root):  # its rows are another trainer's: ours must not land beside them
-        print(f"recipe sweep run: {store.root} is imported from the marl-eval file {source}; give it its own --results", file=sys.stderr)
-        return 2
     states, before, changed = study_states(spec, runs, store)
     resume = ["recipe", "sweep", "run", args.spec, "--results", str(store.root)]  # the command that finishes the study
     resume += ["--executor", "serial"] if args.executor == "serial" else []
@@ -490,6 +517,9 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     note = f" (of them {len(retried)} failed, lost or stale, run again)" if retried else ""
     print(f"{spec.name}: {kind}, {before['done']} done, {len(todo)} to run{note} -> {store.root}", file=sys.stderr)
     counts: dict = {}
+    if refusal := _refused_store(store.root, todo):  # before any tier is built or run trained
+        print(f"recipe sweep run: {refusal}", file=sys.stderr)
+        return 2
     if todo and (args.executor == "serial" or not (args.address or os.environ.get("RAY_ADDRESS"))):
         build_tiers(todo)  # on this machine's cache, which a cluster's workers may not share
     pool, refused = _pool(args, spec, store, needed=bool(todo or (spec.search and before["missing"])))
@@ -854,17 +884,17 @@ def main(argv: list[str] | None = None) -> int:
     sweep_sub = p.add_subparsers(dest="sweep_command", required=True)
     p = sweep_sub.add_parser("plan", help="the runs of a spec, their state in the results store and counts per axis; runs nothing")
     p.add_argument("spec")
-    p.add_argument("--results", help="results folder (default results/<spec name>)")
+    p.add_argument("--results", type=_results_folder, help="results folder (default results/<spec name>)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sweep_plan)
     p = sweep_sub.add_parser("status", help="completion matrix per factor")
     p.add_argument("spec")
-    p.add_argument("--results", help="results folder (default results/<spec name>)")
+    p.add_argument("--results", type=_results_folder, help="results folder (default results/<spec name>)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sweep_status)
     p = sweep_sub.add_parser("run", help="run what is missing: on Ray (embedded, or --address / RAY_ADDRESS), or serially")
     p.add_argument("spec")
-    p.add_argument("--results", help="results folder (default results/<spec name>)")
+    p.add_argument("--results", type=_results_folder, help="results folder (default results/<spec name>)")
     p.add_argument("--executor", choices=["ray", "serial"], default="ray")
     p.add_argument("--address", help="an existing Ray cluster (default: RAY_ADDRESS, else an embedded local Ray)")
     p.add_argument("--max-concurrent", type=_positive, help="runs in flight at once (default: as many as the CPUs allow)")

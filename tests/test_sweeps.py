@@ -267,3 +267,21 @@ def test_a_folder_a_non_utf8_file_or_a_300_character_name_is_refused_in_one_line
         with pytest.raises(SpecError, match=message) as err:
             load_spec(path)
         assert "\n" not in str(err.value)
+
+
+def test_results_folders_that_cannot_hold_a_store_get_one_line(tmp_path, capsys):
+    # Faults 11 and 12 of issue 41: `--results ''` was accepted (a store in the working directory),
+    # `--results` under /proc and a `.lock` that is a directory were tracebacks after the start.
+    from recipe.cli import main
+
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: s\nfixed: {task: two_step_game, num_updates: 5}\n")
+    with pytest.raises(SystemExit) as refused:
+        main(["sweep", "status", str(spec), "--results", ""])
+    assert refused.value.code == 2 and "--results: empty" in capsys.readouterr().err
+    assert main(["sweep", "run", str(spec), "--results", "/proc/no-store-here", "--executor", "serial", "--no-progress"]) == 2
+    said = capsys.readouterr().err.strip().splitlines()[-1]
+    assert said == "recipe sweep run: cannot write the results folder /proc/no-store-here (No such file or directory)"
+    (tmp_path / "store" / ".lock").mkdir(parents=True)
+    assert main(["sweep", "run", str(spec), "--results", str(tmp_path / "store"), "--executor", "serial", "--no-progress"]) == 2
+    assert "is a directory where the store keeps its lock file" in capsys.readouterr().err
