@@ -152,7 +152,7 @@ def load_baseline(path: str | Path, metric: str | None = None) -> pd.DataFrame:
     chosen = _choose_metric(data, metric, f"--baseline {path}", "--baseline-metric")
     rows = []
     for env, task, algorithm, run, steps in _runs(data, f"--baseline {path}"):
-        value = _absolute_return(steps, chosen.lower())
+        value = _absolute_return(steps, chosen.lower(), f"--baseline {path}: {env}/{task}/{algorithm}/{run}")
         if value is not None:
             row = {"environment": env.lower(), "task": task.lower(), "algorithm": algorithm, "run": run}
             rows.append({**row, "episode_return": value, "metric": chosen, "steps": len(_steps(steps))})
@@ -212,24 +212,25 @@ def _steps(steps: dict) -> list[dict]:
     return [entry for _, entry in _step_entries(steps)]
 
 
-def _step_entries(steps: dict) -> list[tuple[float, dict]]:
-    """(step_count, else the number in `step_<k>`; the entry) of a run's steps in training order."""
+def _step_entries(steps: dict, where: str = "") -> list[tuple[float, dict]]:
+    """(step_count, else the number in `step_<k>`; the entry) of a run's steps in training order.
+    `where` (an import): every step must say its step_count, a finite number."""
     entries = []
     for key, entry in steps.items():
         if key.lower().startswith("step") and isinstance(entry, dict):
             digits = "".join(c for c in key if c.isdigit())
+            if where and _as_float(entry.get("step_count")) is None:
+                raise ValueError(f"{where}, {key}: step_count is {entry.get('step_count', 'missing')!r}, not a finite number")
             count = _as_float(entry.get("step_count", digits or 0))
             entries.append(((0.0 if count is None else count, int(digits or 0)), entry))
     return [(order[0], entry) for order, entry in sorted(entries, key=lambda item: item[0])]
 
 
-def _absolute_return(steps: dict, metric: str) -> float | None:
+def _absolute_return(steps: dict, metric: str, where: str = "") -> float | None:
     absolute = next((v for k, v in steps.items() if "absolute" in k.lower()), None)
     for source in ([absolute] if absolute else []) + _steps(steps)[-1:]:
-        values = {k.lower(): v for k, v in source.items()}.get(metric)
-        if values is not None:
-            values = values if isinstance(values, list) else [values]
-            return float(sum(values) / len(values))
+        if {k.lower(): v for k, v in source.items()}.get(metric) is not None:
+            return _mean(_values(source, metric, where))
     return None
 
 
@@ -266,11 +267,17 @@ def _as_float(value) -> float | None:
     return number if math.isfinite(number) else None
 
 
-def _values(entry: dict, metric: str) -> list[float]:
-    """The numbers of one metric (lower-case name) in a step or absolute_metrics entry."""
+def _values(entry: dict, metric: str, where: str = "") -> list[float]:
+    """The numbers of one metric (lower-case name) in a step or absolute_metrics entry. `where` (the
+    return metric, which every verdict reads): a value that is not a finite number is refused,
+    naming it; other metrics keep their numbers and drop the rest."""
     raw = {k.lower(): v for k, v in entry.items()}.get(metric)
     raw = raw if isinstance(raw, list) else [] if raw is None else [raw]
-    return [v for v in map(_as_float, raw) if v is not None]
+    numbers = [_as_float(v) for v in raw]
+    if where and None in numbers:
+        bad = raw[numbers.index(None)]
+        raise ValueError(f"{where}: {metric} holds {bad!r}, not a finite number")
+    return [v for v in numbers if v is not None]
 
 
 def _mean(values: list[float]) -> float:
@@ -285,10 +292,10 @@ OWN = {"step_count", "normalized_return"}
 TAKEN = {"run_id", "step", "eval_step"}  # curves columns an extra metric must not replace
 
 
-def _curve_rows(run_id: str, steps: dict, metric: str) -> list[dict]:
+def _curve_rows(run_id: str, steps: dict, metric: str, where: str = "") -> list[dict]:
     rows = []
-    for k, (count, entry) in enumerate(_step_entries(steps)):
-        values = _values(entry, metric)
+    for k, (count, entry) in enumerate(_step_entries(steps, where)):
+        values = _values(entry, metric, where)
         row = {"run_id": run_id, "step": int(round(count)), "eval_step": k, "eval_return_mean": _mean(values)}
         row |= {"eval_return_std": statistics.pstdev(values) if values else float("nan")}
         row |= {"eval_return_min": min(values, default=float("nan")), "eval_return_max": max(values, default=float("nan"))}
@@ -303,9 +310,9 @@ def _curve_rows(run_id: str, steps: dict, metric: str) -> list[dict]:
     return rows
 
 
-def _run_row(steps: dict, curve: list[dict], metric: str) -> dict:
+def _run_row(steps: dict, curve: list[dict], metric: str, where: str = "") -> dict:
     absolute = next((v for k, v in steps.items() if "absolute" in k.lower() and isinstance(v, dict)), {})
-    absolute_value = _mean(_values(absolute, metric))
+    absolute_value = _mean(_values(absolute, metric, where and f"{where}, absolute_metrics"))
     means = [r["eval_return_mean"] for r in curve if not math.isnan(r["eval_return_mean"])]
     best = absolute_value if not math.isnan(absolute_value) else max(means, default=float("nan"))
     row = {
@@ -337,13 +344,14 @@ def imported_rows(path: str | Path, metric: str | None = None) -> tuple[list[dic
     for env, task, algorithm, run, steps in _runs(data, f"recipe import: {path}"):
         key = (str(env), str(task), str(algorithm), str(run))
         run_id = "marl-eval-" + hashlib.sha256("\0".join((digest, *key)).encode()).hexdigest()[:16]
-        curve = _curve_rows(run_id, steps, chosen)
+        where = f"recipe import: {path}: {'/'.join(key)}"
+        curve = _curve_rows(run_id, steps, chosen, where)
         number = re.search(r"(\d+)$", key[3])
         n = position[key[:3]] = position.get(key[:3], -1) + 1
         task_name, _, dataset = key[1].partition("/")
         row = {"run_id": run_id, "status": "ok", "environment": key[0], "task": task_name, "dataset": dataset}
         row |= {"algorithm": key[2], "label": f"{key[2]} ({path.name})", "run": key[3], "seed": int(number.group(1)) if number else n}
-        row |= {"metric": chosen, **_run_row(steps, curve, chosen), "error": ""}
+        row |= {"metric": chosen, **_run_row(steps, curve, chosen, where), "error": ""}
         row |= {"imported_from": str(path), "source_sha256": digest, "source_format": IMPORTED, "finished_at": now}
         runs.append(row)
         curves += curve

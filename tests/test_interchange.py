@@ -342,3 +342,33 @@ def test_og_marl_task_names_match_our_task_and_dataset():
         "iddpg+cql": pytest.approx((2068.5 + 455.5) / 2),
         "maddpg+cql": 1187.25,
     }
+
+
+@pytest.mark.parametrize(
+    "step, said",
+    [
+        ({"step_count": 100, "episode_return": [float("nan")]}, "episode_return holds nan, not a finite number"),
+        ({"step_count": 100, "episode_return": ["high"]}, "episode_return holds 'high', not a finite number"),
+        ({"episode_return": [1.0]}, "step_0: step_count is 'missing', not a finite number"),
+    ],
+    ids=["nan-return", "string-return", "no-step-count"],
+)
+def test_a_marl_eval_file_with_returns_that_are_not_numbers_is_refused_in_one_line(tmp_path, capsys, step, said):
+    # Fault 12 of issue 41 (and 11's baseline with string returns): such files were imported silently
+    # (their values dropped, or every step counted 0) or a TypeError traceback.
+    from recipe.cli import main
+
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"mamujoco": {"2ant": {"mix": {"seed_0": {"step_0": step}}}}}))
+    assert main(["import", "marl-eval", str(bad), "--as", str(tmp_path / "store")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and said in err[0] and "mamujoco/2ant/mix/seed_0" in err[0], err
+    assert not (tmp_path / "store").exists()
+    if "step_count" in step:  # the same values where a report reads published results
+        baseline = tmp_path / "published.json"
+        published = {"0": {"absolute_metrics": {"episode_return": step["episode_return"]}}}
+        baseline.write_text(json.dumps({"mamujoco": {"2ant": {"mix": published}}}))
+        with pytest.raises(ValueError, match="not a finite number"):
+            from analysis.marl_eval import load_baseline
+
+            load_baseline(baseline)
