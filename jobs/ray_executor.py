@@ -79,6 +79,20 @@ def _check_feasible(ray, cpus: float, gpus: float) -> None:
         )
 
 
+def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """An address naming a host and port (`H:P`, `ray://H:P`) must answer a TCP connection within
+    `timeout_s`: ray.init would otherwise retry for minutes, saying nothing. `local` and `auto` pass."""
+    import socket
+
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise Infeasible(f"--address {address}: nothing answers there ({exc.strerror or exc}); is the cluster's head running?") from None
+
+
 class RayPool:
     def __init__(
         self,
@@ -98,9 +112,13 @@ class RayPool:
         # start` last left on this machine). Embedded means no dashboard (one started would
         # listen on 127.0.0.1 only, Ray's default); on a cluster the head's own settings apply.
         address = address or os.environ.get("RAY_ADDRESS") or "local"
+        _check_reachable(address)
         if not ray.is_initialized():
             with _stderr_to(Path(running_dir).parent / ".ray.log"):
-                ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
+                try:
+                    ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
+                except ConnectionError as exc:  # Ray gave up on the address (after its own retries)
+                    raise Infeasible(f"--address {address}: {exc}; is the cluster's head running?") from None
         _check_feasible(ray, cpus, gpus)
         self._remote = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=retries, retry_exceptions=False)(_task)
         self.capacity = max_concurrent or max(1, int(ray.cluster_resources().get("CPU", 1) // cpus))

@@ -109,3 +109,15 @@ def test_a_run_no_ray_node_can_hold_is_refused_in_one_line_not_queued_forever(tm
     lines = [line for line in proc.stderr.strip().splitlines() if line.startswith("recipe sweep run:")]
     assert proc.returncode == 2 and len(lines) == 1 and "no run would ever start" in lines[0], proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr
+
+
+def test_an_address_where_no_cluster_answers_is_refused_in_one_line(tmp_path):
+    """Issue 41, fault 4: an unreachable --address hung with no message. A port that refuses is said
+    at once; an address Ray cannot join is said when Ray gives up (~20 s), both in one line, exit 2."""
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("name: t\nfixed: {task: two_step_game, num_updates: 50}\n")
+    cmd = [*_recipe(), "sweep", "run", str(spec), "--results", str(tmp_path / "r"), "--no-progress", "--address", "127.0.0.1:1"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    lines = [line for line in proc.stderr.strip().splitlines() if line.startswith("recipe sweep run:")]
+    assert proc.returncode == 2 and len(lines) == 1 and "--address 127.0.0.1:1: nothing answers there" in lines[0], proc.stderr
+    assert "Traceback" not in proc.stderr
