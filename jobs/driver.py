@@ -18,9 +18,12 @@ from recipe.config import RunConfig
 def make_packs(configs: list[RunConfig], pack: int | str, cores: int | None = None, progress: bool = False) -> list[list[RunConfig]]:
     """Groups of up to `pack` runs that can share one computation graph (recipe.packed.pack_key);
     `pack="auto"`: as many as packing measured faster on this machine, per structure
-    (recipe.autopack, with the `cores` each task gets)."""
+    (recipe.autopack, with the `cores` each task gets). Runs a pack checkpoint holds pack as they
+    did, whatever `pack` says now: a resume never changes a run's pack, so it resumes from that
+    checkpoint (and a packed member computes what its run alone would, bit for bit)."""
+    resumed, configs = _resumed_packs(configs)
     if pack != "auto" and int(pack) <= 1:
-        return [[cfg] for cfg in configs]
+        return resumed + [[cfg] for cfg in configs]
     from recipe.packed import pack_key
 
     groups: dict[tuple, list[RunConfig]] = defaultdict(list)
@@ -32,11 +35,37 @@ def make_packs(configs: list[RunConfig], pack: int | str, cores: int | None = No
 
         measured = tqdm(groups.items(), desc="pack sizes", unit="structure", disable=not progress or len(groups) < 2, leave=False)
         sizes = {key: pack_size(group, cores) for key, group in measured}
-    out = []
+    out = resumed
     for key, group in groups.items():
         k = sizes.get(key) or int(pack)
         out += [group[i : i + k] for i in range(0, len(group), k)]
     return out
+
+
+def _resumed_packs(configs: list[RunConfig]) -> tuple[list[list[RunConfig]], list[RunConfig]]:
+    """The packs whose checkpoints (a complete generation, in the runs' checkpoint folders) hold
+    only runs of `configs`, in their checkpoint's member order; and the other configs."""
+    from pathlib import Path
+
+    import torch
+
+    from recipe.packed import generations, member_file
+
+    by_id = {cfg.run_id(): cfg for cfg in configs}
+    packs = []
+    for folder in sorted({Path(c.checkpoint_dir) for c in configs if c.checkpoint_dir}):
+        for pack in sorted(folder.glob("pack-*")) if folder.is_dir() else []:
+            files = generations(pack)
+            for step in sorted(files, reverse=True):
+                try:
+                    ids = torch.load(member_file(pack, step, 0), weights_only=True, map_location="cpu")["run_ids"]
+                except Exception:  # noqa: BLE001 - cut short: recipe.packed passes it over too
+                    continue
+                if files[step] == len(ids):
+                    if all(i in by_id for i in ids):
+                        packs.append([by_id.pop(i) for i in ids])
+                    break
+    return packs, list(by_id.values())
 
 
 def unbuilt_tiers(configs: list[RunConfig]) -> list[tuple[str, str, int]]:

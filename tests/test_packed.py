@@ -189,3 +189,22 @@ def test_on_a_gpu_a_packed_member_equals_the_run_trained_alone(cuda_graphs):
     configs = [_quick(device="cuda", cuda_graphs=cuda_graphs, seed=s, alpha=a) for s, a in [(0, 1.0), (1, 3.0)]]
     for result, cfg in zip(train_packed(configs), configs, strict=True):
         _assert_same_run(result, train(cfg.model_copy(update={"cuda_graphs": False})))
+
+
+def test_a_resume_keeps_a_checkpointed_pack_whatever_pack_says_now(tmp_path):
+    # Fault 9 of issue 41 (and issue 38's "a resume never changes a run's pack"): a pack checkpoint is
+    # keyed by its members, so resuming with another pack restarted them from 0 while status said
+    # "resumes at 30". The driver now packs them as they were, and they resume.
+    from jobs.driver import make_packs
+
+    ckpt = dict(checkpoint_every=30, checkpoint_dir=str(tmp_path), num_updates=90)
+    configs = [_quick(seed=s, **ckpt) for s in range(3)]
+    assert [r.status for r in train_packed(configs[:2], stop_at=30)] == ["interrupted", "interrupted"]
+    for pack in (1, 3, "auto"):
+        packs = make_packs(configs, pack, cores=1)
+        assert [c.run_id() for c in configs[:2]] in [[c.run_id() for c in p] for p in packs], pack
+        assert sorted(len(p) for p in packs) == ([1, 2] if pack in (1, 3) else sorted(len(p) for p in packs))
+    resumed = train_packed(configs[:2])
+    assert all(r.resumed_from == 30 and r.status == "ok" for r in resumed)
+    for result, cfg in zip(resumed, configs[:2], strict=True):
+        _assert_same_run(result, train(cfg.model_copy(update={"checkpoint_dir": ""})))
