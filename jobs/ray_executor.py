@@ -119,6 +119,14 @@ class RayPool:
                     ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
                 except ConnectionError as exc:  # Ray gave up on the address (after its own retries)
                     raise Infeasible(f"--address {address}: {exc}; is the cluster's head running?") from None
+                except Exception as exc:  # noqa: BLE001 - Ray's own start failed (its raylet under a memory limit, say)
+                    if address != "local":
+                        raise
+                    log = Path(running_dir).parent / ".ray.log"
+                    raise Infeasible(
+                        f"embedded Ray did not start ({str(exc).splitlines()[0]}; its log: {log}); "
+                        "under a memory or process limit, run with --executor serial"
+                    ) from None
         _check_feasible(ray, cpus, gpus)
         self._remote = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=retries, retry_exceptions=False)(_task)
         self.capacity = max_concurrent or max(1, int(ray.cluster_resources().get("CPU", 1) // cpus))

@@ -121,3 +121,23 @@ def test_an_address_where_no_cluster_answers_is_refused_in_one_line(tmp_path):
     lines = [line for line in proc.stderr.strip().splitlines() if line.startswith("recipe sweep run:")]
     assert proc.returncode == 2 and len(lines) == 1 and "--address 127.0.0.1:1: nothing answers there" in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_embedded_ray_that_cannot_start_under_a_memory_limit_is_said_in_one_line(tmp_path):
+    """Issue 41, fault 11: under a 3 GB address-space limit embedded Ray's node times out at startup;
+    that was a traceback. Now one line naming Ray's log and the serial executor, exit 2."""
+    import resource
+
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("name: t\nfixed: {task: two_step_game, num_updates: 50}\n")
+    limit = 3_000_000_000
+    proc = subprocess.run(
+        [*_recipe(), "sweep", "run", str(spec), "--results", str(tmp_path / "r"), "--no-progress"],
+        capture_output=True, text=True, timeout=300,
+        preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_AS, (limit, limit)),
+    )  # fmt: skip
+    lines = [line for line in proc.stderr.strip().splitlines() if line.startswith("recipe sweep run:")]
+    if proc.returncode == 0:
+        pytest.skip("embedded Ray started under the limit on this machine")
+    assert proc.returncode == 2 and len(lines) == 1 and "embedded Ray did not start" in lines[0], proc.stderr[-2000:]
+    assert "--executor serial" in lines[0] and "Traceback" not in proc.stderr
