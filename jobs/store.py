@@ -248,9 +248,20 @@ class ResultsStore:
         return table.select([c for c in columns if c in table.column_names]) if columns else table
 
     def statuses(self, extra: tuple[str, ...] = ()) -> dict[str, dict[str, Any]]:
-        """run_id -> {status, code_version, *extra} of every committed run."""
-        table = self.read_runs(["run_id", "status", "code_version", *extra])
-        return {r.pop("run_id"): r for r in table.to_pylist()}
+        """run_id -> {status, code_version, *extra} of every committed run. A finished run of ours
+        (ok or diverged) whose curves the store has lost (a curves part damaged, cut short or
+        deleted) is not committed any more: it counts as missing, so a sweep trains it again."""
+        table = self.read_runs(["run_id", "status", "code_version", "source_format", *extra])
+        out = {r.pop("run_id"): r for r in table.to_pylist()}
+        finished = {i for i, r in out.items() if r["status"] in ("ok", "diverged") and not r.pop("source_format", None)}
+        curves, _ = self.read_table("curves", ["run_id"]) if finished else (None, 0)
+        lost = finished - (set(pc.unique(curves.column("run_id")).to_pylist()) if curves is not None else set())
+        if lost:
+            said = f"{self.root}: {len(lost)} finished runs have no curves here (a curves file lost); they count as missing"
+            warnings.warn(said, stacklevel=2)
+        for r in out.values():
+            r.pop("source_format", None)
+        return {i: r for i, r in out.items() if i not in lost}
 
     def bytes_per_run(self) -> float:
         """What one committed run takes on disk here (its runs and curves files, before compaction), on average."""

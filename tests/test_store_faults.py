@@ -226,3 +226,15 @@ def test_a_stray_parquet_without_a_string_run_id_is_skipped_and_quarantined(tmp_
     assert _last_json(status)["done"] == RUNS
     assert _cli("sweep", "compact", str(root)).returncode == 0
     assert sorted(p.name for p in (root / "quarantine" / "runs").iterdir()) == ["ints.parquet", "none.parquet"]
+
+
+def test_runs_whose_curves_part_is_lost_count_as_missing(tmp_path):
+    # Fault 1 of issue 41, its curves half: a deleted or damaged curves part went unnoticed (status said
+    # done, the report dropped the curves). Such runs count as missing, so a sweep trains them again.
+    spec, root = _setup(tmp_path)
+    assert _write_and_kill(spec, root, "never") == 0
+    (curves,) = (root / "curves").glob("part-*.parquet")
+    curves.unlink()
+    status = _cli("sweep", "status", str(spec), "--results", str(root), "--json")
+    assert status.returncode == 0, status.stderr
+    assert _last_json(status)["missing"] == RUNS and "have no curves here" in status.stderr
