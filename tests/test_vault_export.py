@@ -66,6 +66,9 @@ def test_export_refuses_an_existing_target_and_leaves_nothing_half_written(cache
     assert str(target) in capsys.readouterr().err and sorted(p.name for p in target.iterdir()) == before
     assert main(["data", "export", str(cache / "nothing"), "--vault", str(vaults)]) == 2
     assert "not a dataset folder" in capsys.readouterr().err
+    assert main(["data", "export", "3hopper", "medium", "--size", "1500", "--vault", "/proc/no-vaults-here"]) == 2  # fault 11
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("recipe data export:") and "/proc/no-vaults-here" in err[0]
 
     import recipe.data.vault as vault_module
 
