@@ -47,24 +47,14 @@ def _resumed_packs(configs: list[RunConfig]) -> tuple[list[list[RunConfig]], lis
     only runs of `configs`, in their checkpoint's member order; and the other configs."""
     from pathlib import Path
 
-    import torch
-
-    from recipe.packed import generations, member_file
+    from recipe.packed import checkpointed_packs
 
     by_id = {cfg.run_id(): cfg for cfg in configs}
     packs = []
     for folder in sorted({Path(c.checkpoint_dir) for c in configs if c.checkpoint_dir}):
-        for pack in sorted(folder.glob("pack-*")) if folder.is_dir() else []:
-            files = generations(pack)
-            for step in sorted(files, reverse=True):
-                try:
-                    ids = torch.load(member_file(pack, step, 0), weights_only=True, map_location="cpu")["run_ids"]
-                except Exception:  # noqa: BLE001 - cut short: recipe.packed passes it over too
-                    continue
-                if files[step] == len(ids):
-                    if all(i in by_id for i in ids):
-                        packs.append([by_id.pop(i) for i in ids])
-                    break
+        for ids in checkpointed_packs(folder):
+            if all(i in by_id for i in ids):
+                packs.append([by_id.pop(i) for i in ids])
     return packs, list(by_id.values())
 
 

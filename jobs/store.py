@@ -247,13 +247,14 @@ class ResultsStore:
         table = latest_rows(table)
         return table.select([c for c in columns if c in table.column_names]) if columns else table
 
-    def statuses(self, extra: tuple[str, ...] = ()) -> dict[str, dict[str, Any]]:
+    def statuses(self, extra: tuple[str, ...] = (), curves: bool = True) -> dict[str, dict[str, Any]]:
         """run_id -> {status, code_version, *extra} of every committed run. A finished run of ours
         (ok or diverged) whose curves the store has lost (a curves part damaged, cut short or
-        deleted) is not committed any more: it counts as missing, so a sweep trains it again."""
+        deleted) is not committed any more: it counts as missing, so a sweep trains it again
+        (`curves=False`: not looked for, where only failed runs' rows are wanted)."""
         table = self.read_runs(["run_id", "status", "code_version", "source_format", *extra])
         out = {r.pop("run_id"): r for r in table.to_pylist()}
-        finished = {i for i, r in out.items() if r["status"] in ("ok", "diverged") and not r.pop("source_format", None)}
+        finished = {i for i, r in out.items() if curves and r["status"] in ("ok", "diverged") and not r.get("source_format")}
         curves, _ = self.read_table("curves", ["run_id"]) if finished else (None, 0)
         lost = finished - (set(pc.unique(curves.column("run_id")).to_pylist()) if curves is not None else set())
         if lost:

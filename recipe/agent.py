@@ -46,6 +46,7 @@ class Updates:
     updates: int = 0  # updates done (a resumed run sets it): actor_every counts on it
     max_grad_norm: float = 0.0  # each network's gradient clipped to this norm (0: not clipped); the value option's
     members_axis: bool = False  # metrics per member [K] (a pack) or one value [] (a run alone)
+    members: int = 1  # K: a pack's tensors are stacked [K, ...]; a run alone's are not
 
     def loss_inputs(self, batch: Batch) -> tuple:
         return (batch,)
@@ -53,8 +54,6 @@ class Updates:
     def zero_grads(self) -> None:
         for f in self.flats:
             f.grads.zero_()
-
-    members: int = 1  # K: a pack's tensors are stacked [K, ...]; a run alone's are not
 
     def _rows(self, flat: Flat) -> list[torch.Tensor]:
         """A network's gradients, each as [K, elements]."""
@@ -209,9 +208,9 @@ def autocast(precision: str, device: torch.device) -> contextlib.AbstractContext
 
 
 def compile_with_fallback(fn: Callable, *args, clear: Callable[[], None]) -> Callable:
-    """torch.compile(fn), compiled now on a probe forward and backward of fn(*args) (the gradients of
-    `params` are discarded), so that a failure (no C++ compiler, an unsupported op) falls back to
-    eager here rather than in the middle of a run (`clear` then zeroes the probe's gradients). Shapes are static; alpha and expectile are
+    """torch.compile(fn), compiled now on a probe forward and backward of fn(*args) (`clear` then
+    zeroes the probe's gradients), so that a failure (no C++ compiler, an unsupported op) falls back
+    to eager here rather than in the middle of a run. Shapes are static; alpha and expectile are
     tensors, so runs that differ only in them reuse the compiled code."""
     use_compile_cache()
     compiled = torch.compile(fn, dynamic=False)

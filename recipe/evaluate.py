@@ -51,14 +51,16 @@ class EvalEnvs:
 
 
 def _linear(layer: nn.Linear, x: torch.Tensor) -> torch.Tensor:
-    """layer(x) for rows x [M, 1, in] -> [M, 1, out], each row its own product and sum over `in`,
-    so a row's value does not depend on how many rows there are (a pack's members evaluate
-    together; a batched matmul's kernel, and so its rounding, changes with M). Chunks of rows keep
-    the products near 16 MiB."""
+    """layer(x) for rows x [M, 1, in] -> [M, 1, out], each row its own 1 x in x out product: one
+    batched matmul, the same kernel for every row whatever their number (chunks of rows keep the
+    batch's weights near 16 MiB)."""
     chunk = max(1, (1 << 22) // layer.weight.numel())
     if len(x) > chunk:
         return torch.cat([_linear(layer, part) for part in x.split(chunk)])
-    return (x.transpose(1, 2) * layer.weight.t()).sum(1, keepdim=True) + layer.bias  # [M, in, out] summed over in
+    # the weights copied into fresh (aligned) buffers: a pack member's are views at some offset into
+    # its pack's flat buffer (recipe.flat), and MKL's kernels round by the alignment of their input
+    weight, bias = layer.weight.t().contiguous(), layer.bias.clone()
+    return torch.baddbmm(bias, x, weight.expand(len(x), -1, -1))
 
 
 @torch.no_grad()

@@ -27,21 +27,19 @@ ALIGN = 64  # a buffer's length is a multiple of this many floats: AVX-512's 16-
 @dataclass
 class Flat:
     """One network's parameters: `params` (what the optimizer steps) and `grads` (params.grad,
-    accumulated into in place by autograd), flat; `tensors` the views as the network uses them,
-    `sizes` their elements, in order."""
+    accumulated into in place by autograd), flat; `tensors` the views as the network uses them, in order."""
 
     name: str
     params: torch.Tensor
     grads: torch.Tensor
     tensors: list[torch.Tensor]
-    sizes: list[int]
 
     def blocks(self, buffer: torch.Tensor) -> list[torch.Tensor]:
         """`buffer` (one of the flat layout's, e.g. an Adam state) cut into the tensors' shapes."""
         out, offset = [], 0
-        for t, n in zip(self.tensors, self.sizes, strict=True):
-            out.append(buffer[offset : offset + n].view(t.shape))
-            offset += n
+        for t in self.tensors:
+            out.append(buffer[offset : offset + t.numel()].view(t.shape))
+            offset += t.numel()
         return out
 
 
@@ -49,10 +47,9 @@ def flatten(name: str, tensors: list[torch.Tensor]) -> Flat:
     """Move `tensors` into one buffer: each tensor's .data becomes a view of it, and its .grad a
     view of the gradient buffer, so the network, a pack's agent views and autograd all read and
     write the buffers."""
-    sizes = [t.numel() for t in tensors]
-    params = tensors[0].new_zeros(-(-sum(sizes) // ALIGN) * ALIGN)
+    params = tensors[0].new_zeros(-(-sum(t.numel() for t in tensors) // ALIGN) * ALIGN)
     grads = torch.zeros_like(params)
-    flat = Flat(name, params, grads, list(tensors), sizes)
+    flat = Flat(name, params, grads, list(tensors))
     with torch.no_grad():
         for t, p, g in zip(tensors, flat.blocks(params), flat.blocks(grads), strict=True):
             p.copy_(t.detach())

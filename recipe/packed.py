@@ -195,6 +195,24 @@ def generations(folder: Path) -> dict[int, int]:
     return counts
 
 
+def checkpointed_packs(folder: Path) -> dict[tuple[str, ...], int]:
+    """The packs checkpointed in `folder` (a study's checkpoint folder): their members' run ids, in
+    pack order, -> the update of their newest complete generation. Read only: a file that does not
+    load is passed over (a generation cut short, or one being written)."""
+    out = {}
+    for pack in sorted(folder.glob("pack-*")) if folder.is_dir() else []:
+        files = generations(pack)
+        for step in sorted(files, reverse=True):
+            try:
+                ids = torch.load(member_file(pack, step, 0), weights_only=True, map_location="cpu")["run_ids"]
+            except Exception:  # noqa: BLE001 - unpickling errors have no common type
+                continue
+            if files[step] == len(ids):
+                out[tuple(ids)] = step
+                break
+    return out
+
+
 def save_pack_checkpoint(folder: Path, payload: dict) -> None:
     """Split `_Pack.checkpoint`'s payload into its members' slices of the stacked state."""
     step, members = int(payload["step"]), payload["members"]

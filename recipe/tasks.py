@@ -217,15 +217,25 @@ def _read(task: str, name: str, time_limit: TimeLimitEnds | None) -> OfflineData
 def _as_tier(task: str, data: OfflineData) -> OfflineData:
     """A vault exported from one of this task's built tiers (`recipe data export`: its metadata names
     the task and tier version, and its checksum is the one its steps have) scores as the tier does."""
-    from recipe.data.build import reference_key, tier_version, tiers_of
-    from recipe.references import register_reference
+    from recipe.data.build import tier_version, tiers_of
 
     meta, ref = data.metadata, tiers_of(task).get("reference")
     ours = meta.get("task") == task and meta.get("checksum") == data.checksum
     if ours and str(meta.get("dataset_version")) == str(tier_version(task)) and ref is not None:
+        return _scored_as_tier(task, data, (ref["min"], ref["max"]))
+    return data
+
+
+def _scored_as_tier(task: str, data: OfflineData, ref: tuple[float, float] | None) -> OfflineData:
+    """`data` scored against the task's built tiers' reference (the paper's rule over them), under
+    the key of their version, `<task>@recipe[-v<version>]`."""
+    from recipe.data.build import reference_key
+    from recipe.references import register_reference
+
+    if ref is not None:
         key = reference_key(task)
-        register_reference(key, ref["min"], ref["max"], source="marl-recipe built tiers (medium_replay min, expert max)")
-        meta["reference_key"] = key
+        register_reference(key, *ref, source="marl-recipe built tiers (medium_replay min, expert max)")
+        data.metadata["reference_key"] = key
     return data
 
 
@@ -250,16 +260,10 @@ def _built(name: str, make_env: Callable[[], MultiAgentEnv]) -> Callable[[str], 
     reference (the paper's rule) under the key of their version, `<task>@recipe[-v<version>]`."""
 
     def load(quality: str, size: int = 0) -> OfflineData:
-        from recipe.data.build import build, reference, reference_key
-        from recipe.references import register_reference
+        from recipe.data.build import build, reference
 
         data = open_dataset(build(name, quality, make_env, size=size))  # read once per process while its files stay the same
-        ref = reference(name, make_env)
-        if ref is not None:
-            key = reference_key(name)
-            register_reference(key, *ref, source="marl-recipe built tiers (medium_replay min, expert max)")
-            data.metadata["reference_key"] = key
-        return data
+        return _scored_as_tier(name, data, reference(name, make_env))
 
     return load
 

@@ -115,7 +115,7 @@ def failures(store, states: Mapping[str, str], most: int = 10) -> list[dict]:
     bad = [run_id for run_id, state in states.items() if state in ("failed", "lost")]
     if not bad:
         return []
-    stored = store.statuses(extra=("error",))
+    stored = store.statuses(extra=("error",), curves=False)
     return [
         {"run_id": r, "status": states[r], "error": (str(stored[r].get("error") or "").strip().splitlines() or [""])[-1][:300]}
         for r in bad[:most]
@@ -128,25 +128,16 @@ def checkpointed(store) -> dict[str, int]:
     and a pack's newest complete generation (recipe.packed: one file per member)."""
     import torch
 
-    from recipe.packed import generations, member_file
+    from recipe.packed import checkpointed_packs
 
     folder = store.root / ".checkpoints"
-
-    def read(path):
-        try:
-            return torch.load(path, weights_only=True, map_location="cpu")
-        except Exception:  # noqa: BLE001 - cut short, or being written: the next status reads it
-            return None
-
     out = {}
     for path in sorted(folder.glob("*.pt")):
-        if (payload := read(path)) is not None:
-            out[payload["run_id"]] = int(payload["step"])
-    for pack in sorted(p for p in folder.glob("pack-*") if p.is_dir()):
-        files = generations(pack)
-        for step in sorted(files, reverse=True):
-            first = read(member_file(pack, step, 0))
-            if first is not None and files[step] == len(first["run_ids"]):
-                out.update({run_id: int(first["step"]) for run_id in first["run_ids"]})
-                break
+        try:
+            payload = torch.load(path, weights_only=True, map_location="cpu")
+        except Exception:  # noqa: BLE001 - cut short, or being written: the next status reads it
+            continue
+        out[payload["run_id"]] = int(payload["step"])
+    for ids, step in checkpointed_packs(folder).items():
+        out.update(dict.fromkeys(ids, step))
     return out

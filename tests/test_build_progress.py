@@ -47,7 +47,7 @@ def test_a_sweep_builds_its_missing_tiers_first_and_its_bar_counts_every_run(tmp
 
 
 def test_a_tier_builds_on_fast_steps_to_the_same_checksum(tmp_path, monkeypatch):
-    # MA-MuJoCo builds step the body through evaluation's index maps (1.3-1.55x faster); the episodes,
+    # MA-MuJoCo builds step the body through evaluation's index maps (faster: README, Speed); the episodes,
     # and so tiers.json's checksums, are those of gymnasium-robotics' own step.
     from unittest import mock
 

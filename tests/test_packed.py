@@ -203,7 +203,8 @@ def test_a_resume_keeps_a_checkpointed_pack_whatever_pack_says_now(tmp_path):
     for pack in (1, 3, "auto"):
         packs = make_packs(configs, pack, cores=1)
         assert [c.run_id() for c in configs[:2]] in [[c.run_id() for c in p] for p in packs], pack
-        assert sorted(len(p) for p in packs) == ([1, 2] if pack in (1, 3) else sorted(len(p) for p in packs))
+        if pack in (1, 3):  # the third run as `pack` says (auto: as this machine measures)
+            assert sorted(len(p) for p in packs) == [1, 2]
     resumed = train_packed(configs[:2])
     assert all(r.resumed_from == 30 and r.status == "ok" for r in resumed)
     for result, cfg in zip(resumed, configs[:2], strict=True):

@@ -113,7 +113,7 @@ def test_a_run_no_ray_node_can_hold_is_refused_in_one_line_not_queued_forever(tm
 
 def test_an_address_where_no_cluster_answers_is_refused_in_one_line(tmp_path):
     """Issue 41, fault 4: an unreachable --address hung with no message. A port that refuses is said
-    at once; an address Ray cannot join is said when Ray gives up (~20 s), both in one line, exit 2."""
+    at once; an address Ray cannot join is said when Ray gives up (Ray's own retries), both in one line, exit 2."""
     spec = tmp_path / "spec.yaml"
     spec.write_text("name: t\nfixed: {task: two_step_game, num_updates: 50}\n")
     cmd = [*_recipe(), "sweep", "run", str(spec), "--results", str(tmp_path / "r"), "--no-progress", "--address", "127.0.0.1:1"]

@@ -5,6 +5,7 @@ stopped by SIGINT or SIGTERM. Every command must tell the truth about the store 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -185,7 +186,7 @@ def test_a_flipped_byte_in_a_parts_data_reads_as_damage_not_as_a_changed_value(t
         flipped = bytearray(clean)
         flipped[offset] ^= 1 << rng.randrange(8)
         part.write_bytes(bytes(flipped))
-        with pytest.warns(UserWarning) if _unreadable(part) else _nothing():
+        with pytest.warns(UserWarning) if _unreadable(part) else contextlib.nullcontext():
             got = ResultsStore(root).read_runs()
         if len(got) < len(reference):
             damaged += 1  # the part skipped: its runs count as missing
@@ -203,12 +204,6 @@ def _unreadable(part) -> bool:
     except Exception:  # noqa: BLE001 - any read error is damage the store must see
         return True
     return False
-
-
-def _nothing():
-    import contextlib
-
-    return contextlib.nullcontext()
 
 
 def test_a_stray_parquet_without_a_string_run_id_is_skipped_and_quarantined(tmp_path):

@@ -110,7 +110,7 @@ def load_dataset(path: str | Path, mmap: bool = True, verify: bool = True) -> tu
 def machine_boot() -> str:
     """This machine and boot (/etc/machine-id, the kernel's boot_id): a dataset's files are hashed
     again once on each, so bit rot on a disk (which changes no size or mtime) is caught at the next
-    boot or on the next machine, at the cost of one hash of the files there (0.1-1 s per tier)."""
+    boot or on the next machine, at the cost of one hash of the files there."""
     parts = []
     for name in ("/etc/machine-id", "/proc/sys/kernel/random/boot_id"):
         try:
