@@ -1,8 +1,10 @@
 """How fast a tier builds, and where its time goes: `recipe data build` of a prefix of a tier into a
 temporary cache, timed, with the seconds inside the environment's step and reset and inside the
-behaviour policy's forward. A benchmark, not a test (the baseline for parallel builds, issue 38).
+behaviour policy's forward (one process), then the same build by each `--workers` count of
+processes (recipe/data/parallel.py), with its speed-up and whether its checksum is the same.
+A benchmark, not a test.
 
-    python benchmarks/tier_build.py [TASK/QUALITY ...] [--size 20000]
+    python benchmarks/tier_build.py [TASK/QUALITY ...] [--size 20000] [--workers 2]
 
 Prints one line per tier and a JSON line last; the CPU is named in both.
 """
@@ -19,6 +21,17 @@ from unittest import mock
 from recipe.machine import cpu_name
 
 DEFAULT = ("2ant/expert", "6halfcheetah/medium", "3hopper/medium")
+
+
+def parallel_build(task: str, quality: str, size: int, workers: int) -> tuple[float, str]:
+    from recipe.data import build as builder
+    from recipe.data.store import load_meta
+    from recipe.tasks import get_task
+
+    with tempfile.TemporaryDirectory() as cache, mock.patch.dict(os.environ, {"RECIPE_DATA_DIR": cache}):
+        start = time.perf_counter()
+        path = builder.build(task, quality, get_task(task).make_env, size=size, workers=workers)
+        return time.perf_counter() - start, load_meta(path)["checksum"]
 
 
 def timed_build(task: str, quality: str, size: int) -> dict:
@@ -48,13 +61,17 @@ def timed_build(task: str, quality: str, size: int) -> dict:
     with tempfile.TemporaryDirectory() as cache, mock.patch.dict(os.environ, {"RECIPE_DATA_DIR": cache}):
         with mock.patch.object(Actor, "mode", clocked(Actor.mode, "policy")):
             start = time.perf_counter()
-            builder.build(task, quality, make_clocked_env, size=size)
+            path = builder.build(task, quality, make_clocked_env, size=size)
             seconds = time.perf_counter() - start
+            from recipe.data.store import load_meta
+
+            meta = load_meta(path)
     return {
+        "checksum": meta["checksum"],
         "tier": f"{task}/{quality}",
-        "transitions": size,
+        "transitions": meta["transitions"],
         "seconds": round(seconds, 2),
-        "steps_per_s": round(size / seconds),
+        "steps_per_s": round(meta["transitions"] / seconds),
         "env_share": round(spent["env"] / seconds, 3),
         "policy_share": round(spent["policy"] / seconds, 3),
     }
@@ -63,7 +80,8 @@ def timed_build(task: str, quality: str, size: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("tiers", nargs="*", default=DEFAULT)
-    parser.add_argument("--size", type=int, default=20_000, help="transitions per tier (the full tier's first episodes)")
+    parser.add_argument("--size", type=int, default=20_000, help="transitions per tier (the full tier's first episodes; 0: full size)")
+    parser.add_argument("--workers", type=int, nargs="*", default=[2], help="process counts to time against one")
     args = parser.parse_args()
     out = {"cpu": cpu_name(), "tiers": []}
     for tier in args.tiers:
@@ -75,6 +93,11 @@ def main() -> None:
             f"environment {r['env_share']:.0%}, policy forward {r['policy_share']:.0%} ({out['cpu']})",
             flush=True,
         )
+        for workers in args.workers:
+            seconds, checksum = parallel_build(task, quality, args.size, workers)
+            same, speedup = checksum == r["checksum"], r["seconds"] / seconds
+            r[f"workers_{workers}"] = {"seconds": round(seconds, 2), "speedup": round(speedup, 2), "same_checksum": same}
+            print(f"  {workers} workers: {seconds:.1f} s, {speedup:.2f}x, same checksum: {same}", flush=True)
     print(json.dumps(out))
 
 

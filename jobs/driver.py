@@ -79,13 +79,14 @@ def build_tiers(configs: list[RunConfig]) -> None:
     import sys
 
     from recipe.data.build import build
+    from recipe.machine import cores_given
     from recipe.tasks import get_task
 
     tiers = unbuilt_tiers(configs)
     for i, (task, quality, size) in enumerate(tiers, 1):
         print(f"dataset {i} of {len(tiers)} this study needs and this machine lacks:", file=sys.stderr, end=" ", flush=True)
         try:
-            build(task, quality, get_task(task).make_env, size=size)
+            build(task, quality, get_task(task).make_env, size=size, workers=cores_given())  # before any run: every core
         except Exception as exc:  # noqa: BLE001 - the runs on it record the full error
             print(f"could not build {task}/{quality} ({type(exc).__name__}: {exc}); its runs will fail with it", file=sys.stderr)
 

@@ -218,9 +218,11 @@ def _data_list(args: argparse.Namespace) -> None:
 def _data_build(args: argparse.Namespace) -> None:
     from recipe.data.build import build
     from recipe.data.info import dataset_info
+    from recipe.machine import cores_given
     from recipe.tasks import get_task
 
-    path = build(args.task, args.quality, get_task(args.task).make_env, force=args.force, size=args.size)
+    workers = args.workers or cores_given()
+    path = build(args.task, args.quality, get_task(args.task).make_env, force=args.force, size=args.size, workers=workers)
     print(json.dumps(dataset_info(str(path))))
 
 
@@ -242,9 +244,10 @@ def _data_export(args: argparse.Namespace) -> None:
 
 def _data_record(args: argparse.Namespace) -> None:
     from recipe.data.build import record
+    from recipe.machine import cores_given
     from recipe.tasks import get_task
 
-    spec = record(args.task, get_task(args.task).make_env)
+    spec = record(args.task, get_task(args.task).make_env, workers=cores_given())
     print(json.dumps({"checksums": spec["checksums"], "reference": spec["reference"]}))
 
 
@@ -819,6 +822,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("quality")
     p.add_argument("--force", action="store_true", help="rebuild even if cached")
     p.add_argument("--size", type=int, default=0, help="transitions (0: the tier's full size; N: the first whole episodes reaching N)")
+    p.add_argument("--workers", type=_positive, default=None, help="processes rolling episodes out (default: every core; same data)")
     p = data_sub.add_parser("export", help="a built tier (TASK QUALITY) or dataset folder (PATH) as OG-MARL vault DIR/<task>.vlt/<Quality>")
     p.add_argument("target", help="TASK (with QUALITY) or a dataset folder")
     p.add_argument("quality", nargs="?", help="the tier, e.g. medium (built into the cache first if need be)")

@@ -34,6 +34,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from recipe.data import parallel
 from recipe.data.offline import STEP_FIELDS, episode_stats
 from recipe.data.store import CorruptDataset, is_dataset, load_dataset, save_dataset
 from recipe.envs.base import MultiAgentEnv
@@ -93,11 +94,17 @@ def _recorded(checksums: str | list[str] | None) -> list[str]:
 
 
 @torch.no_grad()
-def _episode(env: MultiAgentEnv, actor, eps: float, rng: np.random.Generator, seed: int, out: dict[str, list]) -> int:
-    """One episode of `actor` (an Actor, "scripted" or "random") with noise `eps`, appended to `out`; its length."""
+def _episode(env: MultiAgentEnv, actor, eps: float, rng, seed: int, stop=None) -> dict[str, np.ndarray] | None:
+    """One episode of `actor` (an Actor, "scripted" or "random") with noise `eps`: its steps, field
+    by field. `rng`: the build's generator, or an episode's noise drawn ahead (`_Drawn`). `stop`:
+    asked every 64 steps whether the episode is still wanted (a parallel build's speculation); None
+    once it said no."""
     spec = env.spec
+    out: dict[str, list] = {k: [] for k in STEP_FIELDS}
     ts = env.reset(seed=seed)
     for t in range(spec.episode_limit):
+        if stop is not None and t % 64 == 63 and stop():
+            return None
         if actor == "random":
             action = random_legal_actions(ts.legal, spec.discrete, rng)
             stored = np.eye(spec.action_dim, dtype=np.float32)[action] if spec.discrete else action.astype(np.float32)
@@ -120,9 +127,9 @@ def _episode(env: MultiAgentEnv, actor, eps: float, rng: np.random.Generator, se
         for key, value in zip(STEP_FIELDS, (ts.obs, ts.state, stored, ts.legal, nxt.rewards, nxt.terminated, truncated), strict=True):
             out[key].append(value)
         if nxt.terminated or truncated:
-            return t + 1
+            break
         ts = nxt
-    return spec.episode_limit
+    return {k: np.asarray(v) for k, v in out.items()}
 
 
 Segment = tuple[list, list[float], int | None, int | None]  # policies, noise levels, episodes, transitions
@@ -132,23 +139,43 @@ Segment = tuple[list, list[float], int | None, int | None]  # policies, noise le
 _LOGGED = {"mininterval": 0.1 if sys.stderr.isatty() else 60.0}
 
 
-def rollout(env: MultiAgentEnv, segments: list[Segment], seed: int, desc: str = "") -> dict[str, np.ndarray]:
+def rollout(env: MultiAgentEnv, segments: list[Segment], seed: int, desc: str = "", workers: int = 1, make_env=None) -> dict:
     """Whole episodes, segment after segment. A segment cycles over its policies and noise levels
     and ends at `episodes` episodes or once it holds `transitions` transitions. Episode k resets
-    with seed `seed + k` and one noise stream runs through all, so a smaller build is a prefix."""
+    with seed `seed + k` and one noise stream runs through all, so a smaller build is a prefix.
+    `workers` > 1 (with `make_env`): segments of behaviour policies with continuous actions run
+    their episodes in that many processes (recipe.data.parallel), the same steps bit for bit."""
     rng = np.random.default_rng(seed)
-    out: dict[str, list] = {k: [] for k in STEP_FIELDS}
+    episodes_out: list[dict[str, np.ndarray]] = []
     episode = 0
     total = sum(t or 0 for *_, t in segments) or None
-    with tqdm(total=total, desc=desc or "rollout", unit="step", leave=False, **_LOGGED) as bar:
-        for policies, noises, episodes, transitions in segments:
-            done_episodes, done_steps = 0, 0
-            while (episodes is None or done_episodes < episodes) and (transitions is None or done_steps < transitions):
-                actor, eps = policies[done_episodes % len(policies)], noises[done_episodes % len(noises)]
-                length = _episode(env, actor, eps, rng, seed + episode, out)
-                episode, done_episodes, done_steps = episode + 1, done_episodes + 1, done_steps + length
-                bar.update(length)
-    return {k: np.asarray(v) for k, v in out.items()}
+    pool = None
+    try:
+        with tqdm(total=total, desc=desc or "rollout", unit="step", leave=False, **_LOGGED) as bar:
+            for policies, noises, episodes, transitions in segments:
+                if workers > 1 and make_env is not None and parallel.applies(env.spec, policies):
+                    actors = list({id(p): p for seg in segments for p in seg[0] if isinstance(p, torch.nn.Module)}.values())
+                    pool = pool or parallel.EpisodePool(make_env, workers, actors, _episode)
+                    done = pool.segment(rng, policies, noises, episodes, transitions, seed + episode, env.spec, bar)
+                else:
+                    done = _sequential_segment(env, rng, policies, noises, episodes, transitions, seed + episode, bar)
+                episodes_out += done
+                episode += len(done)
+    finally:
+        if pool is not None:
+            pool.close()
+    return {k: np.concatenate([e[k] for e in episodes_out]) for k in STEP_FIELDS}
+
+
+def _sequential_segment(env, rng, policies, noises, episodes, transitions, first_seed, bar) -> list[dict[str, np.ndarray]]:
+    done: list[dict[str, np.ndarray]] = []
+    steps = 0
+    while (episodes is None or len(done) < episodes) and (transitions is None or steps < transitions):
+        k = len(done)
+        done.append(_episode(env, policies[k % len(policies)], noises[k % len(noises)], rng, first_seed + k))
+        steps += len(done[-1]["rewards"])
+        bar.update(len(done[-1]["rewards"]))
+    return done
 
 
 def segments(tier: dict, actors: dict, size: int = 0) -> list[Segment]:
@@ -203,9 +230,10 @@ def dataset_path(task: str, quality: str, size: int = 0) -> Path:
     return folder / (f"{quality}@{size}" if size else quality)
 
 
-def build(task_name: str, quality: str, make_env, force: bool = False, size: int = 0) -> Path:
+def build(task_name: str, quality: str, make_env, force: bool = False, size: int = 0, workers: int = 1) -> Path:
     """Build (or find in the cache) TASK/QUALITY, of about `size` transitions (0: the tier's full
-    size); returns its folder."""
+    size); returns its folder. `workers`: processes rolling episodes out (the same checksum for
+    any number; `recipe data build` uses every core, a run building its own tier one)."""
     spec = tiers_of(task_name)
     path = dataset_path(task_name, quality, size)
     if is_dataset(path) and not force:
@@ -222,7 +250,7 @@ def build(task_name: str, quality: str, make_env, force: bool = False, size: int
     if quality in spec.get("combined", {}):
         names = spec["combined"][quality]
         part_size = -(-size // len(names)) if size else 0
-        parts = [load_dataset(build(task_name, q, make_env, size=part_size))[0] for q in names]
+        parts = [load_dataset(build(task_name, q, make_env, size=part_size, workers=workers))[0] for q in names]
         steps = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
         source = {"combined": names}
     elif quality in spec["tiers"]:
@@ -240,7 +268,7 @@ def build(task_name: str, quality: str, make_env, force: bool = False, size: int
             plan = segments(tier, {f: actor for f, (actor, _) in loaded.items()}, size)
             planned = sum(t if t is not None else e * env.spec.episode_limit for _, _, e, t in plan)
             started = _announce(task_name, quality, planned)
-            steps = rollout(env, plan, seed=tier.get("seed", 12345), desc=f"build {task_name}/{quality}")
+            steps = rollout(env, plan, tier.get("seed", 12345), f"build {task_name}/{quality}", workers, make_env)
             _remember_speed(task_name, quality, len(steps["rewards"]) / max(time.perf_counter() - started, 1e-9))
         finally:
             torch.set_num_threads(threads)
@@ -289,7 +317,7 @@ def build(task_name: str, quality: str, make_env, force: bool = False, size: int
     return path
 
 
-def record(task_name: str, make_env) -> dict:
+def record(task_name: str, make_env, workers: int = 1) -> dict:
     """Maintainers: build every tier at full size and record in tiers.json their checksums (which
     later builds are checked against) and the reference the paper's rule gives over them."""
     from recipe.data.store import load_meta
@@ -298,7 +326,7 @@ def record(task_name: str, make_env) -> dict:
     spec.pop("reference", None)  # recomputed from the tiers themselves
     file = POLICY_ROOT / task_name / "tiers.json"
     file.write_text(json.dumps(spec, indent=1))
-    spec["checksums"] = {q: load_meta(build(task_name, q, make_env))["checksum"] for q in qualities(task_name)}
+    spec["checksums"] = {q: load_meta(build(task_name, q, make_env, workers=workers))["checksum"] for q in qualities(task_name)}
     low, high = reference(task_name, make_env)
     spec["reference"] = {"min": low, "max": high, "rule": "lowest medium_replay episode return, highest expert episode return"}
     file.write_text(json.dumps(spec, indent=1))
