@@ -168,6 +168,43 @@ def sample_members(data: OfflineData, generators: list[torch.Generator], sequenc
     )
 
 
+def refuse_unowned_member_values(learner: PackedAgent, members: list[Member], data: OfflineData) -> None:
+    """Refuse a pack whose members would not train as they do alone: a per_member param an option
+    keeps as a Python value (a float read in `build`, or `self.cfg.x` in a loss) is the template's,
+    member 0's, for every member of the pack, while each is stored under its own run id. Checked
+    where the members differ in such a field: the pack's first losses and metrics, on a batch drawn
+    from copies of the members' streams, against each member's own forward on its own batch."""
+    differ = [f for f in MEMBER_FIELDS if f != "seed" and len({getattr(m.cfg, f) for m in members}) > 1]
+    if not differ:
+        return
+    cfg = members[0].cfg
+    copies = [torch.Generator(device=m.generator.device) for m in members]
+    for copy, m in zip(copies, members, strict=True):
+        copy.set_state(m.generator.get_state())
+    batch = sample_members(data, copies, cfg.batch_sequences, cfg.sequence_length)
+    rtol = 1e-5 if cfg.precision == "fp32" else 1e-2  # fp32 CPU packs equal their runs alone bit for bit
+    with torch.no_grad():
+        total, metrics = learner.forward(*learner.loss_inputs(batch))
+        for k, m in enumerate(members):
+            own_total, own = m.agent.forward(Batch(*(field[k] for field in batch)))
+            packed_values = {"loss": total[k], **{name: v[k] for name, v in metrics.items()}}
+            for name, alone in {"loss": own_total, **own}.items():
+                if not torch.allclose(packed_values[name], alone, rtol=rtol, atol=1e-8, equal_nan=True):
+                    owners = [
+                        f"{axis}={getattr(cfg, axis)}"
+                        for axis, registry in AXES.items()
+                        if set(differ) & (set(registry[getattr(cfg, axis)].owned()) | set(registry[getattr(cfg, axis)].reads))
+                    ]
+                    raise ValueError(
+                        f"pack refused: member {k} ({m.cfg.run_id()}) would not train as it does alone ({name} "
+                        f"{float(packed_values[name]):.6g} in the pack, {float(alone):.6g} alone). The members differ in "
+                        f"{', '.join(f'{f}={[getattr(x.cfg, f) for x in members]}' for f in differ)}, read by "
+                        f"{', '.join(owners) or 'no chosen option'}: an option holds a per_member param as a tensor buffer "
+                        "(register_buffer, as recipe/value/iql.py's expectile), which the pack stacks per member; a Python "
+                        "value is the first member's for all. Or declare the option `packs = False`."
+                    )
+
+
 def pack_checkpoint_path(configs: list[RunConfig]) -> Path | None:
     """The pack's checkpoint folder, named by its members' run ids (`checkpoint_every`/`_dir` are shared)."""
     cfg = configs[0]
@@ -369,6 +406,7 @@ def _train_packed(configs: list[RunConfig], progress: bool, data: OfflineData | 
     desc = f"{cfg0.task} pack of {len(configs)}"
     bar = tqdm(total=cfg0.num_updates, initial=start, disable=not progress, leave=False, unit="upd", desc=desc)
     try:
+        refuse_unowned_member_values(pack.learner, members, data)  # fails the members with the reason
         for m in members:  # live curves (tracking=tensorboard): each member its own run, where it would log alone
             m.tracker = open_tracker(m.cfg) if m.status == "ok" else None
         run_loop(pack, "offline", cfg0.num_updates, bar, ckpt, checkpoint_every(cfg0), stop_at)
