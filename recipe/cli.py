@@ -7,6 +7,7 @@ import argparse
 import json
 import math
 import sys
+import warnings
 from pathlib import Path
 
 
@@ -66,17 +67,20 @@ def _jsonable(value):
 def cmd_train(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
-    from recipe.config import RunConfig, config_error, parse_overrides
+    from recipe.config import RunConfig, config_error, parse_overrides, unread_fields
     from recipe.train import train
 
     try:
-        cfg = RunConfig(**parse_overrides(args.overrides))
+        overrides = parse_overrides(args.overrides)
+        cfg = RunConfig(**overrides)
     except ValidationError as exc:
         print(f"recipe train: invalid config: {config_error(exc)}", file=sys.stderr)
         return 2
     except ValueError as exc:
         print(f"recipe train: invalid config: {exc}", file=sys.stderr)
         return 2
+    for field, who in unread_fields(cfg, overrides).items():
+        print(f"recipe train: warning: {field}={overrides[field]} is not read by this run (only {who} reads it)", file=sys.stderr)
     try:
         result = train(cfg, progress=not args.no_progress)
     except (ValueError, FileNotFoundError, ImportError) as exc:  # the dataset: missing, mismatched, unreadable
@@ -969,6 +973,8 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(func=cmd_bench)
 
     args = parser.parse_args(argv)
+    shown = warnings.formatwarning
+    warnings.formatwarning = _one_line  # a user reads the message, not our source line
     try:
         if args.command != "sweep":
             return args.func(args)
@@ -987,6 +993,12 @@ def main(argv: list[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # the interpreter's last flush must not raise again
         return 141
+    finally:
+        warnings.formatwarning = shown
+
+
+def _one_line(message, category, filename, lineno, line=None) -> str:
+    return f"warning: {message}\n"
 
 
 if __name__ == "__main__":

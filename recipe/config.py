@@ -274,6 +274,26 @@ class _RunConfig(BaseModel):
         return self.batch_sequences * self.sequence_length
 
 
+def unread_fields(cfg: RunConfig, given) -> dict[str, str]:
+    """The fields among `given` (what a user set) that this run does not read, as its chosen options
+    and mode leave them out of what it computes, each with who would read it."""
+    out: dict[str, str] = {}
+    for axis, registry in ALL.items():
+        own = registry[getattr(cfg, axis)].owned()
+        for field in set(given) & registry.owned() - set(own):
+            out[field] = " or ".join(f"{axis}={o.name}" for o in registry.options() if field in o.owned())
+    for field in set(given) & _unread_shared({axis: getattr(cfg, axis) for axis in ALL}):
+        out[field] = " or ".join(f"{axis}={o.name}" for axis, r in ALL.items() for o in r.options() if field in o.reads)
+    modes = {
+        **dict.fromkeys(ONLINE_FIELDS, ("mode=online or offline_to_online", cfg.mode == "offline")),
+        "online_updates": ("mode=offline_to_online", cfg.mode != "offline_to_online"),
+        "dataset": ("mode=offline or offline_to_online", cfg.mode == "online"),
+        **dict.fromkeys(("critic_lr", "critic_momentum"), ("critic_optimizer=sgd", cfg.critic_optimizer == "adam")),
+    }
+    out.update({field: who for field, (who, unread) in modes.items() if field in given and unread})
+    return out
+
+
 def _unread_shared(choices: dict[str, str]) -> set[str]:
     """The shared fields (alpha) that none of the chosen options (axis -> name) `reads`; none if a
     name is not registered (its axis's own check refuses it)."""

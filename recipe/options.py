@@ -86,6 +86,19 @@ class Registry:
             raise TypeError(f"{cls.__name__}: an option of {self.axis} needs a name")
         if self._options.get(cls.name, cls) is not cls:
             raise ValueError(f"{self.axis}: '{cls.name}' is registered twice ({self._options[cls.name].__name__}, {cls.__name__})")
+        # A subclass that names no label or colour of its own is not drawn as its parent: its name,
+        # and the figures' next free colour (Option.colour's grey marks "none set").
+        for attribute in ("label", "colour"):
+            if attribute not in vars(cls):
+                setattr(cls, attribute, getattr(Option, attribute))
+        for other in self._options.values():
+            if other is cls:
+                continue
+            label = cls.label or cls.name
+            if (other.label or other.name) == label:
+                raise ValueError(f"{self.axis}={cls.name}: its label '{label}' is {other.name}'s; give it a label of its own")
+            if cls.colour != Option.colour and other.colour == cls.colour:
+                raise ValueError(f"{self.axis}={cls.name}: its colour {cls.colour} is {other.name}'s; give it a colour of its own")
         self._options[cls.name] = cls
         return cls
 

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import os
 import platform
 import subprocess
+import sys
+import sysconfig
 from importlib import metadata
 from pathlib import Path
 
@@ -36,19 +39,53 @@ def code_version() -> str:
         return "unknown"
 
 
+PACKAGES = ("recipe", "sweeps", "jobs", "analysis")
+
+
+def _loaded_files() -> set[Path]:
+    """The source files of the modules this process has imported, outside Python's own and the
+    installed libraries' folders (the checkout's, a plugin's in $RECIPE_OPTIONS and what it imports)."""
+    installed = {Path(p).resolve() for p in (sys.prefix, sys.base_prefix, sys.exec_prefix, *sysconfig.get_paths().values())}
+    out = set()
+    for module in list(sys.modules.values()):
+        file = getattr(module, "__file__", None)
+        if not file or not file.endswith(".py") or not os.path.isfile(file):
+            continue
+        path = Path(file).resolve()
+        if not any(path.is_relative_to(folder) for folder in installed):
+            out.add(path)
+    return out
+
+
 @functools.cache
 def code_changes() -> dict[str, str]:
-    """What a -dirty version held beyond its commit: the changed tracked paths and a hash of the
-    diff, so that a reader can tell a README edit from a trainer edit, and two dirty runs that ran
-    the same code from two that did not. Both empty for a clean checkout or outside git."""
+    """What a -dirty version held beyond its commit, so that a reader can tell a README edit from a
+    trainer edit, and two dirty runs that ran the same code from two that did not: the changed
+    tracked paths, untracked files under the packages (a new option file) or imported from the
+    checkout, and source files imported from outside it (`outside:<path>`, a plugin), with one hash
+    over the diff and those files' contents. Both empty for a clean checkout with nothing outside."""
+    loaded = _loaded_files()
+    outside = sorted(p for p in loaded if not p.is_relative_to(ROOT))
     try:
         paths = _git("diff", "--name-only", "HEAD", "--", *CODE)
         diff = _git("diff", "--binary", "HEAD", "--", *CODE)
+        others = _git("ls-files", "--others", "--exclude-standard", "-z", "--", *CODE)
     except (OSError, subprocess.SubprocessError):
+        paths = diff = others = None
+    changed, digest = [], hashlib.sha256()
+    if paths is not None and paths.returncode == 0:
+        changed = paths.stdout.split()
+        digest.update(diff.stdout.encode())
+        untracked = [f for f in others.stdout.split("\0") if f and (f.split("/")[0] in PACKAGES or (ROOT / f).resolve() in loaded)]
+        for f in sorted(untracked):
+            changed.append(f)
+            digest.update(f.encode() + b"\0" + (ROOT / f).read_bytes())
+    for path in outside:
+        changed.append(f"outside:{path}")
+        digest.update(str(path).encode() + b"\0" + path.read_bytes())
+    if not changed:
         return {"code_changes": "", "code_diff_sha": ""}
-    if paths.returncode != 0 or not paths.stdout.strip():
-        return {"code_changes": "", "code_diff_sha": ""}
-    return {"code_changes": " ".join(paths.stdout.split()), "code_diff_sha": hashlib.sha256(diff.stdout.encode()).hexdigest()[:12]}
+    return {"code_changes": " ".join(changed), "code_diff_sha": digest.hexdigest()[:12]}
 
 
 @functools.cache

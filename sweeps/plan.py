@@ -3,6 +3,7 @@ how far a study is (`recipe sweep plan / status / run`, the report's completion)
 
 from __future__ import annotations
 
+import warnings
 from collections import Counter
 from collections.abc import Iterable, Mapping
 from typing import Any
@@ -67,9 +68,14 @@ def load_study(spec_path: str, results: str | None = None, max_runs: int | None 
     from pathlib import Path
 
     from jobs.store import ResultsStore
-    from sweeps.spec import SpecError, expand, load_spec
+    from sweeps.spec import SpecError, expand, load_spec, unread_keys
 
     spec = load_spec(spec_path, **({} if max_runs is None else {"max_runs": max_runs}))  # None: load_spec's own bound
+    if not spec.search:
+        for key, who in unread_keys(spec).items():
+            warnings.warn(
+                f"{spec_path}: '{key}' is read by no run of this study (only {who} reads it): every run takes its default", stacklevel=2
+            )
     if results and Path(results).exists() and not Path(results).is_dir():
         raise SpecError(f"--results {results}: is a file; give a results folder (default results/{spec.name})")
     store = ResultsStore(results or f"results/{spec.name}")

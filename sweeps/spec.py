@@ -458,6 +458,20 @@ def run_config(spec: SweepSpec, values: dict[str, Any]) -> RunConfig:
         raise SpecError(f"{where}: the run {values} is invalid: {exc.errors()[0]['msg'].removeprefix('Value error, ')}") from None
 
 
+def unread_keys(spec: SweepSpec) -> dict[str, str]:
+    """The keys the spec sets that no run of it reads (each run takes the field's default), with who
+    would read each: a typo'd axis choice or a value for an option the study never chooses."""
+    from recipe.config import unread_fields
+
+    unread: dict[str, str] = {}
+    read: set[str] = set()
+    for cell in cells(spec):
+        found = unread_fields(run_config(spec, {**cell, "seed": spec.seed_list[0]}), cell)
+        read |= set(cell) - set(found)
+        unread.update(found)
+    return {key: who for key, who in unread.items() if key not in read}
+
+
 def expand(spec: SweepSpec) -> list[RunConfig]:
     """Every run of a grid study, in a stable order, each once (by run_id). A search study's runs
     are chosen as it goes (jobs.search); adaptive seeds: every run up to `max` seeds, of which

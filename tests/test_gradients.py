@@ -53,7 +53,7 @@ def test_each_loss_moves_only_its_own_parameters(spec, decomposition, value_lear
     assert _moved(actor, "actor.")
     assert not _moved(actor, "critic.") and not _moved(actor, "value.")
 
-    if value_learning in ("iql", "omiga"):  # a V of their own
+    if any(p.requires_grad for p in agent.value.parameters()):  # a V of its own (IQL's, OMIGA's)
         value = _grads_after(agent, losses["value"][0])
         assert _moved(value, "value.")
         assert not _moved(value, "critic.") and not _moved(value, "actor.")

@@ -94,9 +94,13 @@ def test_a_normalization_remedy_from_one_file_reaches_the_critic_and_both_extrac
 def test_declared_params_drive_the_config_ids_packs_and_selection():
     """The package's own options declare theirs the same way, and every stored run id stays (test_task_defaults)."""
     from analysis.scores import COMPARISONS, HYPERPARAMETERS
+    from recipe.options import params
     from recipe.packed import MEMBER_FIELDS
 
-    assert HYPERPARAMETERS == ["alpha", "expectile"] and MEMBER_FIELDS == ("seed", "alpha", "expectile")
+    declared = params()  # whatever is registered (plugins too): the lists follow the declarations
+    assert set(HYPERPARAMETERS) == {"alpha"} | {f for f, (p, _) in declared.items() if p.tunable}
+    assert {"alpha", "expectile"} <= set(HYPERPARAMETERS)
+    assert set(MEMBER_FIELDS) == {"seed", "alpha"} | {f for f, (p, _) in declared.items() if p.per_member} and MEMBER_FIELDS[0] == "seed"
     assert flagged("shared") == ("alpha",)
     assert ("value_learning", "td", "iql") in COMPARISONS and ("decomposition", "mix", "vdn") in COMPARISONS
     field = RunConfig.model_fields["expectile"]
