@@ -9,31 +9,16 @@ import dataclasses
 import html
 import re
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
-from matplotlib.figure import Figure
 
 from analysis import figures, scores
 from analysis.results import Results, load, split_by_content
+from analysis.sections import Section, Skip, figure, registered, unique_names
 from recipe.options import AXES, EXTRACTIONS
 
 SWEEPS = Path(__file__).resolve().parent.parent / "sweeps"
-
-
-@dataclass
-class Section:
-    name: str  # file stem of its images
-    title: str
-    figure: Figure | None = None
-    caption: str = ""
-    tables: list[tuple[str, str]] = field(default_factory=list)  # (heading, HTML)
-
-
-class Skip(Exception):
-    """A figure whose data the store does not have; the message says what is absent."""
 
 
 def _table(df: pd.DataFrame) -> str:
@@ -58,6 +43,7 @@ def _offline(runs: pd.DataFrame, discrete: bool) -> pd.DataFrame:
 RESAMPLES = 2000  # `recipe report --resamples`: bootstrap resamples behind every rank probability
 
 
+@figure("(a) main figure", resampled=True)
 def main_section(results: Results, resamples: int = RESAMPLES) -> list[Section]:
     runs = _offline(results.runs, discrete=False)
     if runs.empty:
@@ -228,6 +214,7 @@ def _held_out(runs: pd.DataFrame) -> Section | None:
     return Section("held_out", "Selection check: held-out seeds", None, rule.describe(), [("Paper rule vs held-out seeds", _table(both))])
 
 
+@figure("(b) didactic Q_tot matrices")
 def didactic_sections(results: Results) -> list[Section]:
     from recipe.didactic import format_matrices
 
@@ -255,6 +242,7 @@ def didactic_sections(results: Results) -> list[Section]:
     return sections
 
 
+@figure("(c) SVN analysis curves")
 def svn_sections(results: Results) -> list[Section]:
     runs = results.runs[(results.runs["mode"] == "offline") & (results.runs["status"] != "failed")]
     mix = runs[runs["decomposition"] == "mix"]
@@ -302,6 +290,7 @@ def _growth(runs: pd.DataFrame, curves: pd.DataFrame) -> pd.DataFrame:
     return table.round(3).reset_index()
 
 
+@figure("(d) discrete control")
 def discrete_section(results: Results) -> list[Section]:
     runs = _offline(results.runs, discrete=True)
     if runs.empty:
@@ -335,6 +324,7 @@ def _with_variant(runs: pd.DataFrame) -> pd.Series:
     return out
 
 
+@figure("(g) compatibility of Mix")
 def compatibility_section(results: Results) -> list[Section]:
     runs = results.runs[(results.runs["mode"] == "offline") & results.runs["extraction"].isin(list(PRIOR_ALGORITHMS))]
     runs = scores.with_score(runs, metric="final")
@@ -358,6 +348,7 @@ def compatibility_section(results: Results) -> list[Section]:
                     [("Mean score per decomposition", _table(pivot)), ("Bars", _table(table))])]  # fmt: skip
 
 
+@figure("(e) offline-to-online")
 def offline_to_online_section(results: Results) -> list[Section]:
     runs = results.ok[results.ok["mode"] == "offline_to_online"]
     if runs.empty:
@@ -367,6 +358,7 @@ def offline_to_online_section(results: Results) -> list[Section]:
     return [Section("offline_to_online", "Offline-to-online", figures.offline_to_online_figure(runs, curves), caption)]
 
 
+@figure("(f) learning curves")
 def learning_curves_section(results: Results) -> list[Section]:
     runs = results.runs[(results.runs["mode"] == "offline") & (results.runs["status"] != "failed")]
     if runs.empty or "eval_return_mean" not in results.curves or results.curves["eval_return_mean"].isna().all():
@@ -386,6 +378,7 @@ def learning_curves_section(results: Results) -> list[Section]:
     ]
 
 
+@figure("(h) the paper's claims", resampled=True)
 def claims_section(results: Results, resamples: int = RESAMPLES) -> list[Section]:
     """The paper's claims measured on this store (analysis/claims, as `recipe claims`): statistic,
     95% interval over resampled seeds and verdict, in-sample and, where every cell has two seeds, crossfit."""
@@ -422,19 +415,6 @@ def claims_section(results: Results, resamples: int = RESAMPLES) -> list[Section
         "holds the null), not tested at this scale (shorter or fewer seeds than the claim needs). `recipe claims` gives the same."
     )
     return [Section("claims", "The paper's claims on this store", None, caption, [("Claims", _table(table))])]
-
-
-FIGURES: list[tuple[str, Callable[[Results], list[Section]]]] = [
-    ("(a) main figure", main_section),
-    ("(b) didactic Q_tot matrices", didactic_sections),
-    ("(c) SVN analysis curves", svn_sections),
-    ("(d) discrete control", discrete_section),
-    ("(e) offline-to-online", offline_to_online_section),
-    ("(f) learning curves", learning_curves_section),
-    ("(g) compatibility of Mix", compatibility_section),
-    ("(h) the paper's claims", claims_section),
-]
-RESAMPLED = (main_section, claims_section)  # take `recipe report --resamples`
 
 
 def completion(results: Results, spec_path: Path | None) -> tuple[str, pd.DataFrame | None, dict[str, int]]:
@@ -579,19 +559,22 @@ def render_report(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     spec_paths = [Path(sp) if sp else _find_spec(store.root) for sp, store in zip(specs, stores, strict=True)]
-    sections, skipped = [], []
-    for label, build in FIGURES:
+    skipped = []
+    built = []
+    for label, build, resampled in registered():
         try:
             if results.runs.empty:
                 raise Skip("the store has no finished runs yet")
-            sections += build(results, resamples) if build in RESAMPLED else build(results)
+            built += [(label, s) for s in (build(results, resamples) if resampled else build(results))]
         except Skip as reason:
             skipped.append((label, str(reason)))
     if baseline is not None:
         try:
-            sections.append(baseline_section(results, baseline, baseline_metric))
+            built.append(("baseline", baseline_section(results, baseline, baseline_metric)))
         except Skip as reason:
             skipped.append(("baseline", str(reason)))
+    unique_names(built)
+    sections = [s for _, s in built]
     drawn = {f"{s.name}.{ext}" for s in sections if s.figure is not None for ext in ("png", "pdf")}
     for s in sections:
         if s.figure is not None:
