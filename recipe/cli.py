@@ -252,7 +252,7 @@ def _data_record(args: argparse.Namespace) -> None:
     from recipe.tasks import get_task
 
     spec = record(args.task, get_task(args.task).make_env, workers=cores_given())
-    print(json.dumps({"checksums": spec["checksums"], "reference": spec["reference"]}))
+    print(json.dumps({"checksums": spec["checksums"], "reference": spec.get("reference")}))
 
 
 def _data_download(args: argparse.Namespace) -> int:

@@ -7,8 +7,9 @@ first, default layout). A run trains, evaluates and is scored in its dataset's l
 (`Task.resolve`), and a dataset is read under its layout's rules (time-limit ends).
 
 Names: `task_names()`, from `_FACTORIES` below, the one list (RunConfig's `task` help and the
-README's task table follow it; tests/test_option_params.py checks the README). A new task is one
-factory and its line there.
+README's task table follow it; tests/test_option_params.py checks the README). A named MA-MuJoCo
+task is one `declare_mamujoco` line (here, or in a module named in $RECIPE_OPTIONS); a task on
+another adapter is one factory and its line there.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from recipe.data.offline import OfflineData, cached
 from recipe.data.store import files_version, is_dataset, load_meta, meta_sizes, open_dataset
 from recipe.data.vault import TimeLimitEnds, in_vault, read_vault, vault_header
 from recipe.envs.base import EnvSpec, MultiAgentEnv
+from recipe.envs.mamujoco import PAPER_TASKS
 
 AUTO = "auto"
 
@@ -327,17 +329,22 @@ def _two_step_game(name: str) -> Task:
 MAMUJOCO_V1 = "gymnasium-robotics mamujoco_v1, v5 bodies, agent_obsk 1: each agent sees its own joints and their neighbours'"
 
 
-def _mamujoco(name: str) -> Task:
-    from recipe.envs.mamujoco import PAPER_TASKS, MaMuJoCo
+# Named MA-MuJoCo tasks: name -> (scenario, agent_conf, agent_obsk). The paper's three, and any
+# `declare_mamujoco` adds (in a module named in $RECIPE_OPTIONS, or here).
+MAMUJOCO_TASKS: dict[str, tuple[str, str, int]] = {}
 
-    if name in PAPER_TASKS:
-        scenario, agent_conf = PAPER_TASKS[name]
+
+def _mamujoco(name: str) -> Task:
+    from recipe.envs.mamujoco import MaMuJoCo
+
+    if name in MAMUJOCO_TASKS:
+        scenario, agent_conf, obsk = MAMUJOCO_TASKS[name]
     else:
         parts = name.split(":")
         if len(parts) != 3 or not all(parts[1:]):
             raise ValueError(f"task: '{name}' should look like mamujoco:<Scenario>:<agent_conf>, e.g. mamujoco:Walker2d:2x3")
-        scenario, agent_conf = parts[1], parts[2]
-    layouts = [Layout("mamujoco_v1", functools.partial(MaMuJoCo, scenario, agent_conf), MAMUJOCO_V1)]
+        scenario, agent_conf, obsk = parts[1], parts[2], 1
+    layouts = [Layout("mamujoco_v1", functools.partial(MaMuJoCo, scenario, agent_conf, obsk), MAMUJOCO_V1)]
     if name in PAPER_TASKS:
         from recipe.envs.omiga import EPISODE_LIMIT, OmigaMuJoCo
 
@@ -352,6 +359,22 @@ def _mamujoco(name: str) -> Task:
         )
         layouts.append(omiga)
     return _env_task(name, *layouts)
+
+
+def declare_mamujoco(name: str, scenario: str, agent_conf: str, agent_obsk: int = 1, defaults: dict | None = None) -> None:
+    """A named task on the MA-MuJoCo adapter, in one line (from a module named in $RECIPE_OPTIONS,
+    or here): `declare_mamujoco("2walker", "Walker2d", "2x3")`. Its built tiers, once recorded, are
+    recipe/data/policies/<name>/tiers.json's; `defaults`: its runs' config defaults beyond the study
+    size. The scenario and factorization are checked when its environment is first made."""
+    if not name or ":" in name or "/" in name:
+        raise ValueError(f"task: a declared task's name is a plain word, got {name!r}")
+    if name in _FACTORIES and MAMUJOCO_TASKS.get(name) != (scenario, agent_conf, agent_obsk):
+        raise ValueError(f"task: '{name}' is already a task; give the new one a name of its own")
+    MAMUJOCO_TASKS[name] = (scenario, agent_conf, agent_obsk)
+    if defaults:
+        STUDY_SIZE[name] = {**STUDY_SIZE.get(name, {}), **defaults}
+    _FACTORIES[name] = _mamujoco
+    _CACHE.pop((name, ""), None)
 
 
 def _simple_spread(name: str) -> Task:
@@ -386,12 +409,13 @@ def _smax(name: str) -> Task:
 
 _FACTORIES: dict[str, Callable[[str], Task]] = {
     "two_step_game": _two_step_game,
-    **{n: _mamujoco for n in ("2ant", "3hopper", "6halfcheetah")},
     "simple_spread": _simple_spread,
     "simple_spread_discrete": _simple_spread,
     **{n: _smax for n in ("3m", "2s3z", "terran_5_vs_5", "zerg_5_vs_5")},
 }
 _CACHE: dict[tuple[str, str], Task] = {}
+for _name, (_scenario, _agent_conf) in PAPER_TASKS.items():
+    declare_mamujoco(_name, _scenario, _agent_conf)  # the paper's, which also have OMIGA's layout
 
 
 def with_task_defaults(given: dict, name: str, keep_global: tuple[str, ...] = ()) -> dict:
@@ -405,9 +429,16 @@ def with_task_defaults(given: dict, name: str, keep_global: tuple[str, ...] = ()
     dataset = str(merged["dataset"])
     needs_data = merged.get("mode", "offline") != "online"
     if needs_data and not task.datasets and not dataset:
+        declare = (
+            "declare it as a named task (recipe.tasks.declare_mamujoco in a module named in RECIPE_OPTIONS), then "
+            if ":" in task.name
+            else ""
+        )
         raise ValueError(
-            f"dataset: task '{task.name}' has no offline dataset yet; "
-            "build one (`recipe data build`), give a dataset path, or use mode=online"
+            f"dataset: task '{task.name}' has no offline dataset yet; give a dataset path (a folder of ours or a vault's "
+            f"quality), use mode=online, or record built tiers for it: {declare}train a behaviour run (mode=online "
+            "policy_dir=DIR), pick its tiers with `recipe data policies` (recipe/data/policies/<task>/tiers.json) and "
+            "`recipe data record <task>`"
         )
     if needs_data and not task.accepts_dataset(dataset):
         if dataset.startswith(("/", ".", "~")) and not Path(dataset).expanduser().exists():
@@ -426,6 +457,10 @@ def task_names() -> list[str]:
 
 def get_task(name: str, layout: str = "") -> Task:
     """The task `name`, in its default layout or the one named."""
+    if name not in _FACTORIES:
+        from recipe.options import load_all
+
+        load_all()  # tasks declared by the plugin modules ($RECIPE_OPTIONS)
     factory = _mamujoco if str(name).startswith("mamujoco:") else _FACTORIES.get(name)
     if factory is None:
         close = difflib.get_close_matches(str(name), _FACTORIES, n=1)

@@ -68,8 +68,9 @@ def test_normalized_score_uses_the_paper_references():
 
 
 def test_offline_mode_without_a_dataset_is_refused_clearly():
-    with pytest.raises(ValidationError, match="task .mamujoco:Walker2d:2x3. has no offline dataset yet; build one"):
+    with pytest.raises(ValidationError, match="task .mamujoco:Walker2d:2x3. has no offline dataset yet; give a dataset path") as said:
         RunConfig(task="mamujoco:Walker2d:2x3")
+    assert "declare_mamujoco" in str(said.value) and "recipe data record" in str(said.value)  # the way to tiers, not a dead end
     with pytest.raises(ValidationError, match="unknown task"):
         RunConfig(task="4ant")
 

@@ -319,17 +319,21 @@ def build(task_name: str, quality: str, make_env, force: bool = False, size: int
 
 def record(task_name: str, make_env, workers: int = 1) -> dict:
     """Maintainers: build every tier at full size and record in tiers.json their checksums (which
-    later builds are checked against) and the reference the paper's rule gives over them."""
+    later builds are checked against) and the reference the paper's rule gives over them (none
+    where the task lacks the tiers the rule reads: a random-only task). tiers.json is written once,
+    at the end: a build that fails leaves it as it was."""
     from recipe.data.store import load_meta
 
-    spec = tiers_of(task_name)
-    spec.pop("reference", None)  # recomputed from the tiers themselves
     file = POLICY_ROOT / task_name / "tiers.json"
-    file.write_text(json.dumps(spec, indent=1))
+    spec = tiers_of(task_name)
+    if not spec["tiers"]:
+        raise ValueError(f"data record: task '{task_name}' has no tiers to build ({file} is missing or lists none)")
+    spec.pop("reference", None)  # recomputed from the tiers themselves
     spec["checksums"] = {q: load_meta(build(task_name, q, make_env, workers=workers))["checksum"] for q in qualities(task_name)}
-    low, high = reference(task_name, make_env)
-    spec["reference"] = {"min": low, "max": high, "rule": "lowest medium_replay episode return, highest expert episode return"}
-    file.write_text(json.dumps(spec, indent=1))
+    rule = _reference_over(task_name, make_env, spec)
+    if rule is not None:
+        spec["reference"] = {"min": rule[0], "max": rule[1], "rule": "lowest medium_replay episode return, highest expert episode return"}
+    atomic_write(file, lambda tmp: Path(tmp).write_text(json.dumps(spec, indent=1)))
     return spec
 
 
@@ -337,12 +341,17 @@ def reference(task_name: str, make_env) -> tuple[float, float] | None:
     """The paper's rule over our tiers: min = lowest medium_replay (or replay / poor) episode
     return, max = highest expert (or good) episode return, over the full-size tiers; tiers.json
     records them (`reference`) so that a run need not build those tiers to be scored."""
-    from recipe.data.store import load_meta
-
     spec = tiers_of(task_name)
     if "reference" in spec:
         return spec["reference"]["min"], spec["reference"]["max"]
-    names = qualities(task_name)
+    return _reference_over(task_name, make_env, spec)
+
+
+def _reference_over(task_name: str, make_env, spec: dict) -> tuple[float, float] | None:
+    """`reference` computed from the full-size tiers `spec` names (built into the cache if need be)."""
+    from recipe.data.store import load_meta
+
+    names = tuple(spec["tiers"]) + tuple(spec.get("combined", {}))
     low = next((q for q in ("medium_replay", "replay", "poor") if q in names), None)
     high = next((q for q in ("expert", "good") if q in names), None)
     if low is None or high is None:
