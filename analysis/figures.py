@@ -191,7 +191,7 @@ def main_figure(bars: pd.DataFrame, top: pd.DataFrame, right: pd.DataFrame, titl
         subfig.suptitle(task, fontweight="bold")
     handles, labels = _drawn_legend(fig)
     fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=9)
-    fig.suptitle(title or "Best performance per design choice (best over alpha, mean over seeds and datasets)")
+    fig.suptitle(title or "Best performance per design choice (best over the hyperparameters, mean over seeds and datasets)")
     return fig
 
 

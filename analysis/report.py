@@ -74,10 +74,16 @@ def main_section(results: Results, resamples: int = RESAMPLES) -> list[Section]:
     return sections + ([held] if held else []) + statistics_sections(chosen)
 
 
-SELECTION_TEXT = {
-    "in_sample": "in-sample, the paper's statistic: the same seeds choose alpha / expectile and report, so bars are optimistic",
-    "crossfit": "crossfit: each seed is scored at the alpha / expectile its cell's other seeds choose, so no seed scores its own choice",
-}
+def selection_text(selection: str, over: list[str]) -> str:
+    """The selection in words, naming the hyperparameters it chooses among (`scores.selected_over`)."""
+    chosen = " / ".join(over)
+    if selection == "in_sample":
+        if not over:
+            return "in-sample: one value of each hyperparameter, so nothing is chosen and no bar is optimistic"
+        return f"in-sample, the paper's statistic: the same seeds choose {chosen} and report, so bars are optimistic"
+    if not over:
+        return "crossfit: one value of each hyperparameter, so the same bars as in-sample"
+    return f"crossfit: each seed is scored at the {chosen} its cell's other seeds choose, so no seed scores its own choice"
 
 
 def _main_figure_section(runs: pd.DataFrame, selection: str, resamples: int) -> Section:
@@ -90,13 +96,14 @@ def _main_figure_section(runs: pd.DataFrame, selection: str, resamples: int) -> 
     top = ranking.rank_probabilities(ranking.marginal(d, "extraction"), ["task"])
     right = ranking.rank_probabilities(ranking.marginal(d, "value_learning"), ["task"])
     label = "in-sample" if selection == "in_sample" else "crossfit"
-    title = f"Best performance per design choice ({label}: best over alpha, mean over seeds and datasets)"
+    over = scores.selected_over(runs)
+    title = f"Best performance per design choice ({label}: {scores.best_over(over)}, mean over seeds and datasets)"
     section = Section(
         "main" if selection == "in_sample" else "main_crossfit",
         "Best performance per design choice" + ("" if selection == "in_sample" else ", crossfit selection (no peeking)"),
         figures.main_figure(bars, top, right, title),
         "Runs at the recipe's normalization (mix: SVN, others: actor-side remedy). "
-        f"Selection: {SELECTION_TEXT[selection]} ({scores.PAPER.describe()}). Each best and runner-up is labelled with "
+        f"Selection: {selection_text(selection, over)} ({scores.PAPER.describe(over)}). Each best and runner-up is labelled with "
         f"its value, its mark and the share of {resamples:,} bootstrap resamples of the seeds (within each cell, the whole "
         f"selection redone) in which it keeps that mark: P(best) for the best, P(top 2) for the runner-up; below "
         f"{figures.CONFIDENCE} it is drawn lighter and dotted (unresolved). Hatched 'n/a' slots: no runs; '//' bars: a "
@@ -211,7 +218,8 @@ def _held_out(runs: pd.DataFrame) -> Section | None:
     keys = ["task", *scores.COMBINATION]
     both = paper[keys + ["score"]].merge(held[keys + ["score"]], on=keys, suffixes=("_paper", "_held_out")).dropna()
     both["optimism"] = both["score_paper"] - both["score_held_out"]
-    return Section("held_out", "Selection check: held-out seeds", None, rule.describe(), [("Paper rule vs held-out seeds", _table(both))])
+    caption = rule.describe(scores.selected_over(runs))
+    return Section("held_out", "Selection check: held-out seeds", None, caption, [("Paper rule vs held-out seeds", _table(both))])
 
 
 @figure("(b) didactic Q_tot matrices")
@@ -511,6 +519,7 @@ def baseline_section(results: Results, path: str | Path, metric: str | None = No
     except NoMetric as exc:
         raise Skip(str(exc)) from None
     table = beside_ours(results.runs, baseline)
+    chosen = " / ".join(scores.selected_over(results.runs)) or "settings"
     if table.empty:
         tasks = ", ".join(sorted(baseline["task"].unique())[:8])
         raise Skip(f"--baseline {path}: none of its tasks ({tasks}) matches a task or task/dataset of this store")
@@ -521,7 +530,7 @@ def baseline_section(results: Results, path: str | Path, metric: str | None = No
         f"Raw team returns on both sides, no normalisation: the baseline's per algorithm is the mean over its runs of the "
         f"run's absolute {baseline['metric'].iloc[0]} (marl-eval's absolute_metrics; the run's own last step where absent); "
         "ours per design cell "
-        "is the mean over seeds of the best evaluation during training, at the cell's best alpha / expectile. marl-eval's "
+        f"is the mean over seeds of the best evaluation during training, at the cell's best {chosen}. marl-eval's "
         "own plots min-max normalise over the values in a file, and our other figures use the paper's references "
         "(or the built tiers'): neither applies here. Compare only where the environments and datasets are the same.",
         [("Beside the baseline", _table(table))],

@@ -50,14 +50,30 @@ class Selection:
     per: Literal["dataset", "task"] = "dataset"
     choose_seeds: tuple[int, ...] | None = None  # None: every seed chooses and reports (the paper)
 
-    def describe(self) -> str:
+    def describe(self, over: list[str] | None = None) -> str:
+        """The rule in words; `over`: the hyperparameters the runs select over (`selected_over`)."""
         what = "best evaluation during training" if self.metric == "best" else "final evaluation"
         seeds = (
             "the same seeds choose and report (optimistic, as the paper)"
             if self.choose_seeds is None
             else f"seeds {list(self.choose_seeds)} choose, the other seeds report"
         )
-        return f"per run: {what}; mean over seeds; best over alpha/expectile per {self.per}; mean over datasets; {seeds}"
+        over = HYPERPARAMETERS if over is None else over
+        best = f"{best_over(over)} per {self.per}" if over else best_over(over)
+        return f"per run: {what}; mean over seeds; {best}; mean over datasets; {seeds}"
+
+
+def selected_over(runs: pd.DataFrame) -> list[str]:
+    """The hyperparameters that take more than one value within some (task, dataset, design cell)
+    of `runs`: what a selection actually chooses among."""
+    cell = [c for c in ("task", "dataset", *DESIGN) if c in runs]
+    present = [h for h in HYPERPARAMETERS if h in runs]
+    return [h for h in present if len(runs) and runs.groupby(cell, dropna=False)[h].nunique().max() > 1]
+
+
+def best_over(over: list[str]) -> str:
+    """'best over alpha and expectile', or what a store of one value each has."""
+    return f"best over {' and '.join(over)}" if over else "one value of each hyperparameter (nothing to select)"
 
 
 PAPER = Selection()

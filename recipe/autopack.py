@@ -19,20 +19,17 @@ from pathlib import Path
 import torch
 
 from recipe.agent import Agent
-from recipe.config import RunConfig
+from recipe.config import STRUCTURE_FIELDS, RunConfig
 from recipe.machine import cpu, run_threads, threads_for
 from recipe.options import VALUE_LEARNING
 
 MAX_PACK = 16  # past 16 members the aggregate rate of 2 x 64 runs stopped growing (recipe bench --study)
 GAIN = 1.15  # packing must beat runs one after another by this much to be chosen (timing noise)
 SLOW_UPDATE_S = 0.1  # an update this slow has no fixed cost worth sharing: not measured packed
-# What sets an update's shape, and so whether packing pays: measured once per combination (a grid's
-# value learning and extraction change a few small terms of the loss, not the networks' sizes, so
-# one measurement serves them all: design_space_v2's 72 cells are 12 measurements).
-STRUCTURE_FIELDS = (
-    "decomposition", "mixer_stabilizer", "hidden_dim", "hidden_layers", "batch_sequences", "sequence_length", "critic_heads",
-    "critic_layernorm", "mixer_embed_dim", "hypernet_hidden_dim", "precision", "compile", "device",
-)  # fmt: skip
+# What sets an update's shape, and so whether packing pays, is measured once per combination of the
+# fields flagged `structure` (recipe.config.STRUCTURE_FIELDS): a grid's value learning and extraction
+# change a few small terms of the loss, not the networks' sizes (design_space_v2's 72 cells are 12
+# measurements).
 
 
 def _cache_file() -> Path:

@@ -32,16 +32,19 @@ Device = Literal["cpu", "cuda", "auto"]
 Mode = Literal["offline", "online", "offline_to_online"]
 Precision = Literal["fp32", "bf16"]
 
-# Fields that say how a run is executed, not what it computes: left out of run_id.
-EXECUTION_FIELDS = frozenset(
-    {
-        "device", "checkpoint_dir", "checkpoint_interval", "policy_every", "policy_dir", "compile", "cuda_graphs", "tracking",
-        "tracking_dir", "tracking_project",
-    }
-)  # fmt: skip
-# The sizes a task's defaults may set below the paper's (the global defaults); paper_scale keeps the paper's.
-SIZE_FIELDS = ("hidden_dim", "hidden_layers", "batch_sequences", "sequence_length", "mixer_embed_dim", "hypernet_hidden_dim")
-ONLINE_FIELDS = ("env_steps_per_update", "learning_starts", "exploration_noise", "buffer_capacity")
+# Each field declares its role once, as flags in its json_schema_extra (the lists below are derived
+# from them, after RunConfig is built): `execution` (how a run is executed, not what it computes:
+# left out of run_id), `tracking` (an execution field a pack's members need not share), `size` (what
+# a task's defaults may set below the paper's; paper_scale keeps the paper's), `structure` (what
+# sets an update's shape: pack: auto measures once per structure), `applies` (the field is read only
+# where another field takes one of the values named: left out of run_id otherwise), and the
+# options' `tunable`, `per_member`, `shared` (recipe.options.Param).
+EXECUTION = {"execution": True}
+TRACKING = {"execution": True, "tracking": True}
+SIZE = {"size": True, "structure": True}
+STRUCTURE = {"structure": True}
+ONLINE = {"applies": {"mode": ["online", "offline_to_online"]}}
+SGD_CRITIC = {"applies": {"critic_optimizer": ["sgd"]}}
 # The fields run_id always hashes (every field as of 2026-12-14). A field added since enters the
 # hash only when set away from its default, so adding an option keeps every run_id, and every
 # results store, valid; a run that uses the new option gets a new id. Never edit this set.
@@ -76,7 +79,7 @@ class _RunConfig(BaseModel):
     2 x 128), batches of 8 x 10, mixer 16 / hypernetworks 64); true: the paper's sizes, the global
     defaults (4 x 512, 32 x 20, 32 / 128). Sizes given explicitly win either way. Not part of run_id
     (the sizes it resolves to are)."""
-    dataset: str = ""
+    dataset: str = Field("", json_schema_extra={"applies": {"mode": ["offline", "offline_to_online"]}})
     """Dataset of the task; empty = the task's default dataset."""
     dataset_size: int = Field(0, ge=0)
     """Transitions of a built tier: 0 = its full size (about 1M for MA-MuJoCo); N = the first whole
@@ -91,7 +94,7 @@ class _RunConfig(BaseModel):
     offline_to_online (num_updates offline, then online_updates on purely online rollouts)."""
 
     # --- the three design axes (plus normalization)
-    decomposition: Decomposition = "mix"
+    decomposition: Decomposition = Field("mix", json_schema_extra=STRUCTURE)
     """Value decomposition (recipe/decompose/): cen (centralized critic), mix (QMIX hypernetwork mixer), vdn, dec, ..."""
     value_learning: ValueLearning = "td"
     """Bellman target (recipe/value/): td (policy action at s'), sarsa (dataset action at s'), iql (expectile V), td3 (TD, smoothed), ..."""
@@ -109,18 +112,18 @@ class _RunConfig(BaseModel):
     # --- optimisation
     num_updates: int = Field(500_000, ge=1)
     """Number of gradient updates."""
-    batch_sequences: int = Field(32, ge=1)
+    batch_sequences: int = Field(32, ge=1, json_schema_extra=SIZE)
     """Sequences per batch (the paper's code: 32)."""
-    sequence_length: int = Field(20, ge=1)
+    sequence_length: int = Field(20, ge=1, json_schema_extra=SIZE)
     """Consecutive transitions per sequence (the paper's code: 20)."""
     lr: float = Field(3e-4, gt=0.0)
     """Adam learning rate of actor, critic, mixer and V (critic_optimizer=sgd: of actor and V)."""
     critic_optimizer: Literal["adam", "sgd"] = "adam"
     """Optimizer of the critic and mixer: adam (the paper's, as for the actor and V), or sgd with
     momentum, under which the loss's scale reaches the step (SVN acts; Adam cancels a slow scale)."""
-    critic_lr: float = Field(0.0, ge=0.0)
+    critic_lr: float = Field(0.0, ge=0.0, json_schema_extra=SGD_CRITIC)
     """Learning rate of the critic under critic_optimizer=sgd (0: lr)."""
-    critic_momentum: float = Field(0.9, ge=0.0, lt=1.0)
+    critic_momentum: float = Field(0.9, ge=0.0, lt=1.0, json_schema_extra=SGD_CRITIC)
     """Momentum of the critic's SGD (applies only to critic_optimizer=sgd)."""
     discount: float = Field(0.99, ge=0.0, le=1.0)
     """Discount gamma."""
@@ -130,31 +133,31 @@ class _RunConfig(BaseModel):
     """The actor is stepped every N updates, the critic every update (TD3's delayed policy updates: 2)."""
 
     # --- online interaction (modes online and offline_to_online)
-    online_updates: int = Field(500_000, ge=1)
+    online_updates: int = Field(500_000, ge=1, json_schema_extra={"applies": {"mode": ["offline_to_online"]}})
     """Updates of the online phase of offline_to_online (the paper: 500K)."""
-    env_steps_per_update: int = Field(1, ge=1)
+    env_steps_per_update: int = Field(1, ge=1, json_schema_extra=ONLINE)
     """Environment steps collected before each online update."""
-    learning_starts: int = Field(1000, ge=0)
+    learning_starts: int = Field(1000, ge=0, json_schema_extra=ONLINE)
     """Environment steps collected before the first online update (random actions in mode=online)."""
-    exploration_noise: float = Field(0.1, ge=0.0)
+    exploration_noise: float = Field(0.1, ge=0.0, json_schema_extra=ONLINE)
     """Gaussian std on continuous actions in [-1, 1]; epsilon of a random legal action if discrete."""
-    buffer_capacity: int = Field(1_000_000, ge=1)
+    buffer_capacity: int = Field(1_000_000, ge=1, json_schema_extra=ONLINE)
     """Replay buffer size of online training (the oldest transitions are overwritten)."""
 
     # --- networks
-    hidden_dim: int = Field(512, ge=1)
+    hidden_dim: int = Field(512, ge=1, json_schema_extra=SIZE)
     """Width of actor and critic hidden layers (paper: 512)."""
-    hidden_layers: int = Field(4, ge=1)
+    hidden_layers: int = Field(4, ge=1, json_schema_extra=SIZE)
     """Hidden layers of actor and critic (paper: 4)."""
-    critic_heads: int = Field(2, ge=1)
+    critic_heads: int = Field(2, ge=1, json_schema_extra=STRUCTURE)
     """Ensemble heads of the critic; targets take their minimum (paper: 2)."""
-    critic_layernorm: bool = True
+    critic_layernorm: bool = Field(True, json_schema_extra=STRUCTURE)
     """LayerNorm on every critic layer (paper: yes)."""
-    mixer_embed_dim: int = Field(32, ge=1)
+    mixer_embed_dim: int = Field(32, ge=1, json_schema_extra=SIZE)
     """Mixer embedding width (paper: 32; applies only to mix)."""
-    hypernet_hidden_dim: int = Field(128, ge=1)
+    hypernet_hidden_dim: int = Field(128, ge=1, json_schema_extra=SIZE)
     """Hidden width of the mixer's hypernetworks (paper: 128; applies only to mix)."""
-    mixer_stabilizer: Stabilizer = "none"
+    mixer_stabilizer: Stabilizer = Field("none", json_schema_extra=STRUCTURE)
     """Mixer stabilizer (recipe/stabilize/; applies only to mix): none (the paper's mixer),
     state_norm (standardised state into the hypernetworks), convex (mixing weights on the simplex:
     gain <= 1), gain_penalty (the squared excess of the mixer's gain over mixer_gain_bound)."""
@@ -163,15 +166,15 @@ class _RunConfig(BaseModel):
     public code, by default, gives its mixer no trainable parameters; this asks whether it matters."""
 
     # --- arithmetic and execution (compile and cuda_graphs change speed, not what is computed)
-    precision: Precision = "fp32"
+    precision: Precision = Field("fp32", json_schema_extra=STRUCTURE)
     """fp32; or bf16: the hidden layers' matmuls under bfloat16 autocast, while parameters, Adam, the
     output layers (Q, V, actions), the mixer and the losses stay fp32. Part of run_id (it changes the
     numbers). Slower than fp32 on a CPU without bf16 units (this project's: 3.5x)."""
-    compile: bool = False
+    compile: bool = Field(False, json_schema_extra={**EXECUTION, **STRUCTURE})
     """torch.compile the loss computation (forward and backward); falls back to eager if compiling fails.
     On this project's 2-core CPU: 1.2-1.3x a paper-size eager update, 1.7-2.4x a 2 x 64 one, after
     3-19 s of compilation (less with a warm compile cache): it pays for long runs."""
-    cuda_graphs: bool = False
+    cuda_graphs: bool = Field(False, json_schema_extra=EXECUTION)
     """On a CUDA device, capture the whole update (losses, backward, Adam, Polyak) as one CUDA graph
     and replay it; ignored on the CPU."""
 
@@ -184,30 +187,30 @@ class _RunConfig(BaseModel):
     """Episodes per evaluation."""
     divergence_bound: float = Field(1e8, gt=0.0)
     """A run whose max |Q_tot| passes this bound, or whose loss is not finite, ends as diverged."""
-    device: Device = "auto"
+    device: Device = Field("auto", json_schema_extra={**EXECUTION, **STRUCTURE})
     """cpu, cuda, or auto (cuda when available)."""
     checkpoint_every: int = Field(0, ge=0)
     """Save a resumable checkpoint every N updates (0: never)."""
-    checkpoint_dir: str = ""
+    checkpoint_dir: str = Field("", json_schema_extra=EXECUTION)
     """Folder of checkpoints (<run_id>.pt); a run resumes from its checkpoint there (a sweep's
     default: <results>/.checkpoints)."""
-    checkpoint_interval: int = Field(-1, ge=-1)
+    checkpoint_interval: int = Field(-1, ge=-1, json_schema_extra=EXECUTION)
     """How often a run whose checkpoint_every is 0 checkpoints into checkpoint_dir: -1 (auto) every
     10% of its updates when it has at least 20,000, else never; 0 never; N every N updates. An
     execution setting: not part of run_id, so turning it on keeps every stored run's id."""
-    policy_every: int = Field(0, ge=0)
+    policy_every: int = Field(0, ge=0, json_schema_extra=EXECUTION)
     """Save the actor as a behaviour policy (policy_dir/actor_<step>.pt) every N updates (0: never)."""
-    policy_dir: str = ""
+    policy_dir: str = Field("", json_schema_extra=EXECUTION)
     """Folder of saved behaviour policies."""
-    tracking: Literal["none", "tensorboard", "wandb"] = "none"
+    tracking: Literal["none", "tensorboard", "wandb"] = Field("none", json_schema_extra=TRACKING)
     """Live curves while a run trains (the Parquet store stays the record): tensorboard writes each
     logged row to TensorBoard event files under tracking_dir (`tensorboard --logdir DIR`); wandb logs
     it to a Weights & Biases run (offline unless W&B is configured: `wandb sync` uploads it later)."""
-    tracking_dir: str = ""
+    tracking_dir: str = Field("", json_schema_extra=TRACKING)
     """Root of the live logs (default ./tensorboard or ./wandb; a sweep's: <results>/tensorboard or
     <results>/wandb). TensorBoard: <root>/<task>/<dataset>/<design cell>/seed<seed>-<run_id>, so it
     groups runs by cell; W&B: its own run folders under <root>/wandb."""
-    tracking_project: str = ""
+    tracking_project: str = Field("", json_schema_extra=EXECUTION)
     """The W&B project (default: a sweep's study name; a run alone's `marl-recipe`)."""
 
     @model_validator(mode="before")
@@ -247,16 +250,9 @@ class _RunConfig(BaseModel):
             values = {k: v for k, v in values.items() if k in own or k not in owned}
         for key in _unread_shared({axis: getattr(self, axis) for axis in ALL}):  # as if left at its default
             values[key] = type(self).model_fields[key].default
-        if self.mode == "offline":
-            for key in ONLINE_FIELDS:
+        for key, applies in APPLIES.items():  # a field read only where another takes certain values (mode, critic_optimizer)
+            if not all(getattr(self, other) in allowed for other, allowed in applies.items()):
                 values.pop(key)
-        if self.mode != "offline_to_online":
-            values.pop("online_updates")
-        if self.critic_optimizer == "adam":
-            values.pop("critic_lr")
-            values.pop("critic_momentum")
-        if self.mode == "online":
-            values.pop("dataset")
         for key in EXECUTION_FIELDS:
             values.pop(key)
         values.pop("paper_scale")  # how the sizes were chosen, not what runs: the resolved sizes are hashed
@@ -284,13 +280,9 @@ def unread_fields(cfg: RunConfig, given) -> dict[str, str]:
             out[field] = " or ".join(f"{axis}={o.name}" for o in registry.options() if field in o.owned())
     for field in set(given) & _unread_shared({axis: getattr(cfg, axis) for axis in ALL}):
         out[field] = " or ".join(f"{axis}={o.name}" for axis, r in ALL.items() for o in r.options() if field in o.reads)
-    modes = {
-        **dict.fromkeys(ONLINE_FIELDS, ("mode=online or offline_to_online", cfg.mode == "offline")),
-        "online_updates": ("mode=offline_to_online", cfg.mode != "offline_to_online"),
-        "dataset": ("mode=offline or offline_to_online", cfg.mode == "online"),
-        **dict.fromkeys(("critic_lr", "critic_momentum"), ("critic_optimizer=sgd", cfg.critic_optimizer == "adam")),
-    }
-    out.update({field: who for field, (who, unread) in modes.items() if field in given and unread})
+    for field, applies in APPLIES.items():
+        if field in given and not all(getattr(cfg, other) in allowed for other, allowed in applies.items()):
+            out[field] = " and ".join(f"{other}={' or '.join(allowed)}" for other, allowed in applies.items())
     return out
 
 
@@ -320,9 +312,20 @@ RunConfig = create_model("RunConfig", __base__=_RunConfig, __module__=__name__, 
 
 @functools.cache  # RunConfig's fields are fixed once it is built
 def flagged(flag: str) -> tuple[str, ...]:
-    """RunConfig's fields flagged `tunable` (figures select over them), `per_member` (they may differ
-    inside one pack) or `shared` (several options read them)."""
+    """RunConfig's fields flagged with a role (see EXECUTION above), in field order: `tunable`
+    (figures select over them), `per_member` (they may differ inside one pack), `shared` (several
+    options read them), `execution`, `tracking`, `size`, `structure`."""
     return tuple(n for n, f in RunConfig.model_fields.items() if isinstance(f.json_schema_extra, dict) and f.json_schema_extra.get(flag))
+
+
+EXECUTION_FIELDS = frozenset(flagged("execution"))
+TRACKING_FIELDS = frozenset(flagged("tracking"))
+SIZE_FIELDS = flagged("size")
+STRUCTURE_FIELDS = flagged("structure")
+APPLIES: dict[str, dict[str, list]] = {  # field -> {other field: the values under which it is read}
+    n: extra["applies"] for n, f in RunConfig.model_fields.items() if "applies" in (extra := f.json_schema_extra or {})
+}
+ONLINE_FIELDS = tuple(n for n, a in APPLIES.items() if a == ONLINE["applies"])
 
 
 def stored_as(name: str, model: type[BaseModel] | None = None) -> Any:

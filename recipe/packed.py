@@ -27,7 +27,7 @@ from tqdm import tqdm
 
 from recipe.agent import NETWORKS, Agent, Metrics, Updates
 from recipe.batch import Batch
-from recipe.config import EXECUTION_FIELDS, RunConfig, flagged
+from recipe.config import EXECUTION_FIELDS, TRACKING_FIELDS, RunConfig, flagged
 from recipe.data.offline import OfflineData
 from recipe.device import resolve_device
 from recipe.evaluate import EvalEnvs
@@ -42,8 +42,6 @@ from recipe.train import RunResult, checkpoint_every, load_checkpoint, open_run,
 # What may differ between the members of one pack: the seed, and fields declared per_member
 # (alpha, expectile, an option's per_member params), which the options hold as per-member tensors.
 MEMBER_FIELDS = ("seed", *flagged("per_member"))
-# Execution fields a pack's members need not share: each member opens its own tracker.
-TRACKING_FIELDS = frozenset({"tracking", "tracking_dir"})
 
 
 def pack_key(cfg: RunConfig) -> tuple:
@@ -174,6 +172,7 @@ def refuse_unowned_member_values(learner: PackedAgent, members: list[Member], da
     member 0's, for every member of the pack, while each is stored under its own run id. Checked
     where the members differ in such a field: the pack's first losses and metrics, on a batch drawn
     from copies of the members' streams, against each member's own forward on its own batch."""
+    members = [m for m in members if m.status == "ok"]  # the stacks' rows (a resumed pack's diverged members left it)
     differ = [f for f in MEMBER_FIELDS if f != "seed" and len({getattr(m.cfg, f) for m in members}) > 1]
     if not differ:
         return

@@ -79,3 +79,18 @@ def test_every_registered_option_has_its_own_label_and_colour_within_its_axis():
         labels = [registry.label(n) for n in registry.names()]
         colours = [o.colour for o in registry.options() if o.colour != Option.colour]
         assert len(set(labels)) == len(labels) and len(set(colours)) == len(colours), axis
+
+
+def test_captions_name_the_hyperparameters_actually_selected_over():
+    import pandas as pd
+
+    from analysis.scores import PAPER, selected_over
+
+    cell = dict(task="2ant", dataset="medium", decomposition="mix", value_learning="td", extraction="brac", normalization="svn")
+    over_alpha = pd.DataFrame([{**cell, "alpha": a, "expectile": 0.7} for a in (0.3, 1.0)])
+    assert selected_over(over_alpha) == ["alpha"]
+    assert "best over alpha per dataset" in PAPER.describe(selected_over(over_alpha)) and "expectile" not in PAPER.describe(["alpha"])
+    one_each = over_alpha.iloc[:1]
+    assert selected_over(one_each) == [] and "one value of each hyperparameter (nothing to select);" in PAPER.describe([])
+    across_cells = pd.DataFrame([{**cell, "value_learning": v, "alpha": 1.0, "expectile": e} for v, e in (("td", 0.7), ("iql", 0.9))])
+    assert selected_over(across_cells) == []  # expectile differs between cells, not within one: nothing chosen

@@ -106,7 +106,7 @@ def test_train_help_lists_every_task_and_its_defaults(capsys):
     for name, row in rows.items():
         for key, value in get_task(name).defaults.items():
             assert f"{key}={value}" in row, (name, key)
-    assert rows["2ant"] == "hidden_dim=128 hidden_layers=2 batch_sequences=8 sequence_length=10 mixer_embed_dim=16 hypernet_hidden_dim=64"
+    assert rows["2ant"] == "batch_sequences=8 sequence_length=10 hidden_dim=128 hidden_layers=2 mixer_embed_dim=16 hypernet_hidden_dim=64"
 
 
 def test_the_task_field_names_every_task():
