@@ -197,7 +197,7 @@ def main_figure(bars: pd.DataFrame, top: pd.DataFrame, right: pd.DataFrame, titl
 
 def didactic_matrices(runs: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray, int]]:
     """Per decomposition: mean and two standard deviations over seeds of the [3, 2, 2] Q_tot, and the seed count."""
-    from recipe.didactic import Q_TOT_COLUMNS as cols
+    from recipe.envs.two_step import Q_TOT_COLUMNS as cols
 
     out = {}
     for decomposition, group in runs.dropna(subset=cols).groupby("decomposition"):

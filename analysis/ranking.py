@@ -9,7 +9,7 @@ included. Every ranking of the report and of `recipe claims` is read off these d
 - `placed`: the paper's count (Mix best or runner-up) as point and 95% interval, with how many
   configurations' top-2 membership is resolved;
 - `resolutions`: per configuration, whether the order of an axis's options is resolved, a tie
-  within a tolerance, or unresolved (the adaptive seeds of sweeps/adaptive.py).
+  within a tolerance, or unresolved (the adaptive seeds of analysis/adaptive.py).
 
 Selections (`SELECTIONS`): `in_sample`, the paper's (the same seeds choose the hyperparameters and
 report), and `crossfit`: each seed's score is taken at the hyperparameters the *other* seeds of

@@ -224,10 +224,10 @@ def _held_out(runs: pd.DataFrame) -> Section | None:
 
 @figure("(b) didactic Q_tot matrices")
 def didactic_sections(results: Results) -> list[Section]:
-    from recipe.didactic import format_matrices
+    from recipe.envs.two_step import format_matrices
 
     runs = results.ok[results.ok["task"] == "two_step_game"]
-    from recipe.didactic import Q_TOT_COLUMNS
+    from recipe.envs.two_step import Q_TOT_COLUMNS
 
     if runs.empty or Q_TOT_COLUMNS[-1] not in runs or runs[Q_TOT_COLUMNS[-1]].isna().all():
         raise Skip("no finished two_step_game runs with learned Q_tot (q_tot_* columns)")
@@ -438,7 +438,7 @@ def completion(results: Results, spec_path: Path | None) -> tuple[str, pd.DataFr
     if getattr(spec, "search", None):  # a search chooses its runs as it goes: no fixed list to compare with
         counts = stored.value_counts().to_dict()
         return f"{spec_path} is a search: missing runs unknown", None, {k: int(v) for k, v in counts.items()}
-    from sweeps.adaptive import is_adaptive, runs_now
+    from analysis.adaptive import is_adaptive, runs_now
     from sweeps.plan import STATES, dataset_changes, run_states, state_counts
 
     configs = runs_now(spec, results.runs) if is_adaptive(spec) else expand(spec)  # adaptive: the seeds its results call for

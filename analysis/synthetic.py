@@ -18,7 +18,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from recipe.config import RunConfig
-from recipe.didactic import Q_TOT_COLUMNS
+from recipe.envs.two_step import Q_TOT_COLUMNS
 from recipe.provenance import provenance
 from recipe.references import REFERENCES
 

@@ -90,7 +90,7 @@ def _number(value: Any) -> float:
 
 def _task_columns(result: RunResult) -> dict[str, float]:
     """What the run's task adds to its row (the two-step game: its learned Q_tot)."""
-    from recipe.didactic import task_extras
+    from recipe.tasks import task_extras
 
     return task_extras(result)[0]
 

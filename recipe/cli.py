@@ -86,7 +86,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     except (ValueError, FileNotFoundError, ImportError) as exc:  # the dataset: missing, mismatched, unreadable
         print(f"recipe train: {exc}", file=sys.stderr)
         return 2
-    from recipe.didactic import task_extras
+    from recipe.tasks import task_extras
 
     summary = {**result.summary(), "provenance": result.provenance}
     columns, text = task_extras(result)
@@ -111,7 +111,8 @@ def cmd_didactic(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
     from recipe.config import config_error
-    from recipe.didactic import format_matrices, run_didactic
+    from recipe.didactic import run_didactic
+    from recipe.envs.two_step import format_matrices
 
     try:  # any registered value learning the two-step game's runs accept
         out = run_didactic(seeds=args.seeds, value_learning=args.value_learning, progress=not args.no_progress)
@@ -415,10 +416,10 @@ def _tracked(cfg, store, track: str, project: str):
 
 
 def _adaptive_rounds(args, spec, store, pool, todo, retried, wanted) -> dict:
-    """Adaptive seeds: train `todo`, then what the store's results call for next, round by round (sweeps.adaptive)."""
+    """Adaptive seeds: train `todo`, then what the store's results call for next, round by round (analysis.adaptive)."""
+    from analysis.adaptive import run_rounds
+    from analysis.study import load_study, study_states
     from jobs.driver import run_grid
-    from sweeps.adaptive import run_rounds
-    from sweeps.plan import load_study, study_states
 
     again = {"ids": retried}
 
@@ -505,9 +506,10 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     import shutil
     import signal
 
+    from analysis.adaptive import is_adaptive
+    from analysis.study import load_study, study_states
     from jobs.driver import build_tiers, run_grid
-    from sweeps.adaptive import is_adaptive
-    from sweeps.plan import failures, load_study, study_states
+    from sweeps.plan import failures
 
     spec, runs, store = load_study(args.spec, args.results, args.max_runs)
     states, before, changed = study_states(spec, runs, store)
@@ -591,8 +593,9 @@ def cmd_sweep_status(args: argparse.Namespace) -> int:
     """Completion per factor: for every value of every axis, how many of its runs are done."""
     from collections import Counter
 
-    from sweeps import adaptive
-    from sweeps.plan import axis_values, checkpointed, failures, load_study, planned, stale_reasons, study_states
+    from analysis import adaptive
+    from analysis.study import load_study, study_states
+    from sweeps.plan import axis_values, checkpointed, failures, planned, stale_reasons
 
     spec, runs, store = load_study(args.spec, args.results, args.max_runs)
     states, totals, changed = study_states(spec, runs, store)
@@ -639,8 +642,9 @@ def cmd_sweep_plan(args: argparse.Namespace) -> int:
     import collections
     import time
 
-    from sweeps import adaptive
-    from sweeps.plan import axis_values, load_study, planned, stale_reasons, study_states
+    from analysis import adaptive
+    from analysis.study import load_study, study_states
+    from sweeps.plan import axis_values, planned, stale_reasons
 
     start = time.perf_counter()
     spec, runs, store = load_study(args.spec, args.results, args.max_runs)

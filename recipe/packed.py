@@ -54,19 +54,6 @@ def pack_key(cfg: RunConfig) -> tuple:
     return tuple(sorted(shared.items()))
 
 
-def auto_pack_size(cfg: RunConfig) -> int:
-    """Runs per pack when a study asks for automatic packing, from `recipe bench` on this project's
-    2-core CPU: K = 16 packed 2 x 64 runs gave 1.3-2.0x the updates of 16 runs one after another, but
-    2 x 256 ones only 0.7-0.9x (K members' activations no longer fit the caches, and the elementwise
-    work does not get cheaper), so on a CPU only networks up to 64 wide pack. On a GPU, where a run
-    alone leaves the device mostly idle, 16 (not yet measured: benchmarks/gpu_check.sh)."""
-    if pack_key(cfg)[0] == "alone":
-        return 1
-    if resolve_device(cfg.device).type == "cuda":
-        return 16
-    return 16 if cfg.hidden_dim <= 64 else 1
-
-
 class PackedAgent(Updates):
     """K agents of one structure trained as one (see the module docstring). `agents[k]` stays a
     usable Agent whose parameters are views of member k's slice (evaluation, results)."""

@@ -53,6 +53,7 @@ class Task:
     layout: str = ""  # the layout this Task object presents ("" = the first)
     discrete_control: bool = False  # drawn in the report's discrete-control figure (SMAC-style maps, discrete MPE)
     smac_tiers: bool = False  # built tiers named as OG-MARL's SMAC datasets (good, medium, poor, replay)
+    row_extras: Callable | None = None  # (RunResult) -> (store columns, text): what a run adds to its row and printout
 
     @property
     def current(self) -> Layout:
@@ -305,6 +306,7 @@ def _two_step_game(name: str) -> Task:
         layouts=(Layout("matrix", two_step.TwoStepGame, "the paper's two-step matrix game"),),
         load_dataset=load,
         datasets=("uniform",),
+        row_extras=two_step.run_extras,  # its learned Q_tot matrices (the didactic figure reads them)
         # One run takes about five seconds on 2 CPU cores. The whole dataset is 32 transitions, so a
         # batch of 64 covers it; the paper's 32 x 20 would only repeat it.
         defaults=dict(
@@ -449,6 +451,13 @@ def with_task_defaults(given: dict, name: str, keep_global: tuple[str, ...] = ()
     if merged.get("layout", AUTO) != AUTO:
         task.in_layout(str(merged["layout"]))  # refuses an unknown layout, naming the task's
     return merged
+
+
+def task_extras(result) -> tuple[dict[str, float], str]:
+    """What a run's task adds to its row (store columns) and to `recipe train`'s printout
+    (`Task.row_extras`: the two-step game's Q_tot); nothing for other tasks or a run without its agent."""
+    extras = get_task(result.config.task).row_extras
+    return extras(result) if extras is not None and result.agent is not None else ({}, "")
 
 
 def task_names() -> list[str]:

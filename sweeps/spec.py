@@ -9,7 +9,7 @@
     zip:                                             # groups of values that vary together
       - [{task: 2ant, dataset: expert}, {task: 3hopper, dataset: expert}]
     exclude: [{decomposition: dec, extraction: awr}]  # a run matching every key is dropped
-    seeds: 8                                         # 0..7, or a list, or adaptive (sweeps/adaptive.py):
+    seeds: 8                                         # 0..7, or a list, or adaptive (analysis/adaptive.py):
     # seeds: {min: 3, max: 8, until_resolved: {axis: decomposition, within: [task, value_learning, extraction],
     #         confidence: 0.95, tolerance: 0.01}}        #   more seeds only where the axis's order is unresolved
     resources: {cpus: 1, gpus: 0}
@@ -356,7 +356,7 @@ class SweepSpec(BaseModel):
 
     @property
     def seed_list(self) -> list[int]:
-        """The seeds a run may have: for adaptive seeds, up to `max` (sweeps.adaptive says which now)."""
+        """The seeds a run may have: for adaptive seeds, up to `max` (analysis.adaptive says which now)."""
         if isinstance(self.seeds, AdaptiveSeeds):
             return list(range(self.seeds.max))
         return list(range(self.seeds)) if isinstance(self.seeds, int) else list(self.seeds)
@@ -475,7 +475,7 @@ def unread_keys(spec: SweepSpec) -> dict[str, str]:
 def expand(spec: SweepSpec) -> list[RunConfig]:
     """Every run of a grid study, in a stable order, each once (by run_id). A search study's runs
     are chosen as it goes (jobs.search); adaptive seeds: every run up to `max` seeds, of which
-    sweeps.adaptive.runs_now picks those the store calls for."""
+    analysis.adaptive.runs_now picks those the store calls for."""
     if spec.search:
         raise SpecError(f"spec '{spec.name}': a search study has no fixed list of runs; Optuna picks them as it goes")
     runs: dict[str, RunConfig] = {}

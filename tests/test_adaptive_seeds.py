@@ -1,7 +1,7 @@
 """Adaptive seeds (issue 37, item 4): `seeds: {min, max, until_resolved}` runs `min` seeds, then one
 more per round in each configuration whose ranking is unresolved, up to `max`; every decision is
 read from the stored runs alone, so a resume after kill -9 ends with the same runs, and a finished
-study reruns nothing (sweeps/adaptive.py)."""
+study reruns nothing (analysis/adaptive.py)."""
 
 import json
 import os
@@ -13,8 +13,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from analysis import adaptive
 from jobs.store import ResultsStore
-from sweeps import adaptive
 from sweeps.spec import SpecError, expand, load_spec
 from tests.test_train import _recipe
 

@@ -25,9 +25,9 @@ def test_a_build_says_what_it_builds_and_how_long_it_took_last_time(tmp_path, mo
 
 
 def test_a_sweep_builds_its_missing_tiers_first_and_its_bar_counts_every_run(tmp_path, monkeypatch, capfd):
+    from analysis.study import load_study
     from jobs.driver import unbuilt_tiers
     from recipe.cli import main
-    from sweeps.plan import load_study
 
     monkeypatch.setenv("RECIPE_DATA_DIR", str(tmp_path / "cache"))
     spec = tmp_path / "s.yaml"

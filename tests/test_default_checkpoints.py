@@ -73,10 +73,10 @@ def test_a_sweep_killed_mid_run_resumes_from_the_default_checkpoint_folder(tmp_p
 def test_sweep_status_names_the_runs_held_mid_way_by_a_checkpoint(tmp_path, capsys):
     import json
 
+    from analysis.study import load_study
     from recipe.cli import main
     from recipe.packed import train_packed
     from recipe.train import train
-    from sweeps.plan import load_study
 
     spec = tmp_path / "mid.yaml"
     spec.write_text(SPEC.replace("INTERVAL", "500").replace("seeds: 1", "grid: {decomposition: [mix, vdn]}\nseeds: 2"))

@@ -59,3 +59,28 @@ def test_the_walk_sees_a_cycle(tmp_path, monkeypatch):
     monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
     with pytest.raises(AssertionError, match=r"recipe\.[ab] -> recipe\.[ab]"):
         test_the_import_graph_has_no_cycle()
+
+
+# The layers, bottom up: the trainer, the study specs, the executors and store, the analysis; the
+# command line on top. A module imports only its own layer and those below it.
+LAYERS = ("recipe", "sweeps", "jobs", "analysis")
+TOP = "recipe.cli"
+
+
+def _layer(module: str) -> int:
+    return len(LAYERS) if module == TOP else LAYERS.index(module.split(".")[0])
+
+
+def test_every_import_points_down_the_layers():
+    up = [f"{a} -> {b}" for a, b in import_graph().edges() if _layer(b) > _layer(a)]
+    assert not up, "imports that run back up (recipe <- sweeps <- jobs <- analysis <- recipe.cli): " + "; ".join(up)
+
+
+def test_the_walk_sees_an_import_up_the_layers(tmp_path, monkeypatch):
+    for package, source in (("sweeps", "from analysis.b import f\n"), ("analysis", "def f():\n    pass\n")):
+        (tmp_path / package).mkdir()
+        (tmp_path / package / "__init__.py").write_text("")
+        (tmp_path / package / ("a.py" if package == "sweeps" else "b.py")).write_text(source)
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    with pytest.raises(AssertionError, match=r"sweeps\.a -> analysis\.b"):
+        test_every_import_points_down_the_layers()

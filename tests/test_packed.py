@@ -8,7 +8,7 @@ import torch
 
 from recipe.agent import Agent
 from recipe.config import RunConfig
-from recipe.packed import PackedAgent, auto_pack_size, pack_key, sample_members, train_packed
+from recipe.packed import PackedAgent, pack_key, sample_members, train_packed
 from recipe.train import train
 from tests.conftest import CONTINUOUS, random_data, tiny_config, without_timings
 
@@ -178,7 +178,6 @@ def test_only_runs_that_share_a_graph_share_a_pack_key():
         assert pack_key(base) != pack_key(base.model_copy(update=change)), change
     online = RunConfig(task="two_step_game", mode="online")
     assert pack_key(online) != pack_key(online.model_copy(update={"seed": 1}))  # trains alone
-    assert auto_pack_size(online) == 1 and auto_pack_size(base.model_copy(update={"device": "cpu", "hidden_dim": 512})) == 1
     with pytest.raises(ValueError, match="differ in more than"):
         train_packed([base, base.model_copy(update={"hidden_dim": 2 * base.hidden_dim})])
 

@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 import yaml
 
+from analysis.adaptive import is_adaptive
 from recipe.cli import main
 from recipe.config import SIZE_FIELDS, RunConfig, parse_overrides
 from recipe.tasks import STUDY_SIZE, get_task, study_size, task_names
-from sweeps.adaptive import is_adaptive
 from sweeps.spec import expand, load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -151,8 +151,8 @@ def test_every_committed_spec_keeps_its_runs(path):
     spec keeps its pinned runs and the paper's sizes wherever it names none."""
     spec = load_spec(path)
     store = _store(path)
-    if is_adaptive(spec):  # its runs are what its stored results call for (sweeps/adaptive.py)
-        from sweeps.plan import load_study
+    if is_adaptive(spec):  # its runs are what its stored results call for (analysis/adaptive.py)
+        from analysis.study import load_study
 
         runs = load_study(str(path), str(store) if store else None)[1]
     else:

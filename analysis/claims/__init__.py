@@ -48,7 +48,7 @@ def load_study(store, spec=None, selection: str = "in_sample", resamples: int = 
     results = load(store)
     runs = results.runs[results.runs["status"] != "failed"]
     if spec is not None:
-        from sweeps.plan import load_study as load_spec_study
+        from analysis.study import load_study as load_spec_study
 
         _, configs, _ = load_spec_study(str(spec), str(store))
         runs = runs[runs["run_id"].isin({c.run_id() for c in configs})]

@@ -17,7 +17,7 @@ import numpy as np
 
 from recipe.envs.base import EnvSpec, ParallelEnvAdapter, TimeStep, pad_observations, to_box
 
-SCRIPT_KP, SCRIPT_KD = 8.0, 2.0  # the scripted controller's PD gains (results/behaviour/simple_spread_range.py)
+SCRIPT_KP, SCRIPT_KD = 8.0, 2.0  # the scripted controller's PD gains (scripts/behaviour/simple_spread_range.py)
 
 
 def scripted_forces(obs: np.ndarray, n: int) -> np.ndarray:

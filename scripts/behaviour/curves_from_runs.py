@@ -49,7 +49,7 @@ tasks = ("6halfcheetah", "2ant", "3hopper", "simple_spread")
 data = {task: {name: rows_of(root, task) for name, root in RUNS.items()} for task in tasks}
 json.dump(
     {t: {n: [{"step": s, "eval_return_mean": r} for s, r in rows.items()] for n, rows in d.items() if rows} for t, d in data.items()},
-    open("/work/main/results/behaviour/curves.json", "w"),
+    open("results/behaviour/curves.json", "w"),
     indent=0,
 )
 fig = Figure(figsize=(16, 3.8), layout="constrained")
@@ -66,5 +66,5 @@ fig.suptitle(
     "Online training of the behaviour policies: cen + BRAC alpha=0, 2 x 128, batch 128, 1 CPU thread each"
     " (td: 3 evaluation episodes; td3: 5)"
 )
-fig.savefig("/work/main/results/behaviour/curves.png", dpi=100)
+fig.savefig("results/behaviour/curves.png", dpi=100)
 print({t: {n: (max(r.values()), max(r)) for n, r in d.items() if r} for t, d in data.items()})

@@ -4,7 +4,7 @@ are built) and of a scripted near-optimal policy: every agent computes, from its
 the assignment of agents to landmarks with the least total distance (all agents find the same
 one) and steers to its landmark with a PD law. Run from the repository root:
 
-    python results/behaviour/simple_spread_range.py
+    python scripts/behaviour/simple_spread_range.py  (from the repository root)
 """
 
 from pathlib import Path
@@ -23,7 +23,7 @@ EPISODES = 100
 def main() -> None:
     env = get_task("simple_spread").make_env()
     rows = {"random": [random_episode_return(env, seed) for seed in range(EPISODES)]}
-    for file in sorted(Path(__file__).parent.glob("simple_spread_snapshots/actor_*.pt")):
+    for file in sorted(Path("results/behaviour").glob("simple_spread_snapshots/actor_*.pt")):
         steps = rollout(env, [([load_policy(file)[0]], [0.1], EPISODES, None)], seed=5)
         rows[f"online {file.stem}"] = list(episode_stats(steps["rewards"], steps["terminated"], steps["truncated"])[0])
     returns = []

@@ -6,7 +6,7 @@ tiers.json from one online training run. Run from the repository root, after tha
       batch_sequences=128 sequence_length=1 num_updates=25000 learning_starts=5000 log_every=1000 \
       eval_every=2500 eval_episodes=20 exploration_noise=0.1 policy_every=2500 policy_dir=DIR/snap \
       checkpoint_dir=DIR/ckpt checkpoint_every=5000 seed=0 --out DIR/rows.parquet
-    python results/behaviour/simple_spread_v2.py DIR
+    python scripts/behaviour/simple_spread_v2.py DIR
     recipe data record simple_spread
 
 - expert: the scripted controller (recipe.envs.mpe.scripted_forces: the assignment of least total
