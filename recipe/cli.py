@@ -135,7 +135,7 @@ def cmd_didactic(args: argparse.Namespace) -> int:
 def cmd_env_info(args: argparse.Namespace) -> int:
     import time
 
-    from recipe.data.info import task_layouts
+    from recipe.datatools.info import task_layouts
     from recipe.evaluate import random_episode_return
     from recipe.references import REFERENCES
     from recipe.tasks import get_task
@@ -183,8 +183,8 @@ def cmd_env_info(args: argparse.Namespace) -> int:
 
 
 def cmd_data_check(args: argparse.Namespace) -> int:
-    from recipe.data.check import check_dataset
-    from recipe.data.info import recorded_task
+    from recipe.datatools.check import check_dataset
+    from recipe.datatools.info import recorded_task
 
     task = recorded_task(args.dataset, args.task)
     if task is None:
@@ -222,7 +222,7 @@ def _data_list(args: argparse.Namespace) -> None:
 
 def _data_build(args: argparse.Namespace) -> None:
     from recipe.data.build import build
-    from recipe.data.info import dataset_info
+    from recipe.datatools.info import dataset_info
     from recipe.machine import cores_given
     from recipe.tasks import get_task
 
@@ -299,7 +299,7 @@ def _data_policies(args: argparse.Namespace) -> None:
 
 
 def _data_info(args: argparse.Namespace) -> None:
-    from recipe.data.info import dataset_info
+    from recipe.datatools.info import dataset_info
 
     info = dataset_info(args.target, args.task, args.layout, args.size)
     print(json.dumps(info) if args.json else "\n".join(f"{k:>20}: {v}" for k, v in info.items()))
@@ -309,8 +309,8 @@ def _data_stats(args: argparse.Namespace) -> None:
     from pathlib import Path
 
     from recipe.data.coverage import coverage, describe
-    from recipe.data.info import open_any
-    from recipe.data.tools import stats, stats_figure
+    from recipe.datatools.info import open_any
+    from recipe.datatools.tools import stats, stats_figure
 
     steps, meta = open_any(args.target, args.task, args.layout)
     summary = {"dataset": args.target, **stats(steps, meta.get("discrete", meta.get("environment", {}).get("discrete")))}
@@ -338,8 +338,8 @@ def _data_stats(args: argparse.Namespace) -> None:
 
 
 def _data_subsample(args: argparse.Namespace) -> None:
-    from recipe.data.info import open_any
-    from recipe.data.tools import episodes, read_histogram, return_bins, subsample, write
+    from recipe.datatools.info import open_any
+    from recipe.datatools.tools import episodes, read_histogram, return_bins, subsample, write
 
     histogram = read_histogram(args.histogram) if args.histogram else None  # a bad file fails before the dataset is read
     steps, meta = open_any(args.target, args.task, args.layout)
@@ -357,8 +357,8 @@ def _data_subsample(args: argparse.Namespace) -> None:
 
 
 def _data_combine(args: argparse.Namespace) -> None:
-    from recipe.data.info import open_any
-    from recipe.data.tools import combine, write
+    from recipe.datatools.info import open_any
+    from recipe.datatools.tools import combine, write
 
     opened = [(name, *open_any(name, args.task, args.layout)) for name in args.targets]
     steps, dropped = combine([s for _, s, _ in opened])

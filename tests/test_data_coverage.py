@@ -11,8 +11,8 @@ import pytest
 
 from recipe.cli import main
 from recipe.data import coverage as cov
-from recipe.data import tools
 from recipe.data.store import load_dataset, save_dataset
+from recipe.datatools import tools
 
 
 def _steps(state: np.ndarray, actions: np.ndarray, returns=None, lengths=None) -> dict[str, np.ndarray]:

@@ -7,10 +7,10 @@ import subprocess
 import numpy as np
 import pytest
 
-from recipe.data import tools
 from recipe.data.offline import steps_checksum
 from recipe.data.store import load_dataset
 from recipe.data.vault import write_vault
+from recipe.datatools import tools
 from recipe.envs.omar import OmarSpread
 from tests.test_datasets import policy_root  # noqa: F401  (the fixture: a private simple_spread tier)
 from tests.test_paper_layouts import _episodes, omar_leaves

@@ -7,8 +7,8 @@ from __future__ import annotations
 import pytest
 
 from recipe.config import RunConfig
-from recipe.data.check import check_dataset
 from recipe.data.offline import random_data
+from recipe.datatools.check import check_dataset
 from recipe.decompose.mix import Mix
 from recipe.envs.mpe import SimpleSpread
 from recipe.tasks import Layout, Task

@@ -113,7 +113,7 @@ def scoring(task) -> dict:
 
 def open_any(target: str, task_name: str | None, layout: str | None) -> tuple[dict, dict]:
     """Steps and metadata of any dataset the project reads, a vault in its task's layout where known."""
-    from recipe.data.tools import open_steps
+    from recipe.datatools.tools import open_steps
     from recipe.tasks import _FACTORIES, _published
 
     published = _published(target)
