@@ -292,7 +292,7 @@ SVN_PANELS = [
     ("actor_loss", "actor loss", "symlog"),
     ("grad_norm", "total gradient norm", "log"),
 ]
-# Drawn when the store has them: the mixer's gain (runs since issue 16) and the return over training.
+# Drawn when the store has them: the mixer's gain (recorded by newer runs) and the return over training.
 OPTIONAL_SVN_PANELS = [
     ("mixer_gain_mean", "mixer gain $\\sum_a \\partial Q_{tot} / \\partial Q^a$ (batch mean)", "log"),
     ("eval_return_mean", "evaluation return", "linear"),

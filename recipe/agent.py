@@ -227,9 +227,9 @@ def compile_with_fallback(fn: Callable, *args, clear: Callable[[], None]) -> Cal
 def use_compile_cache() -> None:
     """Inductor's and AOTAutograd's on-disk caches (torch's own, on by default) in the project's
     cache, one folder per torch version and CPU, rather than /tmp: a new process, a resumed study
-    and the next session on the machine find a structure compiled (2ant study shape, one thread,
-    AMD EPYC AVX-512: 26.6 s cold, 5.4 s warm, the rest dynamo's tracing; a second agent of the
-    structure in the same process: none). A TORCHINDUCTOR_CACHE_DIR of the user's wins."""
+    and the next session on the machine find a structure compiled (what is left is dynamo's
+    tracing; a second agent of the structure in the same process compiles nothing; docs/speed.md
+    has the seconds). A TORCHINDUCTOR_CACHE_DIR of the user's wins."""
     from recipe.data.build import cache_dir
     from recipe.machine import cpu
 

@@ -15,7 +15,7 @@ backward matmuls). Each rate is the best of `repeats` timed windows (others' loa
 window down); the median is kept beside it. The JSON's last line holds the headline figures.
 
     recipe bench [--quick] [--json] [--threads N] [--device auto]
-    recipe bench --study [--json]    # the study-size regime at one thread (issue 25's table)
+    recipe bench --study [--json]    # the study-size regime at one thread (docs/speed.md's table)
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ SHAPES = {
     "6halfcheetah": EnvSpec(n_agents=6, obs_dims=(9,) * 6, state_dim=17, action_dim=1, discrete=False, episode_limit=1000),
 }
 NETS = {"4x512": (512, 4), "2x64": (64, 2), "2x256": (256, 2)}
-JAX_REFERENCE_UPDATES_PER_S = 3.3  # the paper's public JAX code on a 2-core machine like ours (issue 7), not measured here
+JAX_REFERENCE_UPDATES_PER_S = 3.3  # the paper's public JAX code at paper size on a 2-core CPU (docs/speed.md), not measured here
 
 
 def _rates(fn, device: torch.device, calls: int, repeats: int) -> tuple[float, float]:

@@ -169,11 +169,11 @@ class _RunConfig(BaseModel):
     precision: Precision = Field("fp32", json_schema_extra=STRUCTURE)
     """fp32; or bf16: the hidden layers' matmuls under bfloat16 autocast, while parameters, Adam, the
     output layers (Q, V, actions), the mixer and the losses stay fp32. Part of run_id (it changes the
-    numbers). Slower than fp32 on a CPU without bf16 units (this project's: 3.5x)."""
+    numbers). Slower than fp32 on a CPU without bf16 units (docs/speed.md)."""
     compile: bool = Field(False, json_schema_extra={**EXECUTION, **STRUCTURE})
     """torch.compile the loss computation (forward and backward); falls back to eager if compiling fails.
-    On this project's 2-core CPU: 1.2-1.3x a paper-size eager update, 1.7-2.4x a 2 x 64 one, after
-    3-19 s of compilation (less with a warm compile cache): it pays for long runs."""
+    Faster per update after seconds of compiling (less with a warm compile cache): it pays for long
+    runs (docs/speed.md has the figures per CPU)."""
     cuda_graphs: bool = Field(False, json_schema_extra=EXECUTION)
     """On a CUDA device, capture the whole update (losses, backward, Adam, Polyak) as one CUDA graph
     and replay it; ignored on the CPU."""

@@ -24,7 +24,7 @@ def run_didactic(seeds: int = 5, value_learning: str = "td", progress: bool = Tr
             for seed in range(seeds)
         ]
         # The seeds differ only in seed: one packed task trains them together (recipe.packed), each
-        # member as it trains alone up to float rounding: 46 s against 92 s one after another (2-core AMD EPYC, AVX2).
+        # member bit for bit as it trains alone, in about half the time of one after another (docs/speed.md).
         for result in train_packed(configs, progress=progress):
             if result.status != "ok":
                 raise RuntimeError(f"{decomposition} seed {result.config.seed} ended {result.status}: {result.error}")

@@ -2,8 +2,7 @@
 how many threads a run gives torch: chosen from the size of its work and the cores the process
 was given, never inherited. A small network's matmuls (2 x 64 on batches of 8 x 10) are too small
 to split: a second thread only adds synchronisation, and on a machine doing anything else its
-threads wait on each other (issue 25: a 2 x 64 run under load, 39.7 updates/s with two threads,
-64.7 with one). OMP_WAIT_POLICY=PASSIVE is set in recipe/__init__.py for the same reason.
+threads wait on each other (docs/speed.md has the measurements). OMP_WAIT_POLICY=PASSIVE is set in recipe/__init__.py for the same reason.
 
 A user's OMP_NUM_THREADS wins. The choice depends only on the config and the cores given, so a
 run repeated on the same machine with the same cores computes the same bits.
@@ -17,9 +16,8 @@ from collections.abc import Iterator
 
 import torch
 
-# hidden_dim x batch transitions below which one thread is fastest. Measured on an idle 2-core
-# AMD EPYC (AVX2) with the passive wait: 2 x 64 at 8 x 10 ran 0.77x as fast with two threads, 2 x 128
-# at 8 x 20 0.97x, 2 x 256 at 32 x 20 1.46x and 4 x 512 at 32 x 20 1.81x.
+# hidden_dim x batch transitions below which one thread is fastest (docs/speed.md: where a second
+# thread starts to pay, measured by network and batch size).
 SMALL_WORK = 256 * 256
 
 

@@ -4,7 +4,7 @@ parameters one flat buffer, recipe.flat), or, with
 for the rest. Adam divides each parameter's step by a running estimate of its own gradient's scale,
 so a scalar on the critic's loss that moves slower than that estimate (about 1 / (1 - beta2) =
 1,000 updates) cancels; under SGD the step is proportional to the gradient, and SVN's division of
-the TD loss by sigma^2 reaches the parameters (issue 16)."""
+the TD loss by sigma^2 reaches the parameters."""
 
 from __future__ import annotations
 

@@ -275,7 +275,7 @@ def _built(name: str, make_env: Callable[[], MultiAgentEnv]) -> Callable[[str], 
 # at, and what a run on a 2-core CPU can finish: 2 x 64 networks, batches of 8 x 10, mixer embedding
 # 16 and hypernetworks 64; 2ant 2 x 128 (sweeps/small/svn_long.yaml, mixer_stability_2ant.yaml). The
 # paper's sizes are RunConfig's global defaults (4 x 512, 32 x 20, 32 / 128): `paper_scale=true`.
-# The evaluation is not reduced: 10 episodes, the paper's, unless a spec says otherwise (issue 37).
+# The evaluation is not reduced: 10 episodes, the paper's, unless a spec says otherwise.
 STUDY_SIZE = {
     "*": dict(hidden_dim=64, hidden_layers=2, batch_sequences=8, sequence_length=10, mixer_embed_dim=16, hypernet_hidden_dim=64),
     "2ant": dict(hidden_dim=128),

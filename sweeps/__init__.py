@@ -1,2 +1,2 @@
-"""Sweeps: the declarative YAML study specs, their expansion into run configs, and plans against
-the results store (the sweep issue fills this)."""
+"""Sweeps: the declarative YAML study specs, their expansion into run configs, and each run's
+state given what a store holds."""

@@ -134,7 +134,9 @@ def test_the_didactic_study_takes_any_registered_value_learning(capsys):
     from recipe.cli import main
 
     assert main(["didactic", "--value-learning", "nope", "--seeds", "1", "--no-progress"]) == 2
-    assert "unknown option 'nope'; allowed: td, sarsa, iql, td3, omiga" in capsys.readouterr().err
+    from recipe.options import VALUE_LEARNING
+
+    assert f"unknown option 'nope'; allowed: {', '.join(VALUE_LEARNING.names())}" in capsys.readouterr().err
 
 
 def test_every_task_is_in_the_readme_task_table_and_in_run_configs_help():

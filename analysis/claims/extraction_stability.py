@@ -1,6 +1,6 @@
 """BRAC degrades over long training where AWR holds (the paper's "sharp degradation" of BRAC).
 
-The statistic, fixed before the run (issue 40): per run, the drop from its best evaluation during
+The statistic, fixed before the run: per run, the drop from its best evaluation during
 training to its last (normalized score); per (task, dataset, decomposition, value learning) at the
 chosen hyperparameters, BRAC's mean drop over seeds minus AWR's; the mean over those pairs, with
 its interval over the seeds resampled within each cell."""

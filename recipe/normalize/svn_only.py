@@ -1,4 +1,4 @@
-"""svn_only: SVN on the critic without the actor-side remedy (issue 16's ablation arm: it tells
+"""svn_only: SVN on the critic without the actor-side remedy (the ablation arm that tells
 what SVN does from what the remedy does)."""
 
 from recipe.normalize.base import Normalization

@@ -1,4 +1,4 @@
-"""The mixer-stabilizer interface (issue 16): how the monotonic mixer reads the state and makes its
+"""The mixer-stabilizer interface: how the monotonic mixer reads the state and makes its
 weights, and what it adds to the critic's loss. Each option overrides one hook; the defaults are
 the QMIX mixer as the paper has it (raw state, |hypernetwork output| as weights, no penalty).
 

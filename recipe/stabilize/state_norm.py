@@ -1,7 +1,7 @@
 """state_norm: the hypernetworks see the global state standardised per feature with the offline
-dataset's mean and std (fixed before training, so the update stays a pure function). Measured in
-issue 16: raw MA-MuJoCo states (velocities of order 10) start the mixer at a gain of 11-29,
-standardised ones at 2-6. An online run has no dataset to fit: its state stays raw."""
+dataset's mean and std (fixed before training, so the update stays a pure function). Raw
+MA-MuJoCo states (velocities of order 10) start the mixer at a gain of 11-29, standardised ones
+at 2-6 (docs/findings.md). An online run has no dataset to fit: its state stays raw."""
 
 from __future__ import annotations
 
