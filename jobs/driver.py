@@ -71,6 +71,18 @@ def unbuilt_tiers(configs: list[RunConfig]) -> list[tuple[str, str, int]]:
     return [t for t in wanted if not is_dataset(dataset_path(*t))]
 
 
+def dataset_problems(configs: list[RunConfig]) -> list[str]:
+    """What is wrong on this machine with the datasets these runs read, one line per dataset (with
+    its runs), checked once per dataset: the study's preflight (a config is built without the disk)."""
+    from collections import Counter
+
+    from recipe.tasks import dataset_problem
+
+    read = Counter((cfg.task, cfg.dataset) for cfg in configs if cfg.mode != "online")
+    said = {key: dataset_problem(*key) for key in read}
+    return [f"{problem} ({read[key]} runs of task {key[0]})" for key, problem in said.items() if problem]
+
+
 def build_tiers(configs: list[RunConfig]) -> None:
     """Build, one after another and before any run starts, the tiers these runs need: each says what
     it builds and shows its own bar, where a run's first use would build it unseen (in a worker,

@@ -496,19 +496,36 @@ def _results_folder(text: str) -> str:
     return text
 
 
+def _preflight(args: argparse.Namespace, store, todo: list) -> str:
+    """Why the study must not start ('' when it may): a store it must not write, or datasets missing
+    here; then the built tiers it needs are built. On a cluster the workers' disks are their own:
+    neither datasets nor tiers are looked at here."""
+    import os
+
+    from jobs.driver import build_tiers, dataset_problems
+
+    if refusal := _refused_store(store.root, todo):
+        return refusal
+    if not todo or not (args.executor == "serial" or not (args.address or os.environ.get("RAY_ADDRESS"))):
+        return ""
+    if problems := dataset_problems(todo):
+        return "\n".join(problems) + "\nnothing was run"
+    build_tiers(todo)
+    return ""
+
+
 def cmd_sweep_run(args: argparse.Namespace) -> int:
     """Run what is missing (with --retry-failed, also what failed or was lost; with --rerun-stale,
     what finished on a dataset that has changed since, else exit 2 before running anything); exit 3
     if the study has failed or lost runs, 130 if interrupted."""
     import errno
-    import os
     import shlex
     import shutil
     import signal
 
     from analysis.adaptive import is_adaptive
     from analysis.study import load_study, study_states
-    from jobs.driver import build_tiers, run_grid
+    from jobs.driver import run_grid
     from sweeps.plan import failures
 
     spec, runs, store = load_study(args.spec, args.results, args.max_runs)
@@ -526,11 +543,9 @@ def cmd_sweep_run(args: argparse.Namespace) -> int:
     note = f" (of them {len(retried)} failed, lost or stale, run again)" if retried else ""
     print(f"{spec.name}: {kind}, {before['done']} done, {len(todo)} to run{note} -> {store.root}", file=sys.stderr)
     counts: dict = {}
-    if refusal := _refused_store(store.root, todo):  # before any tier is built or run trained
+    if refusal := _preflight(args, store, todo):  # before any tier is built or run trained
         print(f"recipe sweep run: {refusal}", file=sys.stderr)
         return 2
-    if todo and (args.executor == "serial" or not (args.address or os.environ.get("RAY_ADDRESS"))):
-        build_tiers(todo)  # on this machine's cache, which a cluster's workers may not share
     pool, refused = _pool(args, spec, store, needed=bool(todo or (spec.search and before["missing"])))
     if refused:
         print(f"recipe sweep run: {args.spec}: {refused}", file=sys.stderr)
@@ -644,6 +659,7 @@ def cmd_sweep_plan(args: argparse.Namespace) -> int:
 
     from analysis import adaptive
     from analysis.study import load_study, study_states
+    from jobs.driver import dataset_problems
     from sweeps.plan import axis_values, planned, stale_reasons
 
     start = time.perf_counter()
@@ -664,6 +680,8 @@ def cmd_sweep_plan(args: argparse.Namespace) -> int:
         for key, values in summary["counts"].items():
             print(f"  {key:<16} " + "  ".join(f"{v}: {n}" for v, n in values.items()))
         _say_stale(changed)
+    for problem in dataset_problems(runs) if not spec.search else []:
+        print(f"note: {problem}", file=sys.stderr)  # a plan needs no data present; a run does
     return 0
 
 

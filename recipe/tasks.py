@@ -17,6 +17,8 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import functools
+import os
+import socket
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -104,12 +106,15 @@ class Task:
 
     def accepts_dataset(self, name: str) -> bool:
         """A quality of this task, `<task>/<quality>`, a published OG-MARL name
-        (`omiga/mamujoco/2ant/Expert`, resolved in the cache: plans need no data present), or a
-        dataset folder (ours or a vault's quality)."""
+        (`omiga/mamujoco/2ant/Expert`), or a path (a dataset folder of ours or a vault's quality):
+        read from the name alone, so a config is built without touching the disk (what is on this
+        machine is `dataset_problem`'s, asked once per study)."""
         published = _published(name)
         if published is not None:  # a published dataset of this task's scenario
             return published[0].rsplit("/", 1)[-1] == self.name
-        return _quality(self.name, name) in self.datasets or is_dataset(name) or in_vault(name)
+        if name.startswith(f"{self.name}/"):
+            return _quality(self.name, name) in self.datasets
+        return name in self.datasets or _is_path(name)
 
     def read(self, name: str, size: int = 0) -> OfflineData:
         """The dataset, read under this layout's rules (its time-limit ends), not yet checked.
@@ -214,7 +219,32 @@ def _read(task: str, name: str, time_limit: TimeLimitEnds | None) -> OfflineData
         key = ("vault", str(folder.resolve()), time_limit)
         data = cached(key, files_version(folder), lambda: OfflineData.from_steps(*read_vault(folder, time_limit=time_limit)))
         return _as_tier(task, data)
-    raise ValueError(f"dataset: task '{task}' has no dataset '{name}'; give a built tier, a published name or a dataset path")
+    if not folder.exists():
+        raise FileNotFoundError(f"dataset {name}: no such folder on {socket.gethostname()}")
+    raise ValueError(f"dataset: {name} on {socket.gethostname()} is neither a dataset folder of ours nor a vault's quality folder")
+
+
+def _is_path(name: str) -> bool:
+    """A dataset name written as a path (a folder, relative or absolute), not a quality's name."""
+    return "/" in name or os.sep in name or name.startswith((".", "~"))
+
+
+def dataset_problem(task_name: str, dataset: str) -> str:
+    """What is wrong on this machine with a run's dataset ('' when nothing): a path that is not a
+    dataset folder here, or a published dataset not yet downloaded. The preflight of `recipe
+    train` and of a study (once per dataset), not of building a config."""
+    task = get_task(task_name)
+    if not dataset or _quality(task.name, dataset) in task.datasets:
+        return ""  # a built tier: built on first use
+    published = _published(dataset)
+    if published is not None:
+        return "" if published[1].is_dir() else f"dataset {dataset} is not in the cache; run `recipe data download {published[0]}`"
+    folder = Path(dataset).expanduser()
+    if not folder.exists():
+        return f"dataset {dataset}: no such folder on {socket.gethostname()} (a published name or a dataset path: `recipe data list`)"
+    if not (is_dataset(folder) or in_vault(folder)):
+        return f"dataset {dataset}: neither a dataset folder of ours (meta.json and .npy files) nor a vault's quality folder"
+    return ""
 
 
 def _as_tier(task: str, data: OfflineData) -> OfflineData:
@@ -443,11 +473,12 @@ def with_task_defaults(given: dict, name: str, keep_global: tuple[str, ...] = ()
             "`recipe data record <task>`"
         )
     if needs_data and not task.accepts_dataset(dataset):
-        if dataset.startswith(("/", ".", "~")) and not Path(dataset).expanduser().exists():
-            raise ValueError(f"dataset: '{dataset}' is neither a published name nor an existing dataset folder")
         close = difflib.get_close_matches(dataset, task.datasets, n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
-        raise ValueError(f"dataset: '{dataset}' is not a dataset of task '{task.name}'{hint}; allowed: {', '.join(task.datasets)}")
+        raise ValueError(
+            f"dataset: '{dataset}' is not a dataset of task '{task.name}'{hint}; allowed: {', '.join(task.datasets)}, "
+            "a published name or a path (a folder: ./NAME)"
+        )
     if merged.get("layout", AUTO) != AUTO:
         task.in_layout(str(merged["layout"]))  # refuses an unknown layout, naming the task's
     return merged

@@ -25,7 +25,10 @@ def test_ctrl_c_stops_the_didactic_study_with_one_line(tmp_path):
     from tests.test_train import _recipe
 
     env = {**os.environ, "OMP_NUM_THREADS": "1", "COLUMNS": "120"}
-    proc = subprocess.Popen([*_recipe(), "didactic", "--seeds", "2"], stderr=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+    # SIGINT's default restored in the child: a shell's background job (`pytest &`) starts with it ignored
+    restore = lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)  # noqa: E731
+    pipes = dict(stderr=subprocess.PIPE, stdout=subprocess.PIPE)
+    proc = subprocess.Popen([*_recipe(), "didactic", "--seeds", "2"], **pipes, env=env, preexec_fn=restore)
     seen, end = b"", time.time() + 120
     while b"didactic: VDN, then Mix" not in seen and b"upd" not in seen:  # the overall bar is up: training has begun
         assert time.time() < end and proc.poll() is None, seen.decode(errors="replace")
