@@ -112,6 +112,8 @@ class RayPool:
         # start` last left on this machine). Embedded means no dashboard (one started would
         # listen on 127.0.0.1 only, Ray's default); on a cluster the head's own settings apply.
         address = address or os.environ.get("RAY_ADDRESS") or "local"
+        if address == "local":  # Ray starts its workers at nice 15: beside any other job they got 3-4% of a core
+            os.environ.setdefault("RAY_worker_niceness", "0")
         _check_reachable(address)
         if not ray.is_initialized():
             with _stderr_to(Path(running_dir).parent / ".ray.log"):

@@ -497,9 +497,10 @@ def _results_folder(text: str) -> str:
 
 
 def _preflight(args: argparse.Namespace, store, todo: list) -> str:
-    """Why the study must not start ('' when it may): a store it must not write, or datasets missing
-    here; then the built tiers it needs are built. On a cluster the workers' disks are their own:
-    neither datasets nor tiers are looked at here."""
+    """Why the study must not start ('' when it may: a store it must not write); then, once per
+    dataset, what is missing here (its runs fail with it, stored, and `--retry-failed` reruns them
+    once it is there; the others run), and the built tiers it needs are built. On a cluster the
+    workers' disks are their own: neither datasets nor tiers are looked at here."""
     import os
 
     from jobs.driver import build_tiers, dataset_problems
@@ -508,8 +509,8 @@ def _preflight(args: argparse.Namespace, store, todo: list) -> str:
         return refusal
     if not todo or not (args.executor == "serial" or not (args.address or os.environ.get("RAY_ADDRESS"))):
         return ""
-    if problems := dataset_problems(todo):
-        return "\n".join(problems) + "\nnothing was run"
+    for problem in dataset_problems(todo):
+        print(f"recipe sweep run: warning: {problem}: they will fail with it", file=sys.stderr)
     build_tiers(todo)
     return ""
 

@@ -262,12 +262,19 @@ class _RunConfig(BaseModel):
         return values
 
     def run_id(self) -> str:
-        blob = json.dumps(self.active(), sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+        """The hash of what the run computes (`active`), once per config: a command asks it many
+        times per run (plan, status and resume of a large study)."""
+        return _run_id(self)
 
     @property
     def batch_size(self) -> int:
         return self.batch_sequences * self.sequence_length
+
+
+@functools.lru_cache(maxsize=1 << 20)  # keyed by the frozen config's values: equal configs, one id
+def _run_id(cfg: RunConfig) -> str:
+    blob = json.dumps(cfg.active(), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
 def unread_fields(cfg: RunConfig, given) -> dict[str, str]:

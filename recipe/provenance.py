@@ -108,7 +108,13 @@ def machine() -> dict[str, str]:
     from recipe.machine import cpu
 
     c = cpu()
-    return {"cpu_model": str(c["cpu_model"]), "cpu_units": str(c["cpu_units"]), "blas": blas(), "threads": str(torch.get_num_threads())}
+    return {
+        "cpu_model": str(c["cpu_model"]),
+        "cpu_units": str(c["cpu_units"]),
+        "blas": blas(),
+        "threads": str(torch.get_num_threads()),
+        "niceness": str(os.nice(0)),  # a worker below normal priority gets a sliver of a busy core: its timings say so
+    }
 
 
 def provenance(dataset_checksum: str) -> dict[str, str]:

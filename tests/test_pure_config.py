@@ -5,7 +5,6 @@ and the path."""
 
 from __future__ import annotations
 
-import os
 import socket
 from unittest import mock
 
@@ -47,16 +46,14 @@ def test_a_run_whose_dataset_is_missing_where_it_runs_fails_in_one_line_naming_t
     assert finished.row["error"] == f"FileNotFoundError: dataset {missing}: no such folder on {socket.gethostname()}"
 
 
-def test_a_study_refuses_to_start_on_a_dataset_missing_here_and_plan_notes_it(tmp_path, capfd):
+def test_a_study_says_once_per_dataset_what_is_missing_here_and_plan_notes_it(tmp_path, capfd):
     spec = tmp_path / "s.yaml"
-    spec.write_text(
-        f"name: s\nfixed: {{task: 2ant, dataset: {tmp_path / 'gone'}, num_updates: 10}}\ngrid: {{decomposition: [vdn, mix]}}\nseeds: 1\n"
-    )
+    fixed = f"{{task: 2ant, dataset: {tmp_path / 'gone'}, num_updates: 10}}"
+    spec.write_text(f"name: s\nfixed: {fixed}\ngrid: {{decomposition: [vdn, mix]}}\nseeds: 1\n")
     store = tmp_path / "store"
-    assert main(["sweep", "run", str(spec), "--results", str(store), "--executor", "serial", "--no-progress"]) == 2
+    assert main(["sweep", "run", str(spec), "--results", str(store), "--executor", "serial", "--no-progress"]) == 3  # failed runs
     err = capfd.readouterr().err
-    assert f"dataset {tmp_path / 'gone'}: no such folder on {socket.gethostname()}" in err and "(2 runs of task 2ant)" in err
-    assert "nothing was run" in err and not any((store / "runs").glob("*.parquet")) if (store / "runs").exists() else True
+    said = f"warning: dataset {tmp_path / 'gone'}: no such folder on {socket.gethostname()}"
+    assert err.count(said) == 1 and "(2 runs of task 2ant): they will fail with it" in err
     assert main(["sweep", "plan", str(spec), "--results", str(store)]) == 0
     assert "note: dataset" in capfd.readouterr().err
-    assert os.environ.get("RAY_ADDRESS") is None  # (a cluster's workers have disks of their own: not checked there)

@@ -57,8 +57,9 @@ def test_driver_killed_with_sigkill_then_rerun_ends_with_every_run_once(tmp_path
     out, _ = again.communicate(timeout=600)
     summary = json.loads(out.strip().splitlines()[-1])
     assert summary["done"] == 8 and summary["missing"] == 0
-    rows = ds.dataset(store / "runs", format="parquet").to_table(columns=["run_id", "status"]).to_pylist()
+    rows = ds.dataset(store / "runs", format="parquet").to_table(columns=["run_id", "status", "niceness"]).to_pylist()
     assert len(rows) == 8 == len({r["run_id"] for r in rows}) and all(r["status"] == "ok" for r in rows)
+    assert {r["niceness"] for r in rows} == {str(os.nice(0))}  # Ray's workers at the driver's priority, not nice 15
     assert not [p for p in (store / "runs").iterdir() if p.name.startswith(".")]  # no half-written files left visible
 
 
