@@ -146,6 +146,23 @@ def _check_results_file(f: Path, table: pa.Table) -> pa.Table:
     return table
 
 
+# The columns the store's index keeps per file (what status, plan, resume and compaction read).
+INDEXED = (
+    "run_id", "status", "code_version", "source_format", "finished_at", "dataset_version", "dataset_checksum", "attempts", "error",
+    "file",
+)  # fmt: skip
+
+
+def _group_starts(files: pa.ChunkedArray) -> dict[str, tuple[int, int]]:
+    """file -> (first row, rows) of an index whose rows are grouped by file."""
+    values = files.to_pylist()
+    out: dict[str, tuple[int, int]] = {}
+    for i, f in enumerate(values):
+        start, n = out.get(f, (i, 0))
+        out[f] = (start, n + 1)
+    return out
+
+
 class ResultsStore:
     def __init__(self, root: str | Path):
         self.root = Path(root)
@@ -251,11 +268,17 @@ class ResultsStore:
         """run_id -> {status, code_version, *extra} of every committed run. A finished run of ours
         (ok or diverged) whose curves the store has lost (a curves part damaged, cut short or
         deleted) is not committed any more: it counts as missing, so a sweep trains it again
-        (`curves=False`: not looked for, where only failed runs' rows are wanted)."""
-        table = self.read_runs(["run_id", "status", "code_version", "source_format", *extra])
-        out = {r.pop("run_id"): r for r in table.to_pylist()}
+        (`curves=False`: not looked for, where only failed runs' rows are wanted). Read through the
+        store's index (`indexed`) where the columns asked for are those it keeps."""
+        wanted = list(dict.fromkeys(["run_id", "status", "code_version", "source_format", *extra]))
+        if set(wanted) <= set(INDEXED):
+            indexed = self.indexed("runs", (*wanted, "finished_at"))
+            table = latest_rows(indexed) if indexed is not None else pa.table({"run_id": pa.array([], pa.string())})
+        else:
+            table = self.read_runs(wanted)
+        out = {r.pop("run_id"): r for r in table.select([c for c in wanted if c in table.column_names]).to_pylist()}
         finished = {i for i, r in out.items() if curves and r["status"] in ("ok", "diverged") and not r.get("source_format")}
-        curves, _ = self.read_table("curves", ["run_id"]) if finished else (None, 0)
+        curves = self.indexed("curves", ("run_id",)) if finished else None
         lost = finished - (set(pc.unique(curves.column("run_id")).to_pylist()) if curves is not None else set())
         if lost:
             said = f"{self.root}: {len(lost)} finished runs have no curves here (a curves file lost); they count as missing"
@@ -263,6 +286,89 @@ class ResultsStore:
         for r in out.values():
             r.pop("source_format", None)
         return {i: r for i, r in out.items() if i not in lost}
+
+    def indexed(self, name: str, columns: tuple[str, ...]) -> pa.Table | None:
+        """`columns` (of INDEXED) of every visible file of table `name`, one row per run and file
+        (curves: each run once per file), with the `file` each came from, in file order; None when
+        there is none. The store's index (`.index/<name>.parquet`) holds them per file, keyed by
+        its name, size, mtime and inode, so a status, plan or resume of a large study reads only
+        the files committed or compacted since; a stale, missing or damaged index is rebuilt from
+        the files (it is a cache of them: a kill -9 mid-update leaves either index, both valid)."""
+        if not set(columns) <= set(INDEXED):
+            raise ValueError(f"indexed: {sorted(set(columns) - set(INDEXED))} are not kept in the index")
+        keep = tuple(dict.fromkeys(["run_id", *columns]))
+        for _attempt in range(5):
+            with self._shared_lock():
+                files = self.files(self.root / name) + self._moved_aside(name)
+            if not files:
+                return None
+            try:
+                return self._indexed(name, files, keep)
+            except FileNotFoundError:  # a compaction moved a file between the listing and the read: list again
+                continue
+        raise RuntimeError(f"{self.root / name}: its files kept changing while being read")
+
+    def _indexed(self, name: str, files: list[Path], columns: tuple[str, ...]) -> pa.Table | None:
+        index_file = self.root / ".index" / f"{name}.parquet"
+        known: dict[str, pa.Table] = {}
+        try:
+            index = pq.read_table(index_file, **CHECKED_READS)
+            starts = _group_starts(index.column("file"))
+            for file, (start, length) in starts.items():
+                known[file] = index.slice(start, length)
+        except (OSError, pa.ArrowInvalid, KeyError):
+            index = None  # none yet, or damaged: rebuilt from the files
+        parts, fresh = [], False
+        for f in files:
+            st = f.stat()
+            key = str(f.relative_to(self.root))
+            cached = known.get(key)
+            stamp = (st.st_size, st.st_mtime_ns, st.st_ino)
+            if cached is not None and tuple(cached.slice(0, 1).select(["size", "mtime", "inode"]).to_pylist()[0].values()) == stamp:
+                parts.append(cached)  # unchanged since indexed
+                continue
+            table = self._read_or_skip(f, [c for c in INDEXED if c != "file"])
+            if table is None:
+                continue
+            if name == "curves":
+                table = pa.table({"run_id": pc.unique(table.column("run_id"))})
+            n = table.num_rows
+            table = table.append_column("file", pa.array([key] * n, pa.string()))
+            for col, value in zip(("size", "mtime", "inode"), stamp, strict=True):
+                table = table.append_column(col, pa.array([value] * n, pa.int64()))
+            parts.append(table)
+            fresh = True
+        if not parts:
+            return None
+        merged = pa.concat_tables(parts, promote_options="permissive")
+        if fresh or index is None or len(known) != len(parts):
+            try:
+                index_file.parent.mkdir(exist_ok=True)
+                write_parquet_atomic(merged, index_file)
+            except OSError:
+                pass  # a read-only store: read, never written
+        return merged.select([c for c in dict.fromkeys([*columns, "file"]) if c in merged.column_names])
+
+    def _part_ids(self, folder: Path, parts: list[Path]) -> dict[str, set[str]]:
+        """The run ids each part holds, from the store's index (a part's are read once, when first
+        indexed), so a compaction reads only the parts it merges: linear over a study, not quadratic."""
+        table = self._indexed(folder.name, parts, ("run_id", "file"))
+        out: dict[str, set[str]] = {}
+        for run_id, file in zip(table.column("run_id").to_pylist(), table.column("file").to_pylist(), strict=True):
+            out.setdefault(Path(file).name, set()).add(run_id)
+        return out
+
+    def _read_or_skip(self, f: Path, columns: list[str]) -> pa.Table | None:
+        """The columns of `columns` a file has; None (with a warning) if it cannot be read. A read
+        never moves a file (a write quarantines it); a file gone since the listing raises."""
+        try:
+            schema = pq.read_schema(f)
+            return _check_results_file(f, pq.read_table(f, columns=[c for c in columns if c in schema.names], **CHECKED_READS))
+        except FileNotFoundError:
+            raise
+        except (pa.ArrowInvalid, pa.ArrowTypeError, OSError) as exc:
+            warnings.warn(f"unreadable results file {f} skipped ({exc}); its runs count as missing", stacklevel=4)
+            return None
 
     def bytes_per_run(self) -> float:
         """What one committed run takes on disk here (its runs and curves files, before compaction), on average."""
@@ -322,9 +428,10 @@ class ResultsStore:
         fresh_tables = {f: t for f in fresh if (t := self._read_or_quarantine(f)) is not None}  # unreadable: quarantined
         rerun = {i for t in fresh_tables.values() for i in t.column("run_id").to_pylist()}
         tables, read = [], list(fresh_tables)
-        for f in (f for f in files if f.name.startswith("part-")):
-            ids = self._read_or_quarantine(f, ["run_id"])
-            if ids is None or not (merge_parts or rerun & set(ids.column("run_id").to_pylist())):
+        parts = [f for f in files if f.name.startswith("part-")]
+        held = self._part_ids(folder, parts) if parts and not merge_parts else {}  # from the index: no part read to learn its ids
+        for f in parts:
+            if not (merge_parts or rerun & held.get(f.name, set())):
                 continue
             table = self._read_or_quarantine(f)
             if table is None:
