@@ -114,6 +114,8 @@ class Task:
             return published[0].rsplit("/", 1)[-1] == self.name
         if name.startswith(f"{self.name}/"):
             return _quality(self.name, name) in self.datasets
+        if _published_qualities(name):  # a published dataset's name with a quality it does not have
+            return False
         return name in self.datasets or _is_path(name)
 
     def read(self, name: str, size: int = 0) -> OfflineData:
@@ -222,6 +224,14 @@ def _read(task: str, name: str, time_limit: TimeLimitEnds | None) -> OfflineData
     if not folder.exists():
         raise FileNotFoundError(f"dataset {name}: no such folder on {socket.gethostname()}")
     raise ValueError(f"dataset: {name} on {socket.gethostname()} is neither a dataset folder of ours nor a vault's quality folder")
+
+
+def _published_qualities(name: str) -> tuple[str, ...]:
+    """The qualities of the published dataset `name` names (its `<source>/<env>/<scenario>`), if any."""
+    from recipe.data.download import DATASETS
+
+    key = str(name).rpartition("/")[0]
+    return tuple(DATASETS[key].qualities) if key in DATASETS else ()
 
 
 def _is_path(name: str) -> bool:
@@ -473,7 +483,9 @@ def with_task_defaults(given: dict, name: str, keep_global: tuple[str, ...] = ()
             "`recipe data record <task>`"
         )
     if needs_data and not task.accepts_dataset(dataset):
-        close = difflib.get_close_matches(dataset, task.datasets, n=1)
+        published = _published_qualities(dataset)
+        choices = [f"{dataset.rpartition('/')[0]}/{q}" for q in published] or list(task.datasets)
+        close = difflib.get_close_matches(dataset, choices, n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
         raise ValueError(
             f"dataset: '{dataset}' is not a dataset of task '{task.name}'{hint}; allowed: {', '.join(task.datasets)}, "
