@@ -33,6 +33,7 @@ from __future__ import annotations
 import difflib
 import itertools
 import math
+from collections import Counter
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -334,12 +335,33 @@ class SweepSpec(BaseModel):
         return self
 
     def size_bound(self) -> int:
-        """At least as many runs as the spec can expand to (exclusions not subtracted), computed
-        without expanding it."""
-        n = math.prod(len(v) for v in self.grid.values()) * self.seed_count  # counted, never listed: `seeds: 10**12` is refused at once
+        """How many runs the spec expands to before exclusions (and the dedup of runs an unread
+        setting makes equal), counted without listing them: only the keys a conditional's `when`
+        reads are enumerated, every other axis is a factor (`seeds: 10**12` is refused at once)."""
+        watched = {k for cond in self.conditional for k in cond.when}
+        counts: Counter = Counter({tuple(sorted((k, v) for k, v in self.fixed.items() if k in watched)): 1})
+
+        def spread(counts: Counter, grid: dict[str, list[Any]]) -> Counter:
+            """Every combination times each of `grid`'s, projected on the watched keys."""
+            factor = math.prod(len(v) for k, v in grid.items() if k not in watched)
+            seen = {k: v for k, v in grid.items() if k in watched}
+            out: Counter = Counter()
+            for key, n in counts.items():
+                for values in _product(seen) if seen else [{}]:
+                    out[tuple(sorted({**dict(key), **values}.items()))] += n * factor
+            return out
+
+        counts = spread(counts, self.grid)
+        for group in self.zip:
+            out: Counter = Counter()
+            for key, n in counts.items():
+                for entry in group:
+                    out[tuple(sorted({**dict(key), **{k: v for k, v in entry.items() if k in watched}}.items()))] += n
+            counts = out
         for cond in self.conditional:
-            n *= max(1, math.prod(len(v) for v in cond.grid.values()))
-        return n * math.prod(len(group) for group in self.zip)
+            hit = Counter({k: n for k, n in counts.items() if _matches(dict(k), cond.when)})
+            counts = Counter({k: n for k, n in counts.items() if k not in hit}) + spread(hit, cond.grid)
+        return sum(counts.values()) * self.seed_count
 
     @property
     def axes(self) -> list[str]:
