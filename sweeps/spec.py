@@ -501,8 +501,15 @@ def expand(spec: SweepSpec) -> list[RunConfig]:
     if spec.search:
         raise SpecError(f"spec '{spec.name}': a search study has no fixed list of runs; Optuna picks them as it goes")
     runs: dict[str, RunConfig] = {}
+    seeds = spec.seed_list
     for cell in cells(spec):
-        for seed in spec.seed_list:
-            cfg = run_config(spec, {**cell, "seed": seed})
+        first = run_config(spec, {**cell, "seed": seeds[0]})
+        for seed in seeds:
+            # A cell's seeds differ in the seed alone, which no other check reads: validated once per cell
+            cfg = first.model_copy(update={"seed": seed}) if _valid_seed(seed) else run_config(spec, {**cell, "seed": seed})
             runs.setdefault(cfg.run_id(), cfg)
     return list(runs.values())
+
+
+def _valid_seed(seed: Any) -> bool:
+    return isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed < 2**63
