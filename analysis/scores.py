@@ -268,6 +268,15 @@ def aggregates(
 COMPARISONS = tuple((axis, o.name, other) for axis, registry in AXES.items() for o in registry.options() for other in o.compared_with)
 
 
+def improvement(scores_x: np.ndarray, scores_y: np.ndarray) -> float:
+    """rliable.metrics.probability_of_improvement's statistic, the same numbers without scipy's
+    per-call cost inside the bootstrap (most of a report's time): per task, the Mann-Whitney U of X
+    over Y over the pairs (x > y counts 1, a tie 1/2), averaged over tasks. scores: [runs, tasks]."""
+    x, y = scores_x[:, None, :], scores_y[None, :, :]
+    u = (x > y).sum(axis=(0, 1)) + 0.5 * (x == y).sum(axis=(0, 1))
+    return np.mean(u / (len(scores_x) * len(scores_y)))
+
+
 def probability_of_improvement(chosen: pd.DataFrame, reps: int = 500, seed: int = 0, within: str | None = None) -> pd.DataFrame:
     """rliable's P(X > Y) with its 95% CI for each comparison the runs hold: per task and dataset
     (the strata, those both have), a run of X against a run of Y, X's and Y's runs being every
@@ -293,7 +302,7 @@ def probability_of_improvement(chosen: pd.DataFrame, reps: int = 500, seed: int 
     if not pairs:
         return pd.DataFrame(columns=["axis", "x", "y", "strata", "runs_x", "probability", "low", "high"])
     with _seeded(seed):
-        points, intervals = rl_library.get_interval_estimates(pairs, rl_metrics.probability_of_improvement, reps=reps)
+        points, intervals = rl_library.get_interval_estimates(pairs, improvement, reps=reps)
     for row, key in zip(rows, pairs, strict=True):
         low, high = np.ravel(intervals[key])
         row.update({"probability": float(np.ravel(points[key])[0]), "low": float(low), "high": float(high)})

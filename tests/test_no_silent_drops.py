@@ -94,3 +94,18 @@ def test_captions_name_the_hyperparameters_actually_selected_over():
     assert selected_over(one_each) == [] and "one value of each hyperparameter (nothing to select);" in PAPER.describe([])
     across_cells = pd.DataFrame([{**cell, "value_learning": v, "alpha": 1.0, "expectile": e} for v, e in (("td", 0.7), ("iql", 0.9))])
     assert selected_over(across_cells) == []  # expectile differs between cells, not within one: nothing chosen
+
+
+def test_the_vectorized_probability_of_improvement_is_rliables_number_for_number():
+    import numpy as np
+    from rliable import metrics
+
+    from analysis.scores import improvement
+
+    rng = np.random.default_rng(0)
+    for trial in range(300):
+        n, k, t = rng.integers(1, 9, 3)
+        x, y = (np.round(rng.normal(size=(m, t)), trial % 3) for m in (n, k))  # rounded: ties
+        if trial % 5 == 0:
+            y = x.copy()  # rliable's equal-columns case
+        assert improvement(x, y) == metrics.probability_of_improvement(x, y)
