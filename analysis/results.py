@@ -18,7 +18,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.compute as pc
 
 from jobs.store import ResultsStore, latest_rows
 
@@ -101,6 +104,15 @@ def runs_frame(runs_table) -> pd.DataFrame:
     return with_dataset_content(with_config_defaults(latest_rows(runs_table).to_pandas()))
 
 
+def _in_several_files(store: ResultsStore) -> set[str]:
+    """The run ids whose curves are in more than one of the store's files (its index: one row per run and file)."""
+    table = store.indexed("curves", ("run_id",))
+    if table is None:
+        return set()
+    ids = table.column("run_id").to_pandas()
+    return set(ids[ids.duplicated()])
+
+
 def load(path: str | Path) -> Results:
     start = time.perf_counter()
     root = Path(path)
@@ -111,10 +123,23 @@ def load(path: str | Path) -> Results:
     before = runs_table.num_rows if runs_table is not None else 0
     runs = runs_frame(runs_table)
     if curves_table is not None:
-        curves = curves_table.to_pandas()
-        # Curves of a run whose runs row is not yet committed are not a result yet.
-        curves = curves[curves["run_id"].isin(runs["run_id"])]
-        curves = curves.drop_duplicates(["run_id", "step"], keep="first").reset_index(drop=True)
+        # Curves of a run whose runs row is not yet committed are not a result yet: dropped in Arrow,
+        # before the frame is made, and the table freed as it converts (one copy held, not three).
+        committed = pa.array(runs["run_id"].astype(str).tolist(), pa.string())
+        keep = pc.is_in(curves_table.column("run_id"), value_set=committed)
+        if not pc.all(keep).as_py():  # filtered only where something is dropped: a filter is a copy
+            curves_table = curves_table.filter(keep)
+        curves = curves_table.to_pandas(self_destruct=True, split_blocks=True)
+        del curves_table
+        # A run's rows repeat only where its curves are in two files (a retry's fresh file beside the
+        # part it was in, an interrupted compaction): only those runs are de-duplicated (the index says which).
+        twice = _in_several_files(store)
+        if twice:
+            rows = curves["run_id"].isin(twice).to_numpy()
+            repeated = np.zeros(len(curves), bool)
+            repeated[rows] = curves[rows].duplicated(["run_id", "step"], keep="first").to_numpy()
+            curves = curves[~repeated]
+        curves = curves.reset_index(drop=True)
     else:
         curves = pd.DataFrame({"run_id": pd.Series(dtype="str"), "step": pd.Series(dtype="int64")})
     files = {"runs": runs_files, "curves": curves_files}

@@ -72,3 +72,19 @@ def test_a_compaction_reads_only_the_parts_it_merges(tmp_path):
     with mock.patch("jobs.store.pq.read_table", spy):
         assert store.compact() == {"runs": 2, "curves": 2}
     assert not [name for name in read if name.startswith("part-")], read  # no part was read to learn its run ids
+
+
+def test_a_runs_curves_in_two_files_load_once_and_the_rest_untouched(tmp_path):
+    import shutil
+
+    from analysis import load
+
+    store = _run(tmp_path, 1)  # compacted at the driver's close: one curves part
+    before = load(store.root).curves
+    (part,) = store.files(store.curves_dir)
+    run_id = before["run_id"].iloc[0]
+    again = pq.read_table(part).filter(pq.read_table(part).column("run_id").to_numpy(zero_copy_only=False) == run_id)
+    pq.write_table(again, store.curves_dir / f"{run_id}.parquet")  # a retry's fresh file beside the part it is in
+    shutil.rmtree(store.root / ".index", ignore_errors=True)
+    after = load(store.root).curves
+    assert len(after) == len(before) and after.equals(before)
