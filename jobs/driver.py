@@ -47,7 +47,7 @@ def _resumed_packs(configs: list[RunConfig]) -> tuple[list[list[RunConfig]], lis
     only runs of `configs`, in their checkpoint's member order; and the other configs."""
     from pathlib import Path
 
-    from recipe.packed import checkpointed_packs
+    from recipe.checkpoints import checkpointed_packs
 
     by_id = {cfg.run_id(): cfg for cfg in configs}
     packs = []

@@ -9,8 +9,8 @@ import traceback
 from collections import deque
 
 from jobs.store import Finished, finished
+from recipe.checkpoints import full_disk
 from recipe.config import RunConfig
-from recipe.loop import full_disk
 from recipe.train import RunResult, train
 
 

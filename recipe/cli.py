@@ -611,12 +611,13 @@ def cmd_sweep_status(args: argparse.Namespace) -> int:
 
     from analysis import adaptive
     from analysis.study import load_study, study_states
-    from sweeps.plan import axis_values, checkpointed, failures, planned, stale_reasons
+    from recipe.checkpoints import checkpointed_runs
+    from sweeps.plan import axis_values, failures, planned, stale_reasons
 
     spec, runs, store = load_study(args.spec, args.results, args.max_runs)
     states, totals, changed = study_states(spec, runs, store)
     # mid-way runs of this spec (a finished run's checkpoint is gone: the rows hold it)
-    partial = {k: v for k, v in checkpointed(store).items() if states.get(k) not in (None, "done", "diverged")}
+    partial = {k: v for k, v in checkpointed_runs(store.root / ".checkpoints").items() if states.get(k) not in (None, "done", "diverged")}
     length = {r.run_id(): r.num_updates for r in runs}
     matrix: dict[str, dict[str, dict[str, int]]] = {}
     for key, values in axis_values(spec, runs).items():

@@ -379,3 +379,15 @@ def parse_overrides(pairs: list[str]) -> dict[str, str]:
             raise ValueError(f"expected key=value, got '{pair}'")
         out[key.strip()] = value.strip()
     return out
+
+
+def phases(cfg: RunConfig) -> list[tuple[str, int]]:
+    """(phase, last update of the phase) in order."""
+    match cfg.mode:
+        case "offline":
+            return [("offline", cfg.num_updates)]
+        case "online":
+            return [("online", cfg.num_updates)]
+        case "offline_to_online":
+            return [("offline", cfg.num_updates), ("online", cfg.num_updates + cfg.online_updates)]
+    raise ValueError(f"mode: '{cfg.mode}'")

@@ -10,7 +10,6 @@ log diagnostics every `log_every` updates (its only host synchronisation), evalu
 
 from __future__ import annotations
 
-import errno
 import math
 import time
 from dataclasses import dataclass, field
@@ -22,9 +21,9 @@ from tqdm import tqdm
 
 from recipe.agent import Agent, Metrics, Updates
 from recipe.batch import Batch
+from recipe.checkpoints import save_checkpoint
 from recipe.config import RunConfig
 from recipe.evaluate import EvalEnvs, evaluate_many
-from recipe.io import atomic_write
 
 
 @dataclass
@@ -134,21 +133,6 @@ def _close(trainee: Trainee, active: list[Member], metrics: Metrics, step: int, 
 def _postfix(row: dict[str, Any]) -> dict[str, str]:
     shown = {"q": row.get("q_tot_mean"), "td": row.get("td_loss_raw"), "ret": row.get("eval_return_mean")}
     return {k: f"{v:.4g}" for k, v in shown.items() if v is not None}
-
-
-def save_checkpoint(path: Path, payload: dict) -> None:
-    atomic_write(path, lambda tmp: _save(payload, tmp))  # a crash leaves the previous checkpoint intact
-
-
-def _save(payload: dict, tmp: str) -> None:
-    with open(tmp, "wb") as f:  # through a Python file: a full disk is OSError(ENOSPC), not torch's "enforce fail"
-        torch.save(payload, f)
-
-
-def full_disk(exc: BaseException) -> bool:
-    """A full disk: the study stops cleanly (recipe sweep run says so; the run resumes from its last
-    checkpoint) rather than storing the run as failed."""
-    return isinstance(exc, OSError) and exc.errno == errno.ENOSPC
 
 
 def due(cfg: RunConfig, step: int, end: int) -> tuple[bool, bool]:

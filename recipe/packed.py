@@ -17,7 +17,6 @@ own TensorBoard run, the one it would write alone (recipe.tracking.run_logdir), 
 
 from __future__ import annotations
 
-import hashlib
 import shutil
 import time
 from pathlib import Path
@@ -27,17 +26,24 @@ from tqdm import tqdm
 
 from recipe.agent import NETWORKS, Agent, Metrics, Updates
 from recipe.batch import Batch
+from recipe.checkpoints import (
+    checkpoint_every,
+    full_disk,
+    load_pack_checkpoint,
+    pack_checkpoint_path,
+    save_pack_checkpoint,
+)
 from recipe.config import EXECUTION_FIELDS, TRACKING_FIELDS, RunConfig, flagged
 from recipe.data.offline import OfflineData
 from recipe.device import resolve_device
 from recipe.evaluate import EvalEnvs
 from recipe.flat import flatten
-from recipe.loop import Member, Trainee, full_disk, run_loop, save_checkpoint
+from recipe.loop import Member, Trainee, run_loop
 from recipe.machine import run_threads
 from recipe.optim import build_optimizer
 from recipe.options import AXES, VALUE_LEARNING
 from recipe.tracking import open_tracker
-from recipe.train import RunResult, checkpoint_every, load_checkpoint, open_run, run_provenance, score_key, train
+from recipe.train import RunResult, open_run, run_provenance, score_key, train
 
 # What may differ between the members of one pack: the seed, and fields declared per_member
 # (alpha, expectile, an option's per_member params), which the options hold as per-member tensors.
@@ -189,100 +195,6 @@ def refuse_unowned_member_values(learner: PackedAgent, members: list[Member], da
                         "(register_buffer, as recipe/value/iql.py's expectile), which the pack stacks per member; a Python "
                         "value is the first member's for all. Or declare the option `packs = False`."
                     )
-
-
-def pack_checkpoint_path(configs: list[RunConfig]) -> Path | None:
-    """The pack's checkpoint folder, named by its members' run ids (`checkpoint_every`/`_dir` are shared)."""
-    cfg = configs[0]
-    if not (cfg.checkpoint_dir and checkpoint_every(cfg)):
-        return None
-    ids = hashlib.sha256(" ".join(c.run_id() for c in configs).encode()).hexdigest()[:16]
-    return Path(cfg.checkpoint_dir) / f"pack-{ids}"
-
-
-# A pack's checkpoint is one file per member (`<step>-<member>.pt`, each about a run alone's size),
-# so a study's checkpoints stay small enough to commit. A generation counts once all its files are
-# written; the older one is removed only then, so a crash between two files loses nothing.
-
-
-def member_file(folder: Path, step: int, member: int) -> Path:
-    return folder / f"{step:09d}-{member}.pt"
-
-
-def generations(folder: Path) -> dict[int, int]:
-    """The checkpoint generations in a pack's folder: update -> how many member files it has."""
-    counts: dict[int, int] = {}
-    for f in folder.glob("*-*.pt"):
-        step = int(f.name.split("-")[0])
-        counts[step] = counts.get(step, 0) + 1
-    return counts
-
-
-def checkpointed_packs(folder: Path) -> dict[tuple[str, ...], int]:
-    """The packs checkpointed in `folder` (a study's checkpoint folder): their members' run ids, in
-    pack order, -> the update of their newest complete generation. Read only: a file that does not
-    load is passed over (a generation cut short, or one being written)."""
-    out = {}
-    for pack in sorted(folder.glob("pack-*")) if folder.is_dir() else []:
-        files = generations(pack)
-        for step in sorted(files, reverse=True):
-            try:
-                ids = torch.load(member_file(pack, step, 0), weights_only=True, map_location="cpu")["run_ids"]
-            except Exception:  # noqa: BLE001 - unpickling errors have no common type
-                continue
-            if files[step] == len(ids):
-                out[tuple(ids)] = step
-                break
-    return out
-
-
-def save_pack_checkpoint(folder: Path, payload: dict) -> None:
-    """Split `_Pack.checkpoint`'s payload into its members' slices of the stacked state."""
-    step, members = int(payload["step"]), payload["members"]
-    active = [i for i, m in enumerate(members) if m["status"] == "ok"]  # the stacks' rows, in order
-    optimizer = payload["optimizer"]
-    for i, member in enumerate(members):
-        j = active.index(i) if i in active else None
-        part = {"run_ids": payload["run_ids"], "step": step, "member": member}
-        if j is not None:
-            part["params"] = {n: p[j].clone() for n, p in payload["params"].items()}
-            part["buffers"] = {n: b[j].clone() for n, b in payload["buffers"].items()}
-            part["optimizer"] = {k: {n: v if n == "step" else v[j].clone() for n, v in s.items()} for k, s in optimizer["state"].items()}
-        save_checkpoint(member_file(folder, step, i), part)
-    for old in generations(folder).keys() - {step}:
-        for f in folder.glob(f"{old:09d}-*.pt"):
-            f.unlink()
-
-
-def load_pack_checkpoint(folder: Path | None, device: torch.device, param_groups: list) -> dict | None:
-    """The newest complete generation joined back into one payload, or None (see load_checkpoint)."""
-    if folder is None or not folder.is_dir():
-        return None
-    files = generations(folder)
-    for step in sorted(files, reverse=True):
-        parts = [load_checkpoint(member_file(folder, step, i), device) for i in range(files[step])]
-        if parts and all(parts) and len(parts) == len(parts[0]["run_ids"]):
-            break
-    else:
-        return None
-    stacked = [p for p in parts if p["member"]["status"] == "ok"]  # the members still in the stacks
-
-    def stack(key: str) -> dict:
-        return {n: torch.stack([p[key][n] for p in stacked]) for n in stacked[0][key]} if stacked else {}
-
-    first = stacked[0]["optimizer"] if stacked else {}
-    state = {
-        k: {n: v if n == "step" else torch.stack([p["optimizer"][k][n] for p in stacked]) for n, v in kept.items()}
-        for k, kept in first.items()
-    }
-    return {
-        "run_ids": parts[0]["run_ids"],
-        "step": step,
-        "members": [p["member"] for p in parts],
-        "params": stack("params"),
-        "buffers": stack("buffers"),
-        "optimizer": {"state": state, "param_groups": param_groups},
-    }
 
 
 class _Pack(Trainee):

@@ -10,9 +10,7 @@ rollouts with a fresh replay buffer, as the paper does it].
 from __future__ import annotations
 
 import json
-import os
 import time
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,13 +21,14 @@ from tqdm import tqdm
 
 from recipe.agent import Agent
 from recipe.batch import Batch
-from recipe.config import RunConfig
+from recipe.checkpoints import checkpoint_every, checkpoint_path, full_disk, load_checkpoint
+from recipe.config import RunConfig, phases
 from recipe.data.offline import OfflineData
 from recipe.data.replay import ReplayBuffer
 from recipe.device import resolve_device
 from recipe.evaluate import EvalEnvs
 from recipe.io import rows_table, write_parquet_atomic
-from recipe.loop import Member, Trainee, full_disk, run_loop
+from recipe.loop import Member, Trainee, run_loop
 from recipe.machine import run_threads
 from recipe.online import Collector
 from recipe.options import VALUE_LEARNING
@@ -92,58 +91,6 @@ class RunResult:
             out["error"] = self.error
         out.update({k: v for k, v in last.items() if k not in out})
         return out
-
-
-def phases(cfg: RunConfig) -> list[tuple[str, int]]:
-    """(phase, last update of the phase) in order."""
-    match cfg.mode:
-        case "offline":
-            return [("offline", cfg.num_updates)]
-        case "online":
-            return [("online", cfg.num_updates)]
-        case "offline_to_online":
-            return [("offline", cfg.num_updates), ("online", cfg.num_updates + cfg.online_updates)]
-    raise ValueError(f"mode: '{cfg.mode}'")
-
-
-AUTO_CHECKPOINT_UPDATES = 20_000  # runs this long checkpoint by default: minutes of work even at the study size
-
-
-def checkpoint_every(cfg: RunConfig) -> int:
-    """Updates between checkpoints: checkpoint_every where set (part of the run's identity, as it
-    always was), else checkpoint_interval, whose auto (-1) is every 10% of a long run (0: never)."""
-    if cfg.checkpoint_every:
-        return cfg.checkpoint_every
-    if cfg.checkpoint_interval >= 0:
-        return cfg.checkpoint_interval
-    total = phases(cfg)[-1][1]
-    return total // 10 if total >= AUTO_CHECKPOINT_UPDATES else 0
-
-
-def checkpoint_path(cfg: RunConfig) -> Path | None:
-    return Path(cfg.checkpoint_dir) / f"{cfg.run_id()}.pt" if cfg.checkpoint_dir and checkpoint_every(cfg) else None
-
-
-def load_checkpoint(path: Path | None, device: torch.device, run_id: str | None = None) -> dict | None:
-    """The checkpoint at `path`, or None: there is none, or it cannot be loaded (a file cut short,
-    say), or it is another run's (`run_id` given: a file copied or renamed under this run's name),
-    and is then moved aside to `<name>.corrupt` or `<name>.foreign` with a warning, so the run
-    starts again from update 0 rather than failing on it at every retry."""
-    if path is None or not path.exists():
-        return None
-    try:
-        payload = torch.load(path, weights_only=True, map_location=device)
-    except Exception as exc:  # noqa: BLE001 - unpickling errors have no common type
-        return _aside(path, "corrupt", f"cannot be loaded ({type(exc).__name__}: {exc})")
-    if run_id is not None and payload.get("run_id") != run_id:
-        return _aside(path, "foreign", f"belongs to run {payload.get('run_id')}, not {run_id}")
-    return payload
-
-
-def _aside(path: Path, why: str, said: str) -> None:
-    aside = path.with_name(f"{path.name}.{why}")
-    os.replace(path, aside)
-    warnings.warn(f"checkpoint {path} {said}; moved to {aside}; starting from update 0", stacklevel=3)
 
 
 class _Run(Trainee):

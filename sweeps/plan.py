@@ -86,24 +86,3 @@ def failures(store, states: Mapping[str, str], most: int = 10) -> list[dict]:
         {"run_id": r, "status": states[r], "error": (str(stored[r].get("error") or "").strip().splitlines() or [""])[-1][:300]}
         for r in bad[:most]
     ]
-
-
-def checkpointed(store) -> dict[str, int]:
-    """The runs of a stopped study that hold a checkpoint in the store: run id -> the update it is at.
-    Read only (a file that does not load is passed over, never moved): a run alone's `<run_id>.pt`,
-    and a pack's newest complete generation (recipe.packed: one file per member)."""
-    import torch
-
-    from recipe.packed import checkpointed_packs
-
-    folder = store.root / ".checkpoints"
-    out = {}
-    for path in sorted(folder.glob("*.pt")):
-        try:
-            payload = torch.load(path, weights_only=True, map_location="cpu")
-        except Exception:  # noqa: BLE001 - cut short, or being written: the next status reads it
-            continue
-        out[payload["run_id"]] = int(payload["step"])
-    for ids, step in checkpointed_packs(folder).items():
-        out.update(dict.fromkeys(ids, step))
-    return out

@@ -10,8 +10,9 @@ import time
 import pytest
 
 from analysis import load
+from recipe.checkpoints import AUTO_CHECKPOINT_UPDATES, checkpoint_every, checkpoint_path
 from recipe.config import RunConfig
-from recipe.train import AUTO_CHECKPOINT_UPDATES, TIMING_KEYS, checkpoint_every, checkpoint_path
+from recipe.train import TIMING_KEYS
 from tests.test_train import _recipe
 
 

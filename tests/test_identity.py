@@ -9,11 +9,12 @@ import warnings
 import numpy as np
 import pytest
 
+from recipe.checkpoints import checkpoint_path
 from recipe.config import RunConfig
 from recipe.data import build as build_module
 from recipe.data.store import load_meta, save_dataset
 from recipe.tasks import get_task
-from recipe.train import checkpoint_path, train
+from recipe.train import train
 from tests.conftest import tiny_config, without_timings
 from tests.test_data_tools import _cli
 from tests.test_datasets import policy_root  # noqa: F401  (the fixture: a private simple_spread tier and cache)

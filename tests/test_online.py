@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 import torch
 
+from recipe.checkpoints import checkpoint_path
 from recipe.config import RunConfig
 from recipe.data.replay import ReplayBuffer
 from recipe.envs.base import EnvSpec, TimeStep
-from recipe.train import checkpoint_path, train
+from recipe.train import train
 from tests.conftest import without_timings
 
 
