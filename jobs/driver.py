@@ -132,7 +132,7 @@ class Driver:
         return self.pool.in_flight >= self.pool.capacity
 
     def submit(self, pack: list[RunConfig]) -> None:
-        # Long runs checkpoint by default (recipe.train.checkpoint_every) into the store's own folder,
+        # Long runs checkpoint by default (recipe.checkpoints.checkpoint_every) into the store's own folder,
         # unless the spec names one: an execution setting, so every run id stays as it is.
         folder = str(self.store.root.absolute() / ".checkpoints")
         pack = [c if c.checkpoint_dir else c.model_copy(update={"checkpoint_dir": folder}) for c in pack]

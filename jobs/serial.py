@@ -11,7 +11,8 @@ from collections import deque
 from jobs.store import Finished, finished
 from recipe.checkpoints import full_disk
 from recipe.config import RunConfig
-from recipe.train import RunResult, train
+from recipe.run import RunResult
+from recipe.train import train
 
 
 def _failed(cfg: RunConfig, pack_size: int = 1) -> RunResult:

@@ -48,7 +48,7 @@ import pyarrow.parquet as pq
 
 from recipe.config import RunConfig
 from recipe.io import CHECKED_READS, SHARED_MODE, rows_table, write_parquet_atomic
-from recipe.train import RunResult
+from recipe.run import RunResult
 
 
 @dataclass

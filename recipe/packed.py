@@ -42,8 +42,9 @@ from recipe.loop import Member, Trainee, run_loop
 from recipe.machine import run_threads
 from recipe.optim import build_optimizer
 from recipe.options import AXES, VALUE_LEARNING
+from recipe.run import RunResult, open_run, run_provenance, score_key
 from recipe.tracking import open_tracker
-from recipe.train import RunResult, open_run, run_provenance, score_key, train
+from recipe.train import train
 
 # What may differ between the members of one pack: the seed, and fields declared per_member
 # (alpha, expectile, an option's per_member params), which the options hold as per-member tensors.

@@ -45,7 +45,7 @@ def random_data(spec: EnvSpec, steps: int = 200, seed: int = 0) -> OfflineData:
 
 def without_timings(rows: list[dict]) -> list[dict]:
     """A run's rows without what is measured rather than computed (they differ between repeats)."""
-    from recipe.train import TIMING_KEYS
+    from recipe.run import TIMING_KEYS
 
     return [{k: v for k, v in r.items() if k not in TIMING_KEYS} for r in rows]
 

@@ -16,8 +16,8 @@ from recipe.config import RunConfig
 from recipe.data.offline import OfflineData, clear_cache, steps_checksum
 from recipe.data.store import CorruptDataset, load_dataset, open_dataset, save_dataset
 from recipe.envs import two_step
+from recipe.run import open_run
 from recipe.tasks import _read, get_task
-from recipe.train import open_run
 
 
 @pytest.fixture(autouse=True)

@@ -12,7 +12,7 @@ import pytest
 from analysis import load
 from recipe.checkpoints import AUTO_CHECKPOINT_UPDATES, checkpoint_every, checkpoint_path
 from recipe.config import RunConfig
-from recipe.train import TIMING_KEYS
+from recipe.run import TIMING_KEYS
 from tests.test_train import _recipe
 
 

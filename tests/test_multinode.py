@@ -12,7 +12,8 @@ import pytest
 
 from jobs.driver import run_grid
 from jobs.store import ResultsStore
-from recipe.train import TIMING_KEYS, train
+from recipe.run import TIMING_KEYS
+from recipe.train import train
 from sweeps.spec import SweepSpec, expand
 
 pytestmark = pytest.mark.slow

@@ -9,7 +9,8 @@ import torch
 
 from recipe.agent import Agent
 from recipe.packed import train_packed
-from recipe.train import TIMING_KEYS, train
+from recipe.run import TIMING_KEYS
+from recipe.train import train
 from tests.conftest import CONTINUOUS, random_data, tiny_config
 
 

@@ -12,7 +12,8 @@ import torch
 
 from recipe.config import RunConfig
 from recipe.data.offline import OfflineData
-from recipe.train import TIMING_KEYS, train
+from recipe.run import TIMING_KEYS
+from recipe.train import train
 
 
 def _quick(**overrides) -> RunConfig:
