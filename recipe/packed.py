@@ -133,31 +133,8 @@ class PackedAgent(Updates):
 
 
 def sample_members(data: OfflineData, generators: list[torch.Generator], sequences: int, length: int) -> Batch:
-    """Each member's batch from its own generator, stacked [K, B, ...]: the same draws and windows
-    as OfflineData.sample makes for that member alone, gathered in one indexing per field."""
-    n = len(data.sample_positions)
-    device = data.sample_positions.device
-    starts = torch.stack([torch.randint(n, (sequences, 1), generator=g, device=device) for g in generators])  # [K, S, 1]
-    idx = data.sample_positions[((starts + torch.arange(length, device=device)) % n).reshape(-1)]  # [K * B]
-    nxt = data.next_index[idx]
-    k = len(generators)
-
-    def take(field: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
-        return field[rows].view(k, -1, *field.shape[1:])
-
-    return Batch(
-        obs=take(data.obs, idx),
-        state=take(data.state, idx),
-        actions=take(data.actions, idx),
-        legal=take(data.legal, idx),
-        rewards=take(data.rewards, idx),
-        done=take(data.terminated, idx),
-        next_obs=take(data.obs, nxt),
-        next_state=take(data.state, nxt),
-        next_actions=take(data.actions, nxt),
-        next_legal=take(data.legal, nxt),
-        steps=take(data.horizon, idx) if data.horizon is not None else data.terminated.new_ones(k, len(idx) // k),
-    )
+    """Each member's batch, stacked [K, B, ...] (OfflineData.sample_members: the one sampler)."""
+    return data.sample_members(generators, sequences, length)
 
 
 def refuse_unowned_member_values(learner: PackedAgent, members: list[Member], data: OfflineData) -> None:

@@ -220,24 +220,35 @@ class OfflineData:
         return dataclasses.replace(self, rewards=reward, terminated=done, next_index=self.next_index[last], horizon=steps)
 
     def sample(self, sequences: int, length: int, generator: torch.Generator) -> Batch:
-        """`sequences` windows of `length` consecutive sampleable steps (wrapping at the end)."""
+        """`sequences` windows of `length` consecutive sampleable steps (wrapping at the end): a
+        run alone's batch, the one member of `sample_members` (the same draws and the same rows)."""
+        return Batch(*(field[0] for field in self.sample_members([generator], sequences, length)))
+
+    def sample_members(self, generators: list[torch.Generator], sequences: int, length: int) -> Batch:
+        """Each member's batch from its own generator, stacked [K, B, ...]: the windows each member
+        alone draws, gathered in one indexing per field (a pack's, recipe.packed)."""
         n = len(self.sample_positions)
-        starts = torch.randint(n, (sequences, 1), generator=generator, device=self.sample_positions.device)
-        offsets = torch.arange(length, device=starts.device)
-        idx = self.sample_positions[((starts + offsets) % n).reshape(-1)]  # [B]
+        device = self.sample_positions.device
+        starts = torch.stack([torch.randint(n, (sequences, 1), generator=g, device=device) for g in generators])  # [K, S, 1]
+        idx = self.sample_positions[((starts + torch.arange(length, device=device)) % n).reshape(-1)]  # [K * B]
         nxt = self.next_index[idx]
+        k = len(generators)
+
+        def take(field: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+            return field[rows].view(k, -1, *field.shape[1:])
+
         return Batch(
-            obs=self.obs[idx],
-            state=self.state[idx],
-            actions=self.actions[idx],
-            legal=self.legal[idx],
-            rewards=self.rewards[idx],
-            done=self.terminated[idx],
-            next_obs=self.obs[nxt],
-            next_state=self.state[nxt],
-            next_actions=self.actions[nxt],
-            next_legal=self.legal[nxt],
-            steps=self.horizon[idx] if self.horizon is not None else self.terminated.new_ones(len(idx)),
+            obs=take(self.obs, idx),
+            state=take(self.state, idx),
+            actions=take(self.actions, idx),
+            legal=take(self.legal, idx),
+            rewards=take(self.rewards, idx),
+            done=take(self.terminated, idx),
+            next_obs=take(self.obs, nxt),
+            next_state=take(self.state, nxt),
+            next_actions=take(self.actions, nxt),
+            next_legal=take(self.legal, nxt),
+            steps=take(self.horizon, idx) if self.horizon is not None else self.terminated.new_ones(k, len(idx) // k),
         )
 
 
