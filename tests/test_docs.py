@@ -31,3 +31,23 @@ def test_the_options_block_names_every_registered_option():
 
     block = block_in(README, "options")
     assert all(f"`{name}`" in block for registry in ALL.values() for name in registry.names())
+
+
+def test_every_command_and_subcommand_prints_its_help(capsys):
+    """`recipe --help` and each command's (a '%' in a help string made argparse raise)."""
+    import pytest
+
+    from recipe.cli import main
+
+    def helped(*words: str) -> str:
+        with pytest.raises(SystemExit) as done:
+            main([*words, "--help"])
+        assert done.value.code == 0, words
+        return capsys.readouterr().out
+
+    commands = re.search(r"\{([a-z,]+)\}", helped()).group(1).split(",")
+    assert "train" in commands and "sweep" in commands
+    for command in commands:
+        found = re.search(r"\{([a-z_,]+)\}", helped(command))
+        for sub in found.group(1).split(",") if found else []:
+            helped(command, sub)

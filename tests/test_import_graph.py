@@ -68,7 +68,7 @@ TOP = "recipe.cli"
 
 
 def _layer(module: str) -> int:
-    return len(LAYERS) if module == TOP else LAYERS.index(module.split(".")[0])
+    return len(LAYERS) if module == TOP or module.startswith(f"{TOP}.") else LAYERS.index(module.split(".")[0])
 
 
 def test_every_import_points_down_the_layers():
