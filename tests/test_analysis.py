@@ -360,7 +360,7 @@ def test_rows_from_before_a_config_field_existed_read_as_its_default():
 def test_growth_table_gives_the_peak_the_final_score_and_the_divergences_per_variant():
     """The value-scale section's table is a stability study's findings: a run that blew up and came
     back is caught by its peak, and scores and divergences are counted per variant over seeds."""
-    from analysis.report import _growth
+    from analysis.report_figures import _growth
 
     runs = pd.DataFrame(
         {
