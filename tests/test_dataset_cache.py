@@ -15,9 +15,10 @@ from recipe.bench import SHAPES, random_data
 from recipe.config import RunConfig
 from recipe.data.offline import OfflineData, clear_cache, steps_checksum
 from recipe.data.store import CorruptDataset, load_dataset, open_dataset, save_dataset
+from recipe.datasets import _read
 from recipe.envs import two_step
 from recipe.run import open_run
-from recipe.tasks import _read, get_task
+from recipe.tasks import get_task
 
 
 @pytest.fixture(autouse=True)

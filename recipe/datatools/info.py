@@ -113,8 +113,9 @@ def scoring(task) -> dict:
 
 def open_any(target: str, task_name: str | None, layout: str | None) -> tuple[dict, dict]:
     """Steps and metadata of any dataset the project reads, a vault in its task's layout where known."""
+    from recipe.datasets import _published
     from recipe.datatools.tools import open_steps
-    from recipe.tasks import _FACTORIES, _published
+    from recipe.tasks import _FACTORIES
 
     published = _published(target)
     if task_name is None and published is not None and published[0].rsplit("/", 1)[-1] in _FACTORIES:

@@ -26,7 +26,8 @@ def open_steps(target: str, task=None, size: int = 0) -> tuple[dict[str, np.ndar
     name is read for (its time-limit rule); None reads a vault as recorded. `size`: of a built tier."""
     from recipe.data.build import build
     from recipe.data.vault import in_vault, read_vault
-    from recipe.tasks import _FACTORIES, _folder, _published, get_task
+    from recipe.datasets import _folder, _published
+    from recipe.tasks import _FACTORIES, get_task
 
     if is_dataset(target):
         return load_dataset(target)
