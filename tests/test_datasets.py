@@ -12,6 +12,7 @@ import torch
 from recipe import tasks as tasks_module
 from recipe.config import RunConfig
 from recipe.data import build as build_module
+from recipe.data.select import select_tiers
 from recipe.data.store import load_dataset, load_meta
 from recipe.nets import Actor
 from recipe.policy import save_policy
@@ -106,7 +107,7 @@ def test_tier_selection_from_training_snapshots(tmp_path, monkeypatch):
     for step in [*returns, 1500, 2500]:  # snapshots between evaluations belong to the replay too
         (snaps / f"actor_{step:08d}.pt").write_bytes(b"x")
     training = {"learning_starts": 300, "policy_every": 500, "exploration_noise": 0.2}
-    spec = build_module.select_tiers("t", snaps, returns, random_return=-20.0, smac_style=False, size=1000, training=training)
+    spec = select_tiers("t", snaps, returns, random_return=-20.0, smac_style=False, size=1000, training=training)
     # expert = best (4000); medium = nearest the midpoint of random and expert (40), before the best: 3000
     assert spec["tiers"]["expert"] == {"policies": ["actor_00004000.pt"], "transitions": 1000, "noise": 0.1}
     assert spec["tiers"]["medium"]["policies"] == ["actor_00003000.pt"]
@@ -119,20 +120,20 @@ def test_tier_selection_from_training_snapshots(tmp_path, monkeypatch):
     assert sorted(f.name for f in (tmp_path / "policies" / "t").glob("*.pt")) == [
         f"actor_{s:08d}.pt" for s in (1000, 1500, 2000, 2500, 3000, 4000)
     ]
-    again = build_module.select_tiers("t", snaps, {**returns, 5000: 200.0}, random_return=-20.0, smac_style=False, size=1000)
+    again = select_tiers("t", snaps, {**returns, 5000: 200.0}, random_return=-20.0, smac_style=False, size=1000)
     assert again["version"] == 2 and again["tiers"]["expert"]["policies"] == ["actor_00005000.pt"]
     # negative returns (MPE): the midpoint of random (-30) and expert (-10), -20: 2000
-    neg = build_module.select_tiers("n", snaps, {1000: -40.0, 2000: -25.0, 3000: -10.0}, random_return=-30.0, smac_style=False, size=9)
+    neg = select_tiers("n", snaps, {1000: -40.0, 2000: -25.0, 3000: -10.0}, random_return=-30.0, smac_style=False, size=9)
     assert neg["tiers"]["medium"]["policies"] == ["actor_00002000.pt"]
     # the simple_reference: expert -24, random -25.8; half the expert's return (-12) chose -26.9,
     # worse than random. The midpoint is -24.9: -24.5 is nearest and above random.
     mpe = {1000: -30.0, 2000: -26.9, 3000: -24.5, 4000: -24.0}
-    assert build_module.select_tiers("m", snaps, mpe, random_return=-25.8, smac_style=False, size=9)["tiers"]["medium"]["policies"] == [
+    assert select_tiers("m", snaps, mpe, random_return=-25.8, smac_style=False, size=9)["tiers"]["medium"]["policies"] == [
         "actor_00003000.pt"
     ]
     with pytest.raises(ValueError, match=r"select_tiers w: the snapshot nearest the midpoint .* is not above the random policy's return"):
-        build_module.select_tiers("w", snaps, {1000: -30.0, 2000: -26.9, 4000: -24.0}, random_return=-25.8, smac_style=False, size=9)
-    smac = build_module.select_tiers("u", snaps, returns, random_return=-20.0, smac_style=True, size=5)
+        select_tiers("w", snaps, {1000: -30.0, 2000: -26.9, 4000: -24.0}, random_return=-25.8, smac_style=False, size=9)
+    smac = select_tiers("u", snaps, returns, random_return=-20.0, smac_style=True, size=5)
     assert set(smac["tiers"]) == {"good", "medium", "poor", "replay"} and smac["tiers"]["poor"]["policies"] == ["actor_00001000.pt"]
 
 

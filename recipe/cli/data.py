@@ -101,7 +101,8 @@ def _data_policies(args: argparse.Namespace) -> None:
     import numpy as np
     import pyarrow.parquet as pq
 
-    from recipe.data.build import select_tiers, snapshot_returns, tier_files
+    from recipe.data.build import tier_files
+    from recipe.data.select import select_tiers, snapshot_returns
     from recipe.evaluate import random_episode_return
     from recipe.tasks import get_task
 
