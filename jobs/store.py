@@ -354,6 +354,8 @@ class ResultsStore:
         indexed), so a compaction reads only the parts it merges: linear over a study, not quadratic."""
         table = self._indexed(folder.name, parts, ("run_id", "file"))
         out: dict[str, set[str]] = {}
+        if table is None:  # no part readable
+            return out
         for run_id, file in zip(table.column("run_id").to_pylist(), table.column("file").to_pylist(), strict=True):
             out.setdefault(Path(file).name, set()).add(run_id)
         return out
@@ -431,6 +433,11 @@ class ResultsStore:
         parts = [f for f in files if f.name.startswith("part-")]
         held = self._part_ids(folder, parts) if parts and not merge_parts else {}  # from the index: no part read to learn its ids
         for f in parts:
+            if not merge_parts and f.name not in held:  # the index could not read it: read here, quarantined if unreadable
+                ids = self._read_or_quarantine(f, ["run_id"])
+                if ids is None:
+                    continue
+                held[f.name] = set(ids.column("run_id").to_pylist())
             if not (merge_parts or rerun & held.get(f.name, set())):
                 continue
             table = self._read_or_quarantine(f)
