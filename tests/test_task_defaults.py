@@ -127,10 +127,9 @@ def _store(spec_path: Path) -> Path | None:
 
 
 # Studies whose committed store is still filling (checkpointed, resumed by each session's `recipe
-# sweep run`): their stored runs must be the spec's; the rest is to come.
-# issue 40, landing since session 16: design_space_10x's seeds 3-7 where its ranking is unresolved (extraction_stability
-# completed in session 17)
-IN_PROGRESS: set[str] = {"design_space_10x"}
+# sweep run`): their stored runs must be the spec's; the rest is to come. None now: design_space_10x's
+# adaptive seeds completed in session 18, extraction_stability in session 17.
+IN_PROGRESS: set[str] = set()
 
 
 # The paper-scale specs have no committed store: their run ids are pinned here instead (a digest of
