@@ -104,13 +104,10 @@ def runs_frame(runs_table) -> pd.DataFrame:
     return with_dataset_content(with_config_defaults(latest_rows(runs_table).to_pandas()))
 
 
-def _in_several_files(store: ResultsStore) -> set[str]:
-    """The run ids whose curves are in more than one of the store's files (its index: one row per run and file)."""
-    table = store.indexed("curves", ("run_id",))
-    if table is None:
-        return set()
-    ids = table.column("run_id").to_pandas()
-    return set(ids[ids.duplicated()])
+def _repeated_runs(curves: pa.Table) -> set[str]:
+    """The run ids with a (run_id, step) row more than once."""
+    counts = curves.group_by(["run_id", "step"]).aggregate([("step", "count")])
+    return set(pc.filter(counts.column("run_id"), pc.greater(counts.column("step_count"), 1)).to_pylist())
 
 
 def load(path: str | Path) -> Results:
@@ -129,11 +126,11 @@ def load(path: str | Path) -> Results:
         keep = pc.is_in(curves_table.column("run_id"), value_set=committed)
         if not pc.all(keep).as_py():  # filtered only where something is dropped: a filter is a copy
             curves_table = curves_table.filter(keep)
+        # A run's rows repeat where its curves are in two files (a retry's fresh file beside the part it
+        # was in, an interrupted compaction): only those runs are de-duplicated, found by one group-by.
+        twice = _repeated_runs(curves_table)
         curves = curves_table.to_pandas(self_destruct=True, split_blocks=True)
         del curves_table
-        # A run's rows repeat only where its curves are in two files (a retry's fresh file beside the
-        # part it was in, an interrupted compaction): only those runs are de-duplicated (the index says which).
-        twice = _in_several_files(store)
         if twice:
             rows = curves["run_id"].isin(twice).to_numpy()
             repeated = np.zeros(len(curves), bool)

@@ -349,15 +349,17 @@ class ResultsStore:
                 pass  # a read-only store: read, never written
         return merged.select([c for c in dict.fromkeys([*columns, "file"]) if c in merged.column_names])
 
-    def _part_ids(self, folder: Path, parts: list[Path]) -> dict[str, set[str]]:
-        """The run ids each part holds, from the store's index (a part's are read once, when first
-        indexed), so a compaction reads only the parts it merges: linear over a study, not quadratic."""
-        table = self._indexed(folder.name, parts, ("run_id", "file"))
+    def _part_ids(self, folder: Path, files: list[Path]) -> dict[str, set[str]]:
+        """The run ids each part among `files` (the folder's, all of them: the index written back
+        stays whole) holds, from the store's index (a part's are read once, when first indexed), so a
+        compaction reads only the parts it merges: linear over a study, not quadratic."""
+        table = self._indexed(folder.name, files, ("run_id", "file"))
         out: dict[str, set[str]] = {}
         if table is None:  # no part readable
             return out
         for run_id, file in zip(table.column("run_id").to_pylist(), table.column("file").to_pylist(), strict=True):
-            out.setdefault(Path(file).name, set()).add(run_id)
+            if Path(file).name.startswith("part-"):
+                out.setdefault(Path(file).name, set()).add(run_id)
         return out
 
     def _read_or_skip(self, f: Path, columns: list[str]) -> pa.Table | None:
@@ -431,7 +433,8 @@ class ResultsStore:
         rerun = {i for t in fresh_tables.values() for i in t.column("run_id").to_pylist()}
         tables, read = [], list(fresh_tables)
         parts = [f for f in files if f.name.startswith("part-")]
-        held = self._part_ids(folder, parts) if parts and not merge_parts else {}  # from the index: no part read to learn its ids
+        present = [f for f in files if f in fresh_tables or f in parts]  # an unreadable fresh file is quarantined by now
+        held = self._part_ids(folder, present) if parts and not merge_parts else {}  # from the index: no part read to learn its ids
         for f in parts:
             if not merge_parts and f.name not in held:  # the index could not read it: read here, quarantined if unreadable
                 ids = self._read_or_quarantine(f, ["run_id"])

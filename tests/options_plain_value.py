@@ -26,15 +26,11 @@ class PlainScaleTD(TD):
 
 
 @VALUE_LEARNING.register
-class BufferScaleTD(TD):
+class BufferScaleTD(PlainScaleTD):
     name, order = "buffer_scale_td", 21
-    params = (Param("v_scale", 1.0, "Scale of the bootstrapped next value.", gt=0.0, tunable=True, per_member=True),)
 
     @classmethod
     def build(cls, cfg, critic):
         option = cls()
         option.register_buffer("v_scale", torch.tensor(float(cfg.v_scale)))  # stacked per member by the pack
         return option
-
-    def next_value(self, batch, target_critic, actor):
-        return self.v_scale * super().next_value(batch, target_critic, actor)

@@ -154,8 +154,9 @@ def rollout(env: MultiAgentEnv, segments: list[Segment], seed: int, desc: str = 
         with tqdm(total=total, desc=desc or "rollout", unit="step", leave=False, **_LOGGED) as bar:
             for policies, noises, episodes, transitions in segments:
                 if workers > 1 and make_env is not None and parallel.applies(env.spec, policies):
-                    actors = list({id(p): p for seg in segments for p in seg[0] if isinstance(p, torch.nn.Module)}.values())
-                    pool = pool or parallel.EpisodePool(make_env, workers, actors, _episode)
+                    if pool is None:  # every behaviour policy of the build, which the forked workers inherit
+                        actors = list(dict.fromkeys(p for seg in segments for p in seg[0] if not isinstance(p, str)))
+                        pool = parallel.EpisodePool(make_env, workers, actors, _episode)
                     done = pool.segment(rng, policies, noises, episodes, transitions, seed + episode, env.spec, bar)
                 else:
                     done = _sequential_segment(env, rng, policies, noises, episodes, transitions, seed + episode, bar)
