@@ -24,7 +24,7 @@ import pandas as pd
 
 from recipe.config import RunConfig
 from sweeps.expand import expand
-from sweeps.spec import AdaptiveSeeds, SweepSpec
+from sweeps.spec import SweepSpec
 
 FINISHED = ("ok", "diverged")  # a diverged run is a result: it has a score to rank
 
@@ -38,7 +38,7 @@ class Configuration:
 
 
 def is_adaptive(spec: SweepSpec) -> bool:
-    return isinstance(spec.seeds, AdaptiveSeeds)
+    return spec.adaptive
 
 
 def stored_runs(store) -> pd.DataFrame:

@@ -41,13 +41,15 @@ def completion(results: Results, spec_path: Path | None) -> tuple[str, pd.DataFr
         return f"{spec_path} is a search: missing runs unknown", None, {k: int(v) for k, v in counts.items()}
     from analysis.adaptive import is_adaptive, runs_now
     from sweeps.plan import STATES, dataset_changes, run_states, state_counts
+    from sweeps.run_table import RunTable
 
     configs = runs_now(spec, results.runs) if is_adaptive(spec) else expand(spec)  # adaptive: the seeds its results call for
     axes = [*spec.axes, "seed"]
     expected = pd.DataFrame([{"run_id": c.run_id(), **{k: str(a.get(k, "-")) for k in axes}} for c in configs for a in [c.active()]])
     recorded = [c for c in ("status", "dataset_version", "dataset_checksum") if c in results.runs]
     rows = results.runs.set_index("run_id")[recorded].fillna("").astype(str).to_dict("index")
-    states = run_states(configs, stored.to_dict(), dataset_changes(configs, rows))
+    table = RunTable.of(configs, keep=False)
+    states = run_states(table, stored.to_dict(), dataset_changes(table, rows))
     expected["state"] = expected["run_id"].map(states)
     counts = state_counts(states, stored.to_dict())
     # A stability study's diverged runs are finished results: each state the study has gets a column.
@@ -72,7 +74,7 @@ def provenance(results: Results) -> pd.DataFrame:
 
 def tier_versions(runs: pd.DataFrame) -> pd.Series:
     """Each run's built-tier version: recorded since tiers had versions, else known by its checksum."""
-    from recipe.data.build import version_of
+    from recipe.data.meta import version_of
 
     recorded = runs["dataset_version"] if "dataset_version" in runs else pd.Series("", index=runs.index)
     pairs = runs[["task", "dataset_checksum"]].drop_duplicates()

@@ -12,34 +12,50 @@ from dataclasses import dataclass
 from sweeps.plan import dataset_changes, planned, run_states, state_counts
 
 
-def load_study(spec_path: str, results: str | None = None, max_runs: int | None = None):
-    """The spec, its runs (for a search: those of the trials asked so far; for adaptive seeds: the
-    seeds the store's results call for so far) and its results store
-    (`results`, default results/<spec name>)."""
+def load_study(spec_path: str, results: str | None = None, max_runs: int | None = None, keep_configs: bool = True):
+    """The spec, its runs as a RunTable (for a search: those of the trials asked so far; for
+    adaptive seeds: the seeds the store's results call for so far) and its results store
+    (`results`, default results/<spec name>). A grid's plan comes from its cache where it can
+    (sweeps.run_table): then the spec is a PlannedSpec, and the table expands its configs when asked."""
     from pathlib import Path
 
     from jobs.store import ResultsStore
-    from sweeps.expand import expand, unread_keys
-    from sweeps.spec import SpecError, load_spec
+    from sweeps import MAX_RUNS, SpecError
+    from sweeps.run_table import RunTable, cache_key, read, write
 
-    spec = load_spec(spec_path, **({} if max_runs is None else {"max_runs": max_runs}))  # None: load_spec's own bound
-    if not spec.search:
-        for key, who in unread_keys(spec).items():
-            warnings.warn(
-                f"{spec_path}: '{key}' is read by no run of this study (only {who} reads it): every run takes its default", stacklevel=2
-            )
+    key = cache_key(spec_path)
+    bound = MAX_RUNS if max_runs is None else max_runs
+    cached = read(key, spec_path, bound)
+    if cached:
+        spec, runs = cached
+        unread = spec.unread
+    else:
+        from sweeps.expand import iter_runs, unread_keys
+        from sweeps.plan import table_keys
+        from sweeps.spec import load_spec
+
+        spec = load_spec(spec_path, max_runs=bound)
+        unread = {} if spec.search else unread_keys(spec)
+    for field, who in unread.items():
+        warnings.warn(
+            f"{spec_path}: '{field}' is read by no run of this study (only {who} reads it): every run takes its default", stacklevel=2
+        )
     if results and Path(results).exists() and not Path(results).is_dir():
         raise SpecError(f"--results {results}: is a file; give a results folder (default results/{spec.name})")
     store = ResultsStore(results or f"results/{spec.name}")
+    if cached:
+        return spec, runs, store
     if spec.search:
         from jobs.search import known_runs
 
-        return spec, known_runs(spec, store), store
-    from analysis.adaptive import flat, is_adaptive, study_configurations
+        return spec, RunTable.of(known_runs(spec, store), table_keys(spec)), store
+    if spec.adaptive:  # the seeds each configuration has, given what the store holds
+        from analysis.adaptive import flat, study_configurations
 
-    if is_adaptive(spec):  # the seeds each configuration has, given what the store holds
-        return spec, flat(study_configurations(spec, store)), store
-    return spec, expand(spec), store
+        return spec, RunTable.of(flat(study_configurations(spec, store)), table_keys(spec)), store
+    runs = RunTable.of(iter_runs(spec), table_keys(spec), keep=keep_configs, spec_path=spec_path)
+    write(cache_key(spec_path), spec, runs, unread)  # now that every option it reads is registered
+    return spec, runs, store
 
 
 def study_states(spec, runs, store) -> tuple[dict[str, str], dict[str, int], dict[str, str]]:
@@ -83,8 +99,6 @@ def run_study(spec_path: str, results: str | None = None, options: StudyOptions 
     import shutil
     import signal
 
-    from analysis.adaptive import is_adaptive
-    from jobs.driver import run_grid
     from sweeps.plan import failures
 
     spec, runs, store = load_study(spec_path, results, options.max_runs)
@@ -98,9 +112,10 @@ def run_study(spec_path: str, results: str | None = None, options: StudyOptions 
             return {**summary, "exit": 2, "refused": refusal, "details": details}
     wanted = ("missing", "failed", "lost") if options.retry_failed else ("missing",)
     wanted += ("stale",) if options.rerun_stale else ()
-    todo = [_tracked(r, store, options.track, spec.name) for r in runs if states[r.run_id()] in wanted]
+    todo = [_tracked(r, store, options.track, spec.name) for r in runs.configs_of({r for r, s in states.items() if s in wanted})]
+    spec = runs.sweep_spec(spec) if todo else spec  # a cached plan's spec: read in full where runs are to train
     kind = f"search of {spec.search.trials} trials per cell" if spec.search else f"{len(runs)} runs"
-    kind += " so far (seeds {min}..{max} per configuration until resolved)".format(**vars(spec.seeds)) if is_adaptive(spec) else ""
+    kind += " so far (seeds {min}..{max} per configuration until resolved)".format(**vars(spec.seeds)) if spec.adaptive else ""
     retried = frozenset(r.run_id() for r in todo if states[r.run_id()] != "missing")
     note = f" (of them {len(retried)} failed, lost or stale, run again)" if retried else ""
     say(f"{spec.name}: {kind}, {before['done']} done, {len(todo)} to run{note} -> {store.root}")
@@ -118,9 +133,11 @@ def run_study(spec_path: str, results: str | None = None, options: StudyOptions 
             from jobs.search import run_search
 
             counts = run_search(spec, pool, store, progress=options.progress, track=options.track)
-        elif is_adaptive(spec):
+        elif spec.adaptive:
             counts = _adaptive_rounds(spec_path, results, options, spec, store, pool, todo, retried, wanted)
         else:
+            from jobs.driver import run_grid  # the trainer's imports: only where there is a run to train
+
             counts = run_grid(todo, pool, store, pack=spec.pack, progress=options.progress, retry=retried)
     except KeyboardInterrupt:
         say(f"\n{spec.name}: interrupted; committed runs are kept, `{summary['resume']}` resumes")
@@ -134,7 +151,7 @@ def run_study(spec_path: str, results: str | None = None, options: StudyOptions 
             f"{store.bytes_per_run() / 1e3:.0f} KB); committed runs are kept: free some space, then `{summary['resume']}` resumes"
         )
         return {**summary, "exit": 1}
-    runs = load_study(spec_path, results, options.max_runs)[1] if spec.search or is_adaptive(spec) else runs
+    runs = load_study(spec_path, results, options.max_runs)[1] if spec.search or spec.adaptive else runs
     states, after, _ = study_states(spec, runs, store)
     ran = sum(counts.get(k, 0) for k in ("ok", "diverged", "failed", "lost"))
     failed_runs = failures(store, states)
@@ -177,7 +194,7 @@ def _adaptive_rounds(spec_path, results, options, spec, store, pool, todo, retri
         runs = load_study(spec_path, results, options.max_runs)[1]
         states = study_states(spec, runs, store)[0]
         # a failed run is retried once per call (retry_failed): a run failing every time must not loop
-        batch = [r for r in runs if states[r.run_id()] == "missing" or (states[r.run_id()] in wanted and r.run_id() not in tried)]
+        batch = [r for r in runs.configs if states[r.run_id()] == "missing" or (states[r.run_id()] in wanted and r.run_id() not in tried)]
         again["ids"] = frozenset(r.run_id() for r in batch if states[r.run_id()] != "missing")
         return [_tracked(r, store, options.track, spec.name) for r in batch]
 
@@ -202,11 +219,11 @@ def _refuse_stale(spec, changed: dict[str, str], rerun_stale: bool, resume: list
 
 def _pool(options: StudyOptions, spec, store, needed: bool) -> tuple:
     """The pool the runs go to (None where nothing is to run), or why none can hold a run."""
+    if not needed:
+        return None, ""
     from jobs.driver import make_pool
     from jobs.ray_executor import Infeasible
 
-    if not needed:
-        return None, ""
     try:
         return make_pool(options.executor, spec.resources, store, options.address, options.max_concurrent), ""
     except Infeasible as exc:  # Ray would queue the runs forever, saying nothing
@@ -242,13 +259,14 @@ def _preflight(options: StudyOptions, store, todo: list, say) -> str:
     workers' disks are their own: neither datasets nor tiers are looked at here."""
     import os
 
-    from jobs.driver import build_tiers, dataset_problems
-
     if refusal := _refused_store(store, todo):
         return refusal
     if not todo or not (options.executor == "serial" or not (options.address or os.environ.get("RAY_ADDRESS"))):
         return ""
-    for problem in dataset_problems(todo):
+    from jobs.driver import build_tiers, dataset_problems
+    from sweeps.run_table import RunTable
+
+    for problem in dataset_problems(RunTable.of(todo, keep=False)):
         say(f"recipe sweep run: warning: {problem}: they will fail with it")
     build_tiers(todo)
     return ""

@@ -14,6 +14,7 @@ from jobs.claims import Claims
 from jobs.rows import Finished
 from jobs.store import ResultsStore
 from recipe.config import RunConfig
+from sweeps.run_table import RunTable
 
 
 def make_packs(configs: list[RunConfig], pack: int | str, cores: int | None = None, progress: bool = False) -> list[list[RunConfig]]:
@@ -61,8 +62,7 @@ def _resumed_packs(configs: list[RunConfig]) -> tuple[list[list[RunConfig]], lis
 
 def unbuilt_tiers(configs: list[RunConfig]) -> list[tuple[str, str, int]]:
     """The built tiers (task, quality, size) these runs read that are not in this machine's cache yet."""
-    from recipe.data.build import dataset_path, qualities
-    from recipe.data.store import is_dataset
+    from recipe.data.meta import dataset_path, is_dataset, qualities
 
     wanted = {}
     for cfg in configs:
@@ -72,14 +72,15 @@ def unbuilt_tiers(configs: list[RunConfig]) -> list[tuple[str, str, int]]:
     return [t for t in wanted if not is_dataset(dataset_path(*t))]
 
 
-def dataset_problems(configs: list[RunConfig]) -> list[str]:
+def dataset_problems(runs: RunTable) -> list[str]:
     """What is wrong on this machine with the datasets these runs read, one line per dataset (with
     its runs), checked once per dataset: the study's preflight (a config is built without the disk)."""
     from collections import Counter
 
     from recipe.tasks import dataset_problem
 
-    read = Counter((cfg.task, cfg.dataset) for cfg in configs if cfg.mode != "online")
+    columns = zip(runs.column("task"), runs.column("dataset"), runs.column("mode"), strict=True)
+    read = Counter((task, dataset) for task, dataset, mode in columns if mode != "online")
     said = {key: dataset_problem(*key) for key in read}
     return [f"{problem} ({read[key]} runs of task {key[0]})" for key, problem in said.items() if problem]
 

@@ -35,7 +35,7 @@ import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pyarrow as pa
 import pyarrow.compute as pc
@@ -43,9 +43,10 @@ import pyarrow.dataset as ds
 import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
-from jobs.rows import Finished
-from recipe.config import RunConfig
 from recipe.io import CHECKED_READS, FRESH, SHARED_MODE, rows_table, write_parquet_atomic
+
+if TYPE_CHECKING:  # a status reads the store without the trainer's imports
+    from jobs.rows import Finished
 
 
 def latest_rows(table: pa.Table) -> pa.Table:
@@ -116,6 +117,8 @@ class ResultsStore:
     def commit(self, run: Finished) -> None:
         if run.curves:
             self._write(rows_table(run.curves), self.curves_dir / f"{run.run_id}.parquet")
+        from recipe.config import RunConfig
+
         config = {k: run.row[k] for k in RunConfig.model_fields}
         table = pa.Table.from_pylist([run.row]).replace_schema_metadata({b"recipe.config": json.dumps(config).encode()})
         self._write(table, self.runs_dir / f"{run.run_id}.parquet")  # the commit: the run is done from here

@@ -230,7 +230,7 @@ def use_compile_cache() -> None:
     and the next session on the machine find a structure compiled (what is left is dynamo's
     tracing; a second agent of the structure in the same process compiles nothing; docs/speed.md
     has the seconds). A TORCHINDUCTOR_CACHE_DIR of the user's wins."""
-    from recipe.data.build import cache_dir
+    from recipe.data.meta import cache_dir
     from recipe.machine import cpu
 
     c = cpu()

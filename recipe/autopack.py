@@ -33,7 +33,7 @@ SLOW_UPDATE_S = 0.1  # an update this slow has no fixed cost worth sharing: not 
 
 
 def _cache_file() -> Path:
-    from recipe.data.build import cache_dir
+    from recipe.data.meta import cache_dir
 
     return cache_dir().parent / "speed" / "pack.json"
 

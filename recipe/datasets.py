@@ -81,7 +81,7 @@ def _is_path(name: str) -> bool:
 def _as_tier(task: str, data: OfflineData) -> OfflineData:
     """A vault exported from one of this task's built tiers (`recipe data export`: its metadata names
     the task and tier version, and its checksum is the one its steps have) scores as the tier does."""
-    from recipe.data.build import tier_version, tiers_of
+    from recipe.data.meta import tier_version, tiers_of
 
     meta, ref = data.metadata, tiers_of(task).get("reference")
     ours = meta.get("task") == task and meta.get("checksum") == data.checksum
@@ -93,7 +93,7 @@ def _as_tier(task: str, data: OfflineData) -> OfflineData:
 def _scored_as_tier(task: str, data: OfflineData, ref: tuple[float, float] | None) -> OfflineData:
     """`data` scored against the task's built tiers' reference (the paper's rule over them), under
     the key of their version, `<task>@recipe[-v<version>]`."""
-    from recipe.data.build import reference_key
+    from recipe.data.meta import reference_key
     from recipe.references import register_reference
 
     if ref is not None:
@@ -105,8 +105,8 @@ def _scored_as_tier(task: str, data: OfflineData, ref: tuple[float, float] | Non
 
 def _published(name: str) -> tuple[str, Path] | None:
     """`<source>/<env>/<scenario>/<Quality>` of OG-MARL's table -> (download name, its vault quality folder in the cache)."""
-    from recipe.data.build import cache_dir
     from recipe.data.download import DATASETS, vault_path
+    from recipe.data.meta import cache_dir
 
     key, _, quality = str(name).rpartition("/")
     if key not in DATASETS or quality not in DATASETS[key].qualities:

@@ -224,7 +224,7 @@ def study_size(name: str) -> dict:
 
 
 def _env_task(name: str, *layouts: Layout) -> Task:
-    from recipe.data.build import qualities
+    from recipe.data.meta import qualities
 
     return Task(
         name=name, layouts=layouts, load_dataset=_built(name, layouts[0].make_env), datasets=qualities(name), defaults=study_size(name)

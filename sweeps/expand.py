@@ -54,9 +54,14 @@ def expand(spec: SweepSpec) -> list[RunConfig]:
     """Every run of a grid study, in a stable order, each once (by run_id). A search study's runs
     are chosen as it goes (jobs.search); adaptive seeds: every run up to `max` seeds, of which
     analysis.adaptive.runs_now picks those the store calls for."""
+    return list(iter_runs(spec))
+
+
+def iter_runs(spec: SweepSpec, wanted: set[str] | None = None):
+    """expand's runs one at a time (those in `wanted` only, if given): a million-run plan holds none."""
     if spec.search:
         raise SpecError(f"spec '{spec.name}': a search study has no fixed list of runs; Optuna picks them as it goes")
-    runs: dict[str, RunConfig] = {}
+    seen: set[str] = set()
     seeds = spec.seed_list
     valid = [s for s in seeds if _valid_seed(s)]
     for cell in cells(spec):
@@ -65,8 +70,10 @@ def expand(spec: SweepSpec) -> list[RunConfig]:
         ok = iter(first.with_seeds(valid))
         for seed in seeds:
             cfg = next(ok) if _valid_seed(seed) else run_config(spec, {**cell, "seed": seed})
-            runs.setdefault(cfg.run_id(), cfg)
-    return list(runs.values())
+            run_id = cfg.run_id()
+            if run_id not in seen and (wanted is None or run_id in wanted):
+                seen.add(run_id)
+                yield cfg
 
 
 def _valid_seed(seed: Any) -> bool:

@@ -4,48 +4,51 @@ how far a study is (`recipe sweep plan / status / run`, the report's completion)
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
-from recipe.config import RunConfig
+from sweeps.run_table import RunTable
 
 # lost: its worker died every time it was tried; stale: it finished on a dataset that has since changed
 STATES = ("done", "diverged", "stale", "failed", "lost", "missing")
 
 
-def dataset_changes(runs: Iterable[RunConfig], stored: Mapping[str, Mapping[str, Any]]) -> dict[str, str]:
+def dataset_changes(runs: RunTable, stored: Mapping[str, Mapping[str, Any]]) -> dict[str, str]:
     """run_id -> why its stored result is on other data than its dataset holds now (recipe.data.identity),
     for each finished run (done or diverged) whose recorded dataset checksum or tier version differs."""
-    from recipe.data.identity import now, recorded_version
-
     contents: dict[tuple, Any] = {}
     verdicts: dict[tuple, str] = {}  # (dataset now, recorded version, checksum) -> why: runs share a few
     changes = {}
-    for run in runs:
-        row = stored.get(run.run_id())
-        if row is None or row.get("status") not in ("ok", "diverged") or run.mode == "online":
+    columns = (runs.column(name) for name in ("task", "dataset", "dataset_size", "mode"))
+    for run_id, task, dataset, size, mode in zip(runs.ids, *columns, strict=True):
+        row = stored.get(run_id)
+        if row is None or row.get("status") not in ("ok", "diverged") or mode == "online":
             continue
-        key = (run.task, run.dataset, run.dataset_size)
+        key = (task, dataset, size)
         if key not in contents:
+            from recipe.data.identity import now
+
             contents[key] = now(*key)
         checksum, version = str(row.get("dataset_checksum") or ""), str(row.get("dataset_version") or "")
         seen = (key, version, checksum)
         if seen not in verdicts:
-            verdicts[seen] = contents[key].change(recorded_version(run.task, version, checksum), checksum)
+            from recipe.data.identity import recorded_version
+
+            verdicts[seen] = contents[key].change(recorded_version(task, version, checksum), checksum)
         if verdicts[seen]:
-            changes[run.run_id()] = f"{run.task}/{run.dataset}: {verdicts[seen]}"
+            changes[run_id] = f"{task}/{dataset}: {verdicts[seen]}"
     return changes
 
 
-def run_states(runs: Iterable[RunConfig], stored: Mapping[str, str], changed: Mapping[str, str] | None = None) -> dict[str, str]:
+def run_states(runs: RunTable, stored: Mapping[str, str], changed: Mapping[str, str] | None = None) -> dict[str, str]:
     """run_id -> done | diverged | stale | failed | lost | missing, from the stored status of each run_id
     (ok is done) and `changed` (dataset_changes: those are stale). A run's code version is in its
     provenance: a new commit does not undo finished runs; a changed dataset does."""
     states = {}
-    for run in runs:
-        status = stored.get(run.run_id())
+    for run_id in runs.ids:
+        status = stored.get(run_id)
         state = "missing" if status is None else ("done" if status == "ok" else status)
-        states[run.run_id()] = "stale" if changed and run.run_id() in changed else state
+        states[run_id] = "stale" if changed and run_id in changed else state
     return states
 
 
@@ -72,13 +75,25 @@ def planned(spec, runs) -> int:
     return len(cells(spec)) * spec.search.trials * len(spec.seed_list)
 
 
-def axis_values(spec, runs) -> dict[str, list[str]]:
-    """For every axis of the spec (and the seed), each run's value; "-" where it does not apply."""
-    from recipe.config import active_values
+def axis_counts(runs: RunTable, done: Mapping[str, str] | None = None) -> dict[str, dict[str, Any]]:
+    """For every key of the table (the spec's axes, a search's params, the seed): how many runs take
+    each of its values ("-" where a run does not read it); with `done` (run_id -> state), as
+    {"done": n, "total": n} per value."""
+    if done is None:
+        return {key: runs.counts(key) for key in runs.keys}
+    import numpy as np
 
-    keys = spec.axes + (list(spec.search.params) if spec.search else []) + ["seed"]
-    rows = [active_values(r, keys, "-") for r in runs]
-    return {key: [str(row[i]) for row in rows] for i, key in enumerate(keys)}
+    finished = np.fromiter((done[r] == "done" for r in runs.ids), bool, len(runs))
+    out = {}
+    for key in runs.keys:
+        total, of_done = runs.counts(key), runs.counts(key, finished)
+        out[key] = {value: {"done": of_done.get(value, 0), "total": n} for value, n in total.items()}
+    return out
+
+
+def table_keys(spec) -> list[str]:
+    """The keys a plan shows per run: the spec's axes, a search's params and the seed."""
+    return spec.axes + (list(spec.search.params) if spec.search else []) + ["seed"]
 
 
 def failures(store, states: Mapping[str, str], most: int = 10) -> list[dict]:

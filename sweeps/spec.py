@@ -41,13 +41,8 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
+from sweeps import MAX_RUNS, SpecError, too_many_runs
 from sweeps.checks import MAX_VALUES, check_dataset, check_grid, check_key, check_match, check_value, expanded_size
-
-MAX_RUNS = 1_000_000
-
-
-class SpecError(ValueError):
-    """A malformed spec: the message names the file and the key path."""
 
 
 class Conditional(BaseModel):
@@ -313,6 +308,11 @@ class SweepSpec(BaseModel):
         return self.seeds if isinstance(self.seeds, int) else len(self.seeds)
 
     @property
+    def adaptive(self) -> bool:
+        """Seeds added round by round until the ranking is resolved (analysis.adaptive)."""
+        return isinstance(self.seeds, AdaptiveSeeds)
+
+    @property
     def seed_list(self) -> list[int]:
         """The seeds a run may have: for adaptive seeds, up to `max` (analysis.adaptive says which now)."""
         if isinstance(self.seeds, AdaptiveSeeds):
@@ -367,9 +367,7 @@ def load_spec(path: str | Path, max_runs: int = MAX_RUNS) -> SweepSpec:
         raise SpecError(f"{path}: {loc + ': ' if loc and not msg.startswith(loc.split('.')[0]) else ''}{msg}") from None
     spec._path = str(path)
     if not spec.search and spec.size_bound() > max_runs:
-        raise SpecError(
-            f"{path}: the grid has up to {spec.size_bound():,} runs, more than --max-runs {max_runs:,}; split the study or raise the limit"
-        )
+        raise too_many_runs(path, spec.size_bound(), max_runs)
     return spec
 
 

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import os
+import tempfile
+
 import numpy as np
 import pytest
 
 from recipe.config import RunConfig
 from recipe.data.offline import OfflineData
 from recipe.envs.base import EnvSpec, MultiAgentEnv, TimeStep
+
+# The suite's cached plans (sweeps/run_table.py) apart from the user's; its subprocesses inherit it
+os.environ["RECIPE_PLAN_CACHE"] = tempfile.mkdtemp(prefix="recipe-plans-")
 
 # Three agents whose observations differ in size, continuous and discrete.
 CONTINUOUS = EnvSpec(n_agents=3, obs_dims=(4, 5, 3), state_dim=6, action_dim=2, discrete=False, episode_limit=10)

@@ -12,6 +12,7 @@ import torch
 from recipe import tasks as tasks_module
 from recipe.config import RunConfig
 from recipe.data import build as build_module
+from recipe.data import meta as data_meta
 from recipe.data.select import select_tiers
 from recipe.data.store import load_dataset, load_meta
 from recipe.nets import Actor
@@ -25,7 +26,7 @@ from tests.test_train import _recipe
 def policy_root(tmp_path, monkeypatch):
     """Two behaviour policies of simple_spread and a tiers.json, in a private policy folder and cache."""
     root = tmp_path / "policies"
-    monkeypatch.setattr(build_module, "POLICY_ROOT", root)
+    monkeypatch.setattr(data_meta, "POLICY_ROOT", root)
     monkeypatch.setattr(tasks_module, "_CACHE", {})  # tasks read their tiers when first made: none may leak out
     monkeypatch.setenv("RECIPE_DATA_DIR", str(tmp_path / "cache"))
     spec = get_task("simple_spread").spec
@@ -99,7 +100,7 @@ def test_training_from_a_dataset_path_and_the_match_check(policy_root):
 
 
 def test_tier_selection_from_training_snapshots(tmp_path, monkeypatch):
-    monkeypatch.setattr(build_module, "POLICY_ROOT", tmp_path / "policies")
+    monkeypatch.setattr(data_meta, "POLICY_ROOT", tmp_path / "policies")
     monkeypatch.setattr(tasks_module, "_CACHE", {})
     snaps = tmp_path / "snaps"
     snaps.mkdir()
@@ -149,7 +150,7 @@ def test_sized_builds_versions_and_replay_schedules(policy_root):
     (folder / "tiers.json").write_text(json.dumps(tiers))
     full, meta = load_dataset(build_module.build("simple_spread", "expert", make_env))
     assert meta["transitions"] == 500 and meta["dataset_version"] == 2
-    assert build_module.dataset_path("simple_spread", "expert").parts[-2:] == ("v2", "expert")
+    assert data_meta.dataset_path("simple_spread", "expert").parts[-2:] == ("v2", "expert")
     small_path = build_module.build("simple_spread", "expert", make_env, size=120)
     small, small_meta = load_dataset(small_path)
     assert small_path.name == "expert@120" and small_meta["transitions"] == 125 and small_meta["size"] == 120  # whole episodes
@@ -161,11 +162,11 @@ def test_sized_builds_versions_and_replay_schedules(policy_root):
     assert [p["file"] for p in replay_meta["behaviour"]["policies"]] == ["random", "b.pt", "a.pt"]
     half, _ = load_dataset(build_module.build("simple_spread", "medium_replay", make_env, size=200))
     assert len(half["rewards"]) == 200  # each share halved: 50 + 50 + 100
-    assert build_module.reference_key("simple_spread") == "simple_spread@recipe-v2"
-    assert build_module.version_of("simple_spread", meta["checksum"]) == ""
+    assert data_meta.reference_key("simple_spread") == "simple_spread@recipe-v2"
+    assert data_meta.version_of("simple_spread", meta["checksum"]) == ""
     tiers["checksums"], tiers["previous"] = {"expert": meta["checksum"]}, {"1": {"expert": "abc"}}
     (folder / "tiers.json").write_text(json.dumps(tiers))
-    assert build_module.version_of("simple_spread", meta["checksum"]) == "2" and build_module.version_of("simple_spread", "abc") == "1"
+    assert data_meta.version_of("simple_spread", meta["checksum"]) == "2" and data_meta.version_of("simple_spread", "abc") == "1"
     tiers["reference"] = {"min": -100.0, "max": -1.0}
     (folder / "tiers.json").write_text(json.dumps(tiers))
     assert build_module.reference("simple_spread", make_env) == (-100.0, -1.0)  # recorded: no tier is built to score a run

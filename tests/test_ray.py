@@ -80,7 +80,7 @@ def test_a_worker_killed_mid_run_is_retried(tmp_path):
 def test_rays_own_start_up_lines_stay_out_of_the_terminal(tmp_path):
     # A new HOME has no ~/.ray/auth_token: Ray's core then prints "Generated new authentication token".
     spec, store = _spec(tmp_path, updates=20, seeds=1), tmp_path / "store"
-    from recipe.data.build import cache_dir
+    from recipe.data.meta import cache_dir
 
     env = {**os.environ, "OMP_NUM_THREADS": "1", "HOME": str(tmp_path / "home"), "RECIPE_DATA_DIR": str(cache_dir())}
     cmd = [*_recipe(), "sweep", "run", str(spec), "--results", str(store), "--no-progress"]

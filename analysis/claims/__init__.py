@@ -50,8 +50,8 @@ def load_study(store, spec=None, selection: str = "in_sample", resamples: int = 
     if spec is not None:
         from analysis.study import load_study as load_spec_study
 
-        _, configs, _ = load_spec_study(str(spec), str(store))
-        runs = runs[runs["run_id"].isin({c.run_id() for c in configs})]
+        planned = load_spec_study(str(spec), str(store), keep_configs=False)[1]
+        runs = runs[runs["run_id"].isin(set(planned.ids))]
     return Study(Path(store).name, runs, results.curves_of(runs["run_id"], curve_columns()), selection, resamples, seed)
 
 

@@ -202,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command != "sweep":
             return args.func(args)
-        from sweeps.spec import SpecError  # only the sweep commands read specs: `recipe train` stays light
+        from sweeps import SpecError
 
         try:
             return args.func(args)

@@ -30,9 +30,8 @@ def cmd_data_check(args: argparse.Namespace) -> int:
 
 
 def _data_list(args: argparse.Namespace) -> None:
-    from recipe.data.build import dataset_path, qualities
     from recipe.data.download import DATASETS
-    from recipe.data.store import is_dataset
+    from recipe.data.meta import dataset_path, is_dataset, qualities
     from recipe.tasks import _FACTORIES
 
     print("built by marl-recipe (recipe data build TASK QUALITY; * = in the cache):")
@@ -60,7 +59,7 @@ def _data_build(args: argparse.Namespace) -> None:
 def _data_export(args: argparse.Namespace) -> None:
     from recipe.data.build import build
     from recipe.data.export import export_vault
-    from recipe.data.store import is_dataset
+    from recipe.data.meta import is_dataset
     from recipe.tasks import get_task
 
     if args.quality is None:
@@ -83,8 +82,8 @@ def _data_record(args: argparse.Namespace) -> None:
 
 
 def _data_download(args: argparse.Namespace) -> int:
-    from recipe.data.build import cache_dir
     from recipe.data.download import DownloadError, download
+    from recipe.data.meta import cache_dir
 
     try:
         cache = args.cache or cache_dir() / "og-marl"

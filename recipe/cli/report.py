@@ -15,7 +15,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     from analysis.report import render_report
     from jobs.store import ResultsStore
-    from sweeps.spec import SpecError
+    from sweeps import SpecError
 
     for results in args.results:
         if not (Path(results) / "runs").is_dir():
@@ -51,7 +51,7 @@ def cmd_claims(args: argparse.Namespace) -> int:
     """Each claim of the paper measured on results stores: statistic, 95% interval, verdict (analysis/claims)."""
 
     from analysis.claims import committed_stores, evaluate, load_study, readme_block, seeds, write_readme
-    from sweeps.spec import SpecError
+    from sweeps import SpecError
 
     if not args.results and not args.readme:
         print("recipe claims: give a results store (or --readme FILE, which reads every committed store under results/)", file=sys.stderr)

@@ -64,23 +64,22 @@ def cmd_sweep_status(args: argparse.Namespace) -> int:
     """Completion per factor: for every value of every axis, how many of its runs are done."""
     from collections import Counter
 
-    from analysis import adaptive
     from analysis.study import failure_lines, load_study, stale_lines, study_states
-    from recipe.checkpoints import checkpointed_runs
-    from sweeps.plan import axis_values, failures, planned, stale_reasons
+    from sweeps.plan import axis_counts, failures, planned, stale_reasons
 
-    spec, runs, store = load_study(args.spec, args.results, args.max_runs)
+    spec, runs, store = load_study(args.spec, args.results, args.max_runs, keep_configs=False)
     states, totals, changed = study_states(spec, runs, store)
-    # mid-way runs of this spec (a finished run's checkpoint is gone: the rows hold it)
-    partial = {k: v for k, v in checkpointed_runs(store.root / ".checkpoints").items() if states.get(k) not in (None, "done", "diverged")}
-    length = {r.run_id(): r.num_updates for r in runs}
-    done = [states[r.run_id()] == "done" for r in runs]
-    matrix: dict[str, dict[str, dict[str, int]]] = {}
-    for key, values in axis_values(spec, runs).items():
-        for value, finished in zip(values, done, strict=True):
-            cell = matrix.setdefault(key, {}).setdefault(value, {"done": 0, "total": 0})
-            cell["total"] += 1
-            cell["done"] += finished
+    # mid-way runs of this spec (a finished run's checkpoint is gone: the rows hold it); torch reads
+    # checkpoints, so a study with none is told its status without it
+    partial = {}
+    if any((store.root / ".checkpoints").glob("*")):
+        from recipe.checkpoints import checkpointed_runs
+
+        partial = {
+            k: v for k, v in checkpointed_runs(store.root / ".checkpoints").items() if states.get(k) not in (None, "done", "diverged")
+        }
+    length = dict(zip(runs.ids, runs.column("num_updates"), strict=True)) if partial else {}
+    matrix = axis_counts(runs, states)
     failed_runs = failures(store, states, most=10**9)
     if args.json:
         summary = {
@@ -90,13 +89,19 @@ def cmd_sweep_status(args: argparse.Namespace) -> int:
             "stale_reasons": stale_reasons(changed),
             "checkpointed": partial,
         }
-        summary.update({"adaptive": adaptive.summary(spec, store)} if adaptive.is_adaptive(spec) else {})
+        if spec.adaptive:
+            from analysis import adaptive
+
+            summary["adaptive"] = adaptive.summary(spec, store)
         print(json.dumps({**summary, "matrix": matrix, "failures": failed_runs}))
         return 0
     others = ", ".join(f"{k} {v}" for k, v in totals.items() if k != "done")
     print(f"{spec.name}: {totals['done']}/{planned(spec, runs)} done ({others}) in {store.root}")
-    for line in adaptive.lines(adaptive.summary(spec, store)) if adaptive.is_adaptive(spec) else []:
-        print(line)
+    if spec.adaptive:
+        from analysis import adaptive
+
+        for line in adaptive.lines(adaptive.summary(spec, store)):
+            print(line)
     for key, cells in matrix.items():
         print(f"  {key:<16} " + "  ".join(f"{v} {c['done']}/{c['total']}" for v, c in cells.items()))
     if partial:
@@ -112,22 +117,22 @@ def cmd_sweep_status(args: argparse.Namespace) -> int:
 
 def cmd_sweep_plan(args: argparse.Namespace) -> int:
     """The study's runs, their state against the results store, and how they split per axis."""
-    import collections
     import time
 
-    from analysis import adaptive
     from analysis.study import load_study, stale_lines, study_states
     from jobs.driver import dataset_problems
-    from sweeps.plan import axis_values, planned, stale_reasons
+    from sweeps.plan import axis_counts, planned, stale_reasons
 
     start = time.perf_counter()
-    spec, runs, store = load_study(args.spec, args.results, args.max_runs)
+    spec, runs, store = load_study(args.spec, args.results, args.max_runs, keep_configs=False)
     _, totals, changed = study_states(spec, runs, store)
-    counts = {key: dict(collections.Counter(values)) for key, values in axis_values(spec, runs).items()}
+    counts = axis_counts(runs)
     stale = stale_reasons(changed)
     summary = {"name": spec.name, "total": planned(spec, runs), **totals, "stale_reasons": stale, "counts": counts}
     size = f"{planned(spec, runs)} runs"
-    if adaptive.is_adaptive(spec):  # its size is a range; the counts are of the runs its store calls for so far
+    if spec.adaptive:  # its size is a range; the counts are of the runs its store calls for so far
+        from analysis import adaptive
+
         summary["adaptive"] = adaptive.summary(spec, store)
         size = f"{summary['adaptive']['min_runs']}..{summary['adaptive']['max_runs']} runs, {planned(spec, runs)} so far"
     summary["plan_seconds"] = time.perf_counter() - start

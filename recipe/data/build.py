@@ -22,7 +22,6 @@ shrinks each policy's share in proportion.
 from __future__ import annotations
 
 import json
-import os
 import platform
 import sys
 import time
@@ -35,28 +34,13 @@ import torch
 from tqdm import tqdm
 
 from recipe.data import parallel
+from recipe.data.meta import _recorded, cache_dir, dataset_path, policy_folder, qualities, tier_version, tiers_of
 from recipe.data.offline import STEP_FIELDS
 from recipe.data.store import CorruptDataset, is_dataset, load_dataset, save_dataset
 from recipe.envs.base import MultiAgentEnv
 from recipe.evaluate import random_legal_actions
 from recipe.io import atomic_write
 from recipe.policy import load_policy
-
-POLICY_ROOT = Path(__file__).parent / "policies"
-
-
-def cache_dir() -> Path:
-    return Path(os.environ.get("RECIPE_DATA_DIR", Path.home() / ".cache" / "marl-recipe" / "datasets"))
-
-
-def tiers_of(task: str) -> dict:
-    file = POLICY_ROOT / task / "tiers.json"
-    return json.loads(file.read_text()) if file.is_file() else {"tiers": {}, "combined": {}}
-
-
-def qualities(task: str) -> tuple[str, ...]:
-    spec = tiers_of(task)
-    return tuple(spec["tiers"]) + tuple(spec.get("combined", {}))
 
 
 def _versions() -> dict[str, str]:
@@ -67,30 +51,6 @@ def _versions() -> dict[str, str]:
         except importlib_metadata.PackageNotFoundError:
             pass
     return out
-
-
-def tier_version(task: str) -> int:
-    return int(tiers_of(task).get("version", 1))
-
-
-def reference_key(task: str) -> str:
-    """Scores of runs on a task's built tiers are keyed per tier version (version 1: `<task>@recipe`)."""
-    version = tier_version(task)
-    return f"{task}@recipe" if version == 1 else f"{task}@recipe-v{version}"
-
-
-def version_of(task: str, checksum: str) -> str:
-    """The tier version a dataset checksum belongs to, from tiers.json's recorded full-size checksums
-    (`checksums`; `previous`: earlier versions', each quality one checksum or several, as builds on
-    other library versions recorded them); "" if it is none of them."""
-    spec = tiers_of(task)
-    known = {str(spec.get("version", 1)): spec.get("checksums", {}), **spec.get("previous", {})}
-    return next((v for v, sums in known.items() if any(checksum in _recorded(c) for c in sums.values())), "")
-
-
-def _recorded(checksums: str | list[str] | None) -> list[str]:
-    """A quality's recorded checksums: one, or those of builds on several library versions."""
-    return [checksums] if isinstance(checksums, str) else list(checksums or [])
 
 
 @torch.no_grad()
@@ -223,14 +183,6 @@ def tier_files(tier: dict) -> list[str]:
     return [f for f, _ in tier["schedule"]] if "schedule" in tier else list(tier["policies"])
 
 
-def dataset_path(task: str, quality: str, size: int = 0) -> Path:
-    """<cache>/<task>[/v<version>]/<quality>[@<size>]: versions after the first in their own folder."""
-    folder = cache_dir() / task.replace(":", "_")
-    version = tier_version(task)
-    folder = folder / f"v{version}" if version > 1 else folder
-    return folder / (f"{quality}@{size}" if size else quality)
-
-
 def build(task_name: str, quality: str, make_env, force: bool = False, size: int = 0, workers: int = 1) -> Path:
     """Build (or find in the cache) TASK/QUALITY, of about `size` transitions (0: the tier's full
     size); returns its folder. `workers`: processes rolling episodes out (the same checksum for
@@ -258,7 +210,7 @@ def build(task_name: str, quality: str, make_env, force: bool = False, size: int
         tier = spec["tiers"][quality]
         files = list(dict.fromkeys(tier_files(tier)))
         loaded = {
-            f: (f, {"sha256": "", "step": 0}) if f in ("scripted", "random") else load_policy(POLICY_ROOT / task_name / f) for f in files
+            f: (f, {"sha256": "", "step": 0}) if f in ("scripted", "random") else load_policy(policy_folder(task_name) / f) for f in files
         }
         env = make_env()
         if hasattr(env, "enable_fast_steps"):  # MA-MuJoCo: the same TimeSteps bit for bit (tests/test_evaluate_vectorized.py), faster
@@ -325,7 +277,7 @@ def record(task_name: str, make_env, workers: int = 1) -> dict:
     at the end: a build that fails leaves it as it was."""
     from recipe.data.store import load_meta
 
-    file = POLICY_ROOT / task_name / "tiers.json"
+    file = policy_folder(task_name) / "tiers.json"
     spec = tiers_of(task_name)
     if not spec["tiers"]:
         raise ValueError(f"data record: task '{task_name}' has no tiers to build ({file} is missing or lists none)")

@@ -14,8 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from recipe.data.build import _recorded, dataset_path, qualities, tier_version, tiers_of, version_of
-from recipe.data.store import is_dataset, load_meta
+from recipe.data.meta import _recorded, dataset_path, is_dataset, load_meta, qualities, tier_version, tiers_of, version_of
 
 
 @dataclass(frozen=True)

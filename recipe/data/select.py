@@ -11,8 +11,8 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from recipe.data import build
 from recipe.data.build import _LOGGED, rollout, tier_files, tiers_of
+from recipe.data.meta import policy_folder
 from recipe.data.offline import episode_stats
 from recipe.envs.base import MultiAgentEnv
 from recipe.policy import load_policy
@@ -91,7 +91,7 @@ def select_tiers(
             "medium_replay": {"schedule": schedule, "noise": noise},
         }
         combined = {"medium_expert": ["expert", "medium"]}
-    out = build.POLICY_ROOT / task_name  # read at the call: where tiers.json files live (tests point it elsewhere)
+    out = policy_folder(task_name)
     out.mkdir(parents=True, exist_ok=True)
     keep = {f for t in tiers.values() for f in tier_files(t)} - {"random", "scripted"}
     for file in keep:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from recipe.data.meta import CorruptDataset, is_dataset, load_meta
 from recipe.data.offline import STEP_FIELDS, OfflineData, cached, check_steps, episode_summary, steps_checksums
 
 FORMAT = "marl-recipe-dataset/1"
@@ -55,32 +56,10 @@ def save_dataset(path: str | Path, steps: dict[str, np.ndarray], metadata: dict)
     return meta
 
 
-def is_dataset(path: str | Path) -> bool:
-    return (Path(path) / "meta.json").is_file()
-
-
 def meta_sizes(meta: dict) -> dict[str, int]:
     """agents, obs_dim, state_dim and action_dim of a dataset, from its meta.json's shapes."""
     shapes = meta["shapes"]
     return {"agents": shapes["obs"][1], "obs_dim": shapes["obs"][2], "state_dim": shapes["state"][1], "action_dim": shapes["actions"][2]}
-
-
-def load_meta(path: str | Path) -> dict:
-    meta_file = Path(path) / "meta.json"
-    if not meta_file.is_file():
-        raise FileNotFoundError(f"{path}: not a marl-recipe dataset (no meta.json)")
-    try:
-        meta = json.loads(meta_file.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise CorruptDataset(f"{meta_file} is not JSON ({exc})") from None
-    missing = [k for k in ("shapes", "checksum") if not isinstance(meta, dict) or k not in meta]
-    if missing:  # what save_dataset writes and every reader relies on
-        raise CorruptDataset(f"{meta_file} lacks {', '.join(missing)}: not written by recipe.data.store.save_dataset")
-    return meta
-
-
-class CorruptDataset(ValueError):
-    """A dataset folder whose files do not agree with its meta.json (the message names the file)."""
 
 
 VERIFIED = ".verified"  # the sizes and mtimes of the files whose checksum was last verified

@@ -304,7 +304,7 @@ def _cache_folders(cache: Path) -> set[str]:
 def write(out: str | Path, steps: dict[str, np.ndarray], tool: str, sources: list[tuple[str, dict, dict]], **details) -> dict:
     """Save `steps` in our format with provenance: the tool, its arguments and each source's name,
     checksum and own metadata (task, quality, layout, dataset version where it has them)."""
-    from recipe.data.build import cache_dir
+    from recipe.data.meta import cache_dir
 
     cache, target = cache_dir().resolve(), Path(out).resolve()
     if target.is_relative_to(cache):

@@ -29,7 +29,8 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
-from recipe.data.build import POLICY_ROOT, rollout, tiers_of
+from recipe.data.build import rollout, tiers_of
+from recipe.data.meta import POLICY_ROOT
 from recipe.data.offline import episode_stats
 from recipe.evaluate import random_episode_return
 from recipe.tasks import get_task
