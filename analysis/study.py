@@ -23,7 +23,8 @@ def load_study(spec_path: str, results: str | None = None, max_runs: int | None 
     from sweeps import MAX_RUNS, SpecError
     from sweeps.run_table import RunTable, cache_key, read, write
 
-    key = cache_key(spec_path)
+    trusted = "recipe.config" not in sys.modules  # else this process may have changed what expands the spec
+    key = cache_key(spec_path, trusted)
     bound = MAX_RUNS if max_runs is None else max_runs
     cached = read(key, spec_path, bound)
     if cached:
@@ -54,7 +55,7 @@ def load_study(spec_path: str, results: str | None = None, max_runs: int | None 
 
         return spec, RunTable.of(flat(study_configurations(spec, store)), table_keys(spec)), store
     runs = RunTable.of(iter_runs(spec), table_keys(spec), keep=keep_configs, spec_path=spec_path)
-    write(cache_key(spec_path), spec, runs, unread)  # now that every option it reads is registered
+    write(cache_key(spec_path, trusted), spec, runs, unread)  # now that every option it reads is registered
     return spec, runs, store
 
 

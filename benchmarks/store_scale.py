@@ -4,8 +4,9 @@ run), laid out as a study leaves them (parts of 1,024 runs from the driver's com
 runs' fresh files), and each command timed as a user runs it, in a process of its own, with its
 peak RSS (/usr/bin/time):
 
-- `plan`, `status` (the first builds the run index: cold; then warm), `resume` (`sweep run` of the
-  finished store: trains nothing), `report` (sizes up to `--report-max` runs);
+- `plan` (expanding the spec: the first command builds the run index), `status_first` (it
+  expands the spec and keeps its plan: sweeps/run_table.py), `status` and `resume` (`sweep run`
+  of the finished store: trains nothing) from the kept plan, `report` (sizes up to `--report-max`);
 - `load runs` (`analysis.load`) and `load curves` (`.curves` of it, every column);
 - `compact` (merging the 64 fresh runs, on a copy made before the resume compacts them).
 
@@ -20,6 +21,7 @@ with the growth exponents (the slope of log time over log runs), the CPU named.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import os
@@ -35,39 +37,56 @@ import pyarrow.parquet as pq
 
 from analysis.synthetic import write_synthetic_store
 from recipe.machine import cpu_name
-from sweeps.expand import expand
+from sweeps.expand import iter_runs
 from sweeps.spec import load_spec
 
 REPO = Path(__file__).resolve().parent.parent
 SPEC = REPO / "sweeps" / "figure_main.yaml"
 PART = 1024
 FRESH = 64
+CHUNK = 65_536
 CLI = "import sys; from recipe.cli import main; sys.exit(main(sys.argv[1:]))"
 LOAD_RUNS = "import sys; from analysis import load; r = load(sys.argv[1]); print(len(r.runs))"
 LOAD_CURVES = "import sys; from analysis import load; r = load(sys.argv[1]); print(len(r.runs), len(r.curves))"
 COMPACT = "import sys; from jobs.store import ResultsStore; print(ResultsStore(sys.argv[1]).compact())"
 
 
-def layout(root: Path) -> None:
-    """The synthetic store's one part per table split into parts of PART runs and FRESH fresh files."""
+def layout(chunk: Path, root: Path, name: str, fresh: int) -> None:
+    """A synthetic store's one part per table (in `chunk`) moved into `root` as parts of PART runs
+    named `name`-k, its last `fresh` runs as fresh files."""
     for folder in ("runs", "curves"):
-        part = root / folder / "part-synthetic.parquet"
+        part = chunk / folder / "part-synthetic.parquet"
+        (root / folder).mkdir(parents=True, exist_ok=True)
         table = pq.read_table(part).sort_by("run_id")
         ids, starts = np.unique(table.column("run_id").to_numpy(zero_copy_only=False), return_index=True)
         ends = [*starts[1:], table.num_rows]
-        cut = len(ids) - FRESH
+        cut = len(ids) - fresh
         for k in range(0, cut, PART):
             a, b = starts[k], ends[min(k + PART, cut) - 1]
-            pq.write_table(table.slice(a, b - a), root / folder / f"part-{k:08d}.parquet", write_page_checksum=True)
+            pq.write_table(table.slice(a, b - a), root / folder / f"part-{name}-{k:08d}.parquet", write_page_checksum=True)
         for run_id, a, b in zip(ids[cut:], starts[cut:], ends[cut:], strict=True):
             pq.write_table(table.slice(a, b - a), root / folder / f"{run_id}.parquet", write_page_checksum=True)
-        part.unlink()
         del table
+    shutil.rmtree(chunk)
 
 
-def timed(code: Path, args: list[str], timeout: float) -> dict:
-    """Seconds and peak RSS (GB) of one command in a process of its own, with `code`'s packages."""
-    env = {**os.environ, "PYTHONPATH": str(code), "OMP_NUM_THREADS": "1"}
+def write_store(root: Path, spec: Path, curve_rows: int) -> int:
+    """The spec's runs, finished, as a study leaves them: written CHUNK runs at a time (a million
+    runs' rows at once would not fit in memory), the last FRESH runs left uncompacted."""
+    runs = iter_runs(load_spec(spec, max_runs=10**8))
+    batch, count, k = list(itertools.islice(runs, CHUNK)), 0, 0
+    while batch:
+        following = list(itertools.islice(runs, CHUNK))
+        write_synthetic_store(root / "chunk", batch, lambda cfg: 0.5, curve_rows=curve_rows)
+        layout(root / "chunk", root, f"{k:04d}", 0 if following else FRESH)
+        count, k, batch = count + len(batch), k + 1, following
+    return count
+
+
+def timed(code: Path, args: list[str], timeout: float, plans: Path | str = "off") -> dict:
+    """Seconds and peak RSS (GB) of one command in a process of its own, with `code`'s packages and
+    `plans` as its cache of plans (sweeps/run_table.py; "off": it expands the spec)."""
+    env = {**os.environ, "PYTHONPATH": str(code), "OMP_NUM_THREADS": "1", "RECIPE_PLAN_CACHE": str(plans)}
     cmd = ["/usr/bin/time", "-f", "%e %M", sys.executable, *args]
     start = time.perf_counter()
     try:
@@ -87,28 +106,29 @@ def measure(seeds: int, curve_rows: int, checkouts: dict[str, Path], report_max:
     with tempfile.TemporaryDirectory() as tmp:
         spec = Path(tmp) / "scale.yaml"
         spec.write_text(SPEC.read_text().replace("name: figure_main", "name: scale").replace("seeds: 8", f"seeds: {seeds}"))
-        configs = expand(load_spec(spec, max_runs=10**8))
         pristine = Path(tmp) / "pristine"
         start = time.perf_counter()
-        write_synthetic_store(pristine, configs, lambda cfg: 0.5, curve_rows=curve_rows)
-        layout(pristine)
+        runs = write_store(pristine, spec, curve_rows)
         written = round(time.perf_counter() - start, 1)
         for name, code in checkouts.items():
             root = Path(tmp) / "store"
             shutil.copytree(pristine, root)
             copy = Path(tmp) / "to_compact"
             shutil.copytree(pristine, copy)
-            row: dict = {"checkout": name, "runs": len(configs), "curve_rows": len(configs) * curve_rows, "write_s": written}
+            row: dict = {"checkout": name, "runs": runs, "curve_rows": runs * curve_rows, "write_s": written}
             big = ["--max-runs", str(10**8)]
+            plans = Path(tmp) / f"plans-{name}"
+            status = ["-c", CLI, "sweep", "status", str(spec), "--results", str(root), "--json", *big]
             row["plan"] = timed(code, ["-c", CLI, "sweep", "plan", str(spec), "--results", str(root), "--json", *big], timeout)
-            row["status"] = timed(code, ["-c", CLI, "sweep", "status", str(spec), "--results", str(root), "--json", *big], timeout)
+            row["status_first"] = timed(code, status, timeout, plans)  # expands, and keeps the plan
+            row["status"] = timed(code, status, timeout, plans)
             row["compact"] = timed(code, ["-c", COMPACT, str(copy)], timeout)
             shutil.rmtree(copy)
             resume = ["sweep", "run", str(spec), "--results", str(root), "--executor", "serial", "--no-progress", *big]
-            row["resume"] = timed(code, ["-c", CLI, *resume], timeout)
+            row["resume"] = timed(code, ["-c", CLI, *resume], timeout, plans)
             row["load_runs"] = timed(code, ["-c", LOAD_RUNS, str(root)], timeout)
             row["load_curves"] = timed(code, ["-c", LOAD_CURVES, str(root)], timeout)
-            if len(configs) <= report_max:
+            if runs <= report_max:
                 row["report"] = timed(code, ["-c", CLI, "report", str(root), "--out", str(Path(tmp) / "report")], timeout)
             shutil.rmtree(root)
             row["cpu"] = cpu_name()
@@ -119,7 +139,11 @@ def measure(seeds: int, curve_rows: int, checkouts: dict[str, Path], report_max:
 
 def table(rows: list[dict]) -> str:
     """Markdown: per checkout and command, seconds (peak GB) per size, and the growth exponent."""
-    commands = [c for c in ("plan", "status", "resume", "load_runs", "load_curves", "report", "compact") if any(c in r for r in rows)]
+    commands = [
+        c
+        for c in ("plan", "status_first", "status", "resume", "load_runs", "load_curves", "report", "compact")
+        if any(c in r for r in rows)
+    ]
     sizes = sorted({r["runs"] for r in rows})
     lines = ["| checkout | command | " + " | ".join(f"{n:,} runs" for n in sizes) + " | growth |", "|---" * (len(sizes) + 3) + "|"]
     for name in dict.fromkeys(r["checkout"] for r in rows):

@@ -317,18 +317,18 @@ class ResultsStore:
                 pass  # a read-only store: read, never written
         return merged.select([c for c in dict.fromkeys([*columns, "file"]) if c in merged.column_names])
 
-    def _part_ids(self, folder: Path, files: list[Path]) -> dict[str, set[str]]:
-        """The run ids each part among `files` (the folder's parts: the index written back keeps them)
-        holds, from the store's index (a part's are read once, when first indexed), so a compaction
-        reads only the parts it merges: linear over a study, not quadratic."""
+    def _parts_holding(self, folder: Path, files: list[Path], ids: set[str]) -> tuple[set[str], set[str]]:
+        """Of the parts among `files` (the folder's parts: the index written back keeps them), those
+        the store's index knows, and those of them holding any of `ids`, from the index (a part's
+        ids are read once, when first indexed), so a compaction reads only the parts it merges:
+        linear over a study, not quadratic."""
         table = self._indexed(folder.name, files, ("run_id", "file"))
-        out: dict[str, set[str]] = {}
         if table is None:  # no part readable
-            return out
-        for run_id, file in zip(table.column("run_id").to_pylist(), table.column("file").to_pylist(), strict=True):
-            if Path(file).name.startswith("part-"):
-                out.setdefault(Path(file).name, set()).add(run_id)
-        return out
+            return set(), set()
+        named = {f: Path(f).name for f in pc.unique(table.column("file")).to_pylist()}
+        holding = table.filter(pc.is_in(table.column("run_id"), value_set=pa.array(sorted(ids), pa.string()))).column("file")
+        known = {name for name in named.values() if name.startswith("part-")}
+        return known, {named[f] for f in pc.unique(holding).to_pylist()} & known
 
     def _read_or_skip(self, f: Path, columns: list[str]) -> pa.Table | None:
         """The columns of `columns` a file has; None (with a warning) if it cannot be read. A read
@@ -402,14 +402,14 @@ class ResultsStore:
         tables, read = [], list(fresh_tables)
         parts = [f for f in files if f.name.startswith("part-")]
         # from the index: no part read to learn its ids (the fresh files are not indexed: they are merged now)
-        held = self._part_ids(folder, parts) if parts and not merge_parts else {}
+        known, holding = self._parts_holding(folder, parts, rerun) if parts and not merge_parts else (set(), set())
         for f in parts:
-            if not merge_parts and f.name not in held:  # the index could not read it: read here, quarantined if unreadable
+            if not merge_parts and f.name not in known:  # the index could not read it: read here, quarantined if unreadable
                 ids = self._read_or_quarantine(f, ["run_id"])
                 if ids is None:
                     continue
-                held[f.name] = set(ids.column("run_id").to_pylist())
-            if not (merge_parts or rerun & held.get(f.name, set())):
+                holding |= {f.name} if rerun & set(ids.column("run_id").to_pylist()) else set()
+            if not (merge_parts or f.name in holding):
                 continue
             table = self._read_or_quarantine(f)
             if table is None:

@@ -1,12 +1,13 @@
 """A study's runs as columns (run id, the fields its state and staleness read, each axis's value)
-and their cache on disk, so that `sweep status`, `plan` and the resume of a finished store read one
-file instead of expanding the spec, and import neither torch nor the run config.
+and their cache on disk: `sweep status`, `plan` and the resume of a finished store read one file
+instead of expanding the spec, and status and that resume import neither torch nor the run config.
 
 The cache is keyed by the spec's text and by everything else that decides its runs: the code of
 recipe/ and sweeps/ (and of the option modules named in $RECIPE_OPTIONS), and the versions of
-pydantic, PyYAML and Python; where an option is registered from code outside those (a test's toy,
-a notebook's), nothing is cached. Grids only: a search's and adaptive seeds' runs depend on the
-store. $RECIPE_PLAN_CACHE names the folder (default ~/.cache/marl-recipe/plans; `off`: none).
+pydantic, PyYAML and Python. A process that had the run config loaded before it asked (a test's
+monkeypatch, a notebook's edit), or that registered an option from code outside those, neither
+reads nor writes it. Grids only: a search's and adaptive seeds' runs depend on the store.
+$RECIPE_PLAN_CACHE names the folder (default ~/.cache/marl-recipe/plans; `off`: none).
 """
 
 from __future__ import annotations
@@ -123,9 +124,11 @@ def folder() -> Path | None:
     return Path(where) if where else Path.home() / ".cache" / "marl-recipe" / "plans"
 
 
-def cache_key(spec_path: str) -> str | None:
-    """The key of this spec's text under this code, or None where no cached plan can be trusted."""
-    if folder() is None:
+def cache_key(spec_path: str, trusted: bool = True) -> str | None:
+    """The key of this spec's text under this code, or None where no cached plan can be trusted
+    (`trusted` false: the process had the expansion's code loaded before it asked, and may have
+    changed it)."""
+    if folder() is None or not trusted:
         return None
     try:
         text = Path(spec_path).read_bytes()
