@@ -152,8 +152,11 @@ def run_study(spec_path: str, results: str | None = None, options: StudyOptions 
             f"{store.bytes_per_run() / 1e3:.0f} KB); committed runs are kept: free some space, then `{summary['resume']}` resumes"
         )
         return {**summary, "exit": 1}
-    runs = load_study(spec_path, results, options.max_runs)[1] if spec.search or spec.adaptive else runs
-    states, after, _ = study_states(spec, runs, store)
+    if pool is None:  # nothing ran: the states are as they were (a compaction moves rows, it changes none)
+        states, after = states, before
+    else:
+        runs = load_study(spec_path, results, options.max_runs)[1] if spec.search or spec.adaptive else runs
+        states, after, _ = study_states(spec, runs, store)
     ran = sum(counts.get(k, 0) for k in ("ok", "diverged", "failed", "lost"))
     failed_runs = failures(store, states)
     return {**summary, "ran": ran, **counts, **after, "failures": failed_runs, "exit": 3 if failed_runs else 0}

@@ -70,15 +70,15 @@ def layout(chunk: Path, root: Path, name: str, fresh: int) -> None:
     shutil.rmtree(chunk)
 
 
-def write_store(root: Path, spec: Path, curve_rows: int) -> int:
+def write_store(root: Path, spec: Path, curve_rows: int, fresh: int = FRESH) -> int:
     """The spec's runs, finished, as a study leaves them: written CHUNK runs at a time (a million
-    runs' rows at once would not fit in memory), the last FRESH runs left uncompacted."""
+    runs' rows at once would not fit in memory), the last `fresh` runs left uncompacted."""
     runs = iter_runs(load_spec(spec, max_runs=10**8))
     batch, count, k = list(itertools.islice(runs, CHUNK)), 0, 0
     while batch:
         following = list(itertools.islice(runs, CHUNK))
         write_synthetic_store(root / "chunk", batch, lambda cfg: 0.5, curve_rows=curve_rows)
-        layout(root / "chunk", root, f"{k:04d}", 0 if following else FRESH)
+        layout(root / "chunk", root, f"{k:04d}", 0 if following else fresh)
         count, k, batch = count + len(batch), k + 1, following
     return count
 

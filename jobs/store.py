@@ -37,6 +37,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.dataset as ds
@@ -92,12 +93,10 @@ def _curve_runs(table: pa.Table) -> pa.Table:
 
 def _group_starts(files: pa.ChunkedArray) -> dict[str, tuple[int, int]]:
     """file -> (first row, rows) of an index whose rows are grouped by file."""
-    values = files.to_pylist()
-    out: dict[str, tuple[int, int]] = {}
-    for i, f in enumerate(values):
-        start, n = out.get(f, (i, 0))
-        out[f] = (start, n + 1)
-    return out
+    encoded = files.combine_chunks().dictionary_encode()
+    codes, names = encoded.indices.to_numpy(zero_copy_only=False), encoded.dictionary.to_pylist()
+    _, first, counts = np.unique(codes, return_index=True, return_counts=True)  # codes in order of first appearance
+    return {names[c]: (int(first[c]), int(counts[c])) for c in range(len(names))}
 
 
 def _stamp(f: Path) -> tuple:

@@ -16,6 +16,7 @@ import difflib
 import functools
 import hashlib
 import json
+import weakref
 from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, create_model, model_validator
@@ -251,8 +252,6 @@ class _RunConfig(BaseModel):
         times per run (plan, status and resume of a large study)."""
         found = _IDS.get(self)
         if found is None:
-            if len(_IDS) >= 1 << 22:
-                _IDS.clear()
             found = _IDS[self] = _digest(_blob(_active(self)))
         return found
 
@@ -261,8 +260,6 @@ class _RunConfig(BaseModel):
         with its run id: what the run computes differs from this one's in the seed alone."""
         marker = -(2**70)  # no seed is this: where it stands in the blob, each seed goes
         before, after = _blob({**_active(self), "seed": marker}).split(f'"seed":{marker}')
-        if len(_IDS) >= 1 << 22:
-            _IDS.clear()
         out = []
         for seed in seeds:
             cfg = self.model_copy(update={"seed": seed})
@@ -275,7 +272,8 @@ class _RunConfig(BaseModel):
         return self.batch_sequences * self.sequence_length
 
 
-_IDS: dict[RunConfig, str] = {}  # run ids by config (keyed by its frozen values), emptied past a few million
+# run ids by config (keyed by its frozen values) while it lives: a million-run plan holds no config
+_IDS: weakref.WeakKeyDictionary[RunConfig, str] = weakref.WeakKeyDictionary()
 
 
 def _blob(computes: dict[str, Any]) -> str:
