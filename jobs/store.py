@@ -274,7 +274,9 @@ class ResultsStore:
                 continue
         raise RuntimeError(f"{self.root / name}: its files kept changing while being read")
 
-    def _indexed(self, name: str, files: list[Path], columns: tuple[str, ...]) -> pa.Table | None:
+    def _indexed(self, name: str, files: list[Path], columns: tuple[str, ...], write_back: bool = True) -> pa.Table | None:
+        """`indexed` over `files`; `write_back` false: the index is read, never rewritten (a
+        compaction asks of its parts alone, and the next read indexes what it merged)."""
         index_file = self.root / ".index" / f"{name}.parquet"
         known: dict[str, pa.Table] = {}
         try:
@@ -308,7 +310,7 @@ class ResultsStore:
         if not parts:
             return None
         merged = pa.concat_tables(parts, promote_options="permissive")
-        if fresh or index is None or len(known) != len(parts):
+        if write_back and (fresh or index is None or len(known) != len(parts)):
             try:
                 index_file.parent.mkdir(exist_ok=True)
                 write_parquet_atomic(merged, index_file)
@@ -321,7 +323,7 @@ class ResultsStore:
         the store's index knows, and those of them holding any of `ids`, from the index (a part's
         ids are read once, when first indexed), so a compaction reads only the parts it merges:
         linear over a study, not quadratic."""
-        table = self._indexed(folder.name, files, ("run_id", "file"))
+        table = self._indexed(folder.name, files, ("run_id", "file"), write_back=False)
         if table is None:  # no part readable
             return set(), set()
         named = {f: Path(f).name for f in pc.unique(table.column("file")).to_pylist()}

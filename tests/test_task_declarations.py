@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from recipe import tasks as tasks_module
 from recipe.data import build as builder
 from recipe.data import meta as data_meta
 from recipe.tasks import declare_mamujoco, get_task, task_names
@@ -51,6 +52,7 @@ def _tiers(root: Path, tiers: dict) -> Path:
 def test_record_takes_a_task_with_only_a_random_tier(tmp_path, monkeypatch):
     monkeypatch.setenv("RECIPE_DATA_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(data_meta, "POLICY_ROOT", tmp_path / "policies")
+    monkeypatch.setattr(tasks_module, "_CACHE", {})  # a task made here reads these tiers: none may leak out
     file = _tiers(tmp_path / "policies", {"random": {"policies": ["random"], "episodes": 2, "noise": 0.0}})
     spec = builder.record("3hopper", get_task("3hopper").make_env)
     assert set(spec["checksums"]) == {"random"} and "reference" not in spec  # the paper's rule needs medium_replay and expert
@@ -60,6 +62,7 @@ def test_record_takes_a_task_with_only_a_random_tier(tmp_path, monkeypatch):
 def test_a_record_whose_build_fails_rewrites_nothing(tmp_path, monkeypatch):
     monkeypatch.setenv("RECIPE_DATA_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(data_meta, "POLICY_ROOT", tmp_path / "policies")
+    monkeypatch.setattr(tasks_module, "_CACHE", {})  # a task made here reads these tiers: none may leak out
     tiers = {
         "random": {"policies": ["random"], "episodes": 1, "noise": 0.0},
         "expert": {"policies": ["actor_gone.pt"], "episodes": 1, "noise": 0.1},
