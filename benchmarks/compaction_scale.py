@@ -30,7 +30,7 @@ from jobs.rows import Finished
 from jobs.store import ResultsStore
 from recipe.machine import cpu_name
 
-EVERY = 256  # jobs.driver.Driver's compact_every
+EVERY = 256  # jobs.driver.Driver's compact_every (--every: another)
 
 
 def recommit(store: ResultsStore) -> None:
@@ -42,12 +42,12 @@ def recommit(store: ResultsStore) -> None:
         store.commit(Finished(row["run_id"], row, curves))
 
 
-def one(seeds: int, curve_rows: int, repeats: int, committed: bool) -> dict:
+def one(seeds: int, curve_rows: int, repeats: int, committed: bool, every: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         spec = Path(tmp) / "scale.yaml"
         spec.write_text(SPEC.read_text().replace("name: figure_main", "name: scale").replace("seeds: 8", f"seeds: {seeds}"))
         pristine = Path(tmp) / "pristine"
-        runs = write_store(pristine, spec, curve_rows, fresh=EVERY)
+        runs = write_store(pristine, spec, curve_rows, fresh=every)
         cpu, wall = [], []
         for _ in range(repeats):
             copy = Path(tmp) / "copy"
@@ -60,7 +60,7 @@ def one(seeds: int, curve_rows: int, repeats: int, committed: bool) -> dict:
             merged = store.compact()
             cpu.append(time.process_time() - start)
             wall.append(time.perf_counter() - started)
-            assert merged == {"runs": EVERY, "curves": EVERY}, merged
+            assert merged == {"runs": every, "curves": every}, merged
             shutil.rmtree(copy)
     cpu_s, wall_s = round(statistics.median(cpu), 3), round(statistics.median(wall), 3)
     return {"runs": runs, "committed_here": committed, "cpu_s": cpu_s, "wall_s": wall_s}
@@ -72,16 +72,17 @@ def main() -> None:
     parser.add_argument("--curve-rows", type=int, default=100)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--study", type=int, default=262_144, help="the study whose compactions are summed")
+    parser.add_argument("--every", type=int, default=EVERY, help="commits between compactions")
     parser.add_argument("--from-disk", action="store_true", help="read the fresh files back (a driver resumed after a stop)")
     args = parser.parse_args()
     rows = []
     for seeds in args.seeds:
-        rows.append(one(seeds, args.curve_rows, args.repeats, committed=not args.from_disk))
+        rows.append(one(seeds, args.curve_rows, args.repeats, committed=not args.from_disk, every=args.every))
         print(json.dumps(rows[-1]), flush=True)
     b, a = np.polyfit([r["runs"] for r in rows], [r["cpu_s"] for r in rows], 1)
-    sizes = np.arange(1, args.study // EVERY + 1) * EVERY
+    sizes = np.arange(1, args.study // args.every + 1) * args.every
     total = float(np.sum(a + b * sizes))
-    print(f"\n{cpu_name()}; one compaction of {EVERY} fresh runs: {a * 1e3:.0f} ms + {b * 1e9:.0f} ns per stored run (CPU)")
+    print(f"\n{cpu_name()}; one compaction of {args.every} fresh runs: {a * 1e3:.0f} ms + {b * 1e9:.0f} ns per stored run (CPU)")
     print(f"a study of {args.study:,} runs compacts {len(sizes):,} times: about {total:.0f} CPU-s ({total / 60:.1f} CPU-min) in all")
 
 
