@@ -58,14 +58,15 @@ class RunTable:
                 column.append(getattr(c, name))
             for column, known, value in zip(codes, seen, active_values(c, keys, "-"), strict=True):
                 column.append(known.setdefault((type(value), value), len(known)))  # a million runs hold small ints
-            kept.append(c) if keep else None
+            if keep:
+                kept.append(c)
         columns = {"run_id": pa.array(ids, pa.string())}
         columns |= {name: pa.array(fields[name], kind) for name, kind in FIELDS.items()}
         for k, column, known in zip(keys, codes, seen, strict=True):
-            names = dict.fromkeys(str(value) for _, value in known)  # values alike as text are one (1 and "1")
-            remap = np.array([list(names).index(str(value)) for _, value in known], np.int32)
+            position: dict[str, int] = {}  # values alike as text are one (1 and "1")
+            remap = np.array([position.setdefault(str(value), len(position)) for _, value in known], np.int32)
             indices = remap[np.array(column, np.int64)] if column else np.zeros(0, np.int32)
-            columns[f"key:{k}"] = pa.DictionaryArray.from_arrays(pa.array(indices), pa.array(list(names), pa.string()))
+            columns[f"key:{k}"] = pa.DictionaryArray.from_arrays(pa.array(indices), pa.array(list(position), pa.string()))
         return cls(pa.table(columns), keys, configs=kept if keep else None, spec_path=spec_path)
 
     def __len__(self) -> int:
