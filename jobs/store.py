@@ -288,10 +288,9 @@ class ResultsStore:
             index = None  # none yet, or damaged: rebuilt from the files
         parts, fresh = [], False
         for f in files:
-            st = f.stat()
             key = str(f.relative_to(self.root))
             cached = known.get(key)
-            stamp = (st.st_size, st.st_mtime_ns, st.st_ino)
+            stamp = _stamp(f)
             current = cached is not None and (name != "curves" or "repeats" in cached.column_names)  # an index from before `repeats`
             if current and tuple(cached.slice(0, 1).select(["size", "mtime", "inode"]).to_pylist()[0].values()) == stamp:
                 parts.append(cached)  # unchanged since indexed

@@ -43,6 +43,7 @@ class RunTable:
     configs: list | None = None
     spec_path: str | None = None
     _ids: list[str] | None = field(default=None, repr=False)
+    _spec: object = field(default=None, repr=False)  # the SweepSpec, once read from spec_path
 
     @classmethod
     def of(cls, configs, keys: list[str] = (), keep: bool = True, spec_path: str | None = None) -> RunTable:
@@ -99,12 +100,8 @@ class RunTable:
         return {names[c]: int(counts[c]) for c in present[np.argsort(first)]}  # in the order values first appear
 
     def sweep_spec(self, spec):
-        """The SweepSpec itself where `spec` is a cached plan's PlannedSpec (read from spec_path)."""
-        if isinstance(spec, PlannedSpec):
-            from sweeps.spec import load_spec
-
-            return load_spec(self.spec_path, max_runs=sys.maxsize)  # the cached plan checked the bound
-        return spec
+        """The SweepSpec itself where `spec` is a cached plan's PlannedSpec."""
+        return self._read_spec() if isinstance(spec, PlannedSpec) else spec
 
     def configs_of(self, wanted: set[str]) -> list:
         """The RunConfigs of the runs in `wanted`, in the table's order (expanding the spec if it must)."""
@@ -113,9 +110,15 @@ class RunTable:
         if not wanted:
             return []
         from sweeps.expand import iter_runs
-        from sweeps.spec import load_spec
 
-        return list(iter_runs(load_spec(self.spec_path, max_runs=sys.maxsize), wanted))
+        return list(iter_runs(self._read_spec(), wanted))
+
+    def _read_spec(self):
+        if self._spec is None:  # read once: a resume asks for both the spec and its runs
+            from sweeps.spec import load_spec
+
+            self._spec = load_spec(self.spec_path, max_runs=sys.maxsize)  # the cached plan checked the bound
+        return self._spec
 
 
 def folder() -> Path | None:
