@@ -118,14 +118,15 @@ def with_config_defaults(runs: pd.DataFrame) -> pd.DataFrame:
 
     if "source_format" in runs and len(runs) and runs["source_format"].notna().all():
         return runs  # runs imported from another tool's file (analysis.marl_eval): none ran with our config
-    runs = runs.copy()
+    filled = {}
     for name in RunConfig.model_fields:
         before = stored_as(name)  # the default, or what the code did before an author's setting became it
         if name not in runs and len(runs):  # a field added since (an option's new param): every row ran at it
-            runs[name] = before
+            filled[name] = pd.Series([before] * len(runs), index=runs.index, dtype=object).infer_objects()
         elif name in runs and before is not None and runs[name].isna().any():
-            runs[name] = runs[name].astype(object).where(runs[name].notna(), before).infer_objects()
-    return runs
+            filled[name] = runs[name].astype(object).where(runs[name].notna(), before).infer_objects()
+    # the columns filled are new; the rest are shared, not copied (a million runs' frame is a gigabyte)
+    return pd.DataFrame({**{c: runs[c] for c in runs}, **filled}, copy=False) if filled else runs
 
 
 def with_dataset_content(runs: pd.DataFrame) -> pd.DataFrame:
@@ -135,10 +136,25 @@ def with_dataset_content(runs: pd.DataFrame) -> pd.DataFrame:
 
     if "dataset_checksum" not in runs or runs.empty:
         return runs.assign(dataset_content="")
-    versions = runs["dataset_version"].fillna("").astype(str) if "dataset_version" in runs else pd.Series("", index=runs.index)
-    keys = pd.DataFrame({"task": runs["task"], "version": versions, "checksum": runs["dataset_checksum"].fillna("").astype(str)})
-    labels = {k: "" if k[2] in ("", "online") else content_key(*k) for k in set(keys.itertuples(index=False, name=None))}
-    return runs.assign(dataset_content=[labels[k] for k in keys.itertuples(index=False, name=None)])
+    versions = runs["dataset_version"] if "dataset_version" in runs else pd.Series("", index=runs.index)
+    columns = [runs["task"], versions, runs["dataset_checksum"]]
+    # a study trains on a few datasets: each column's codes, then one code per (task, version, checksum)
+    key, names = np.zeros(len(runs), np.int64), []
+    for column in columns:
+        codes, uniques = pd.factorize(column)  # -1 where missing: read as ""
+        names.append([*map(str, uniques), ""])
+        key = key * len(names[-1]) + np.where(codes < 0, len(uniques), codes)
+    inverse, distinct = pd.factorize(key)
+    labels = []
+    for k in distinct:
+        parts = []
+        for values in reversed(names):
+            k, code = divmod(int(k), len(values))
+            parts.append(values[code])
+        task, version, checksum = reversed(parts)
+        labels.append("" if checksum in ("", "online") else content_key(task, version, checksum))
+    content = np.array(labels, dtype=object)[inverse]
+    return pd.DataFrame({**{c: runs[c] for c in runs}, "dataset_content": content}, index=runs.index, copy=False)
 
 
 def split_by_content(runs: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
@@ -171,7 +187,28 @@ def runs_frame(runs_table) -> pd.DataFrame:
     config defaults filled, `dataset_content` added; an empty frame for a store without runs."""
     if runs_table is None:
         return _empty_runs()
-    return with_dataset_content(with_config_defaults(latest_rows(runs_table).to_pandas()))
+    return with_dataset_content(with_config_defaults(_objects_frame([latest_rows(runs_table)])))
+
+
+def _objects_frame(box: list[pa.Table]) -> pd.DataFrame:
+    """The table in `box` (its only reference, taken out) as pandas, one column at a time, each freed
+    once converted. A dictionary-encoded string column (ResultsStore.read_table's `dictionaries`)
+    becomes the object column plain strings give (None where missing), its few distinct strings
+    shared by every row: 8 bytes a row, not a string each."""
+    table = box.pop()
+    columns = {}
+    for name in table.column_names:
+        column = table.column(0)
+        if pa.types.is_dictionary(column.type) and column.num_chunks:
+            column = column.unify_dictionaries()  # one dictionary for every file's chunk
+            values = np.append(np.asarray(column.chunk(0).dictionary.to_pylist(), dtype=object), None)
+            codes = np.concatenate([chunk.indices.fill_null(-1).to_numpy() for chunk in column.chunks])
+            columns[name] = pd.Series(values[codes], dtype=object, copy=False)
+        else:
+            columns[name] = column.to_pandas(deduplicate_objects=False)  # run_id: each row its own (hashing them took 20x longer)
+        table = table.remove_column(0)
+    pa.default_memory_pool().release_unused()
+    return pd.DataFrame(columns, copy=False)
 
 
 def load(path: str | Path) -> Results:
@@ -181,7 +218,7 @@ def load(path: str | Path) -> Results:
     if not root.is_dir():
         raise FileNotFoundError(f"no results store at {root}")
     store = ResultsStore(root)
-    runs_table, runs_files = store.read_table("runs")
+    runs_table, runs_files = store.read_table("runs", dictionaries=True)
     before = runs_table.num_rows if runs_table is not None else 0
     runs = runs_frame(runs_table)
     files = {"runs": runs_files, "curves": len(store.files(store.curves_dir) + store.moved_aside("curves"))}

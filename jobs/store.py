@@ -99,6 +99,18 @@ def _group_starts(files: pa.ChunkedArray) -> dict[str, tuple[int, int]]:
     return {names[c]: (int(first[c]), int(counts[c])) for c in range(len(names))}
 
 
+FANOUT = 8  # parts of one tier merged into one (ResultsStore._merge_tiers)
+MAX_MERGE_BYTES = 32 << 20  # parts larger together stay apart: a merge holds its parts in memory
+
+
+def _tier(runs: int) -> int:
+    """floor(log_FANOUT runs), in integers (a float log puts 4,096 below 8**4)."""
+    tier = 0
+    while runs >= FANOUT ** (tier + 1):
+        tier += 1
+    return tier
+
+
 def _stamp(f: Path) -> tuple:
     st = f.stat()
     return (st.st_size, st.st_mtime_ns, st.st_ino)
@@ -111,6 +123,8 @@ class ResultsStore:
         self.running_dir = self.root / ".running"  # hidden: readers of the store never see it
         self._compacting = self.root / ".compacting"
         self._written: dict[Path, tuple[tuple, pa.Table]] = {}  # what this store's commits wrote, for their compaction
+        self._entries: dict[str, tuple[tuple, pa.Table]] = {}  # file -> (stamp, index rows) this object has seen (_indexed)
+        self._on_disk: dict[str, set[str]] = {}  # table -> the files its index on disk holds, where this object read or wrote it
 
     # --- writing
     def commit(self, run: Finished) -> None:
@@ -138,10 +152,14 @@ class ResultsStore:
     def files(self, folder: Path) -> list[Path]:
         return sorted(p for p in folder.glob("*.parquet") if not p.name.startswith((".", "_"))) if folder.is_dir() else []
 
-    def read_table(self, name: str, columns: list[str] | None = None, where: pc.Expression | None = None) -> tuple[pa.Table | None, int]:
+    def read_table(
+        self, name: str, columns: list[str] | None = None, where: pc.Expression | None = None, dictionaries: bool = False
+    ) -> tuple[pa.Table | None, int]:
         """Every visible file of one table (`runs` or `curves`) as one table with the union of their
         columns (`columns`: only those, where present) and rows (`where`: only those it holds, as the
-        files are scanned), and how many files; None when there is none. A read never writes, so a
+        files are scanned), and how many files; None when there is none. `dictionaries`: string columns
+        but run_id read dictionary-encoded (a study's strings repeat: a million runs' task names are
+        four values, not a million copies). A read never writes, so a
         read-only store reads too: it waits for a compaction in progress (a shared lock), reads an
         interrupted one as it stands (the files it moved aside count until its part exists), and
         skips an unreadable file with a warning naming it (a write quarantines it)."""
@@ -152,10 +170,17 @@ class ResultsStore:
             if not files:
                 return None, 0
             try:
-                checked = ds.ParquetFileFormat(default_fragment_scan_options=ds.ParquetFragmentScanOptions(**CHECKED_READS))
+                scan = ds.ParquetFragmentScanOptions(**CHECKED_READS)
+                checked = ds.ParquetFileFormat(default_fragment_scan_options=scan)
                 factory = ds.FileSystemDatasetFactory(pafs.LocalFileSystem(), [str(f) for f in files], checked)
                 schema = factory.inspect(promote_options="permissive")  # every file's schema, unified
                 present = [c for c in columns if c in schema.names] if columns else None
+                if dictionaries:
+                    strings = [f.name for f in schema if f.name != "run_id" and f.type in (pa.string(), pa.null())]
+                    read = ds.ParquetReadOptions(dictionary_columns=strings)
+                    encoded = ds.ParquetFileFormat(read_options=read, default_fragment_scan_options=scan)
+                    factory = ds.FileSystemDatasetFactory(pafs.LocalFileSystem(), [str(f) for f in files], encoded)
+                    schema = pa.schema([f.with_type(pa.dictionary(pa.int32(), pa.string())) if f.name in strings else f for f in schema])
                 return factory.finish(schema).to_table(columns=present, filter=where), len(files)  # rows in file order
             except FileNotFoundError:  # a compaction moved a file between the listing and the read: list again
                 continue
@@ -276,46 +301,72 @@ class ResultsStore:
 
     def _indexed(self, name: str, files: list[Path], columns: tuple[str, ...], write_back: bool = True) -> pa.Table | None:
         """`indexed` over `files`; `write_back` false: the index is read, never rewritten (a
-        compaction asks of its parts alone, and the next read indexes what it merged)."""
+        compaction asks of its parts alone, and the next read indexes what it merged). What this
+        store object has indexed or compacted it keeps (`_entries`), so a driver's compactions read
+        neither the index nor a part again: each costs what it merges, not what the study holds."""
         index_file = self.root / ".index" / f"{name}.parquet"
-        known: dict[str, pa.Table] = {}
-        try:
-            index = pq.read_table(index_file, **CHECKED_READS)
-            starts = _group_starts(index.column("file"))
-            for file, (start, length) in starts.items():
-                known[file] = index.slice(start, length)
-        except (OSError, pa.ArrowInvalid, KeyError):
-            index = None  # none yet, or damaged: rebuilt from the files
-        parts, fresh = [], False
+        parts, keys, fresh, on_disk = [], set(), False, None
         for f in files:
             key = str(f.relative_to(self.root))
-            cached = known.get(key)
+            keys.add(key)
             stamp = _stamp(f)
-            current = cached is not None and (name != "curves" or "repeats" in cached.column_names)  # an index from before `repeats`
-            if current and tuple(cached.slice(0, 1).select(["size", "mtime", "inode"]).to_pylist()[0].values()) == stamp:
-                parts.append(cached)  # unchanged since indexed
+            entry = self._entries.get(key)
+            if entry is None or entry[0] != stamp:
+                if on_disk is None:
+                    on_disk = self._read_index(index_file)
+                    self._on_disk[name] = set(on_disk)
+                entry = on_disk.get(key)
+            if entry is not None and entry[0] == stamp and (name != "curves" or "repeats" in entry[1].column_names):
+                self._entries[key] = entry  # unchanged since indexed (an index from before `repeats`: read again)
+                parts.append(entry[1])
                 continue
             table = self._read_or_skip(f, ["run_id", "step"] if name == "curves" else [c for c in INDEXED if c not in ("file", "repeats")])
             if table is None:
                 continue
-            if name == "curves":
-                table = _curve_runs(table)
-            n = table.num_rows
-            table = table.append_column("file", pa.array([key] * n, pa.string()))
-            for col, value in zip(("size", "mtime", "inode"), stamp, strict=True):
-                table = table.append_column(col, pa.array([value] * n, pa.int64()))
-            parts.append(table)
+            parts.append(self._remember(name, key, stamp, table))
             fresh = True
+        for gone in [k for k in self._entries if k not in keys and Path(k).parent.name == name]:
+            del self._entries[gone]  # merged away, or deleted
         if not parts:
             return None
         merged = pa.concat_tables(parts, promote_options="permissive")
-        if write_back and (fresh or index is None or len(known) != len(parts)):
+        if write_back and (fresh or self._on_disk.get(name) != keys):
             try:
                 index_file.parent.mkdir(exist_ok=True)
                 write_parquet_atomic(merged, index_file)
+                self._on_disk[name] = keys
             except OSError:
                 pass  # a read-only store: read, never written
         return merged.select([c for c in dict.fromkeys([*columns, "file"]) if c in merged.column_names])
+
+    def _read_index(self, index_file: Path) -> dict[str, tuple[tuple, pa.Table]]:
+        """The index on disk: file -> (its stamp, its rows); empty where there is none or it is damaged
+        (then rebuilt from the files)."""
+        try:
+            index = pq.read_table(index_file, **CHECKED_READS)
+        except (OSError, pa.ArrowInvalid):
+            return {}
+        if not {"file", "size", "mtime", "inode"} <= set(index.column_names):
+            return {}
+        out = {}
+        for file, (start, length) in _group_starts(index.column("file")).items():
+            rows = index.slice(start, length)
+            out[file] = (tuple(rows.slice(0, 1).select(["size", "mtime", "inode"]).to_pylist()[0].values()), rows)
+        return out
+
+    def _remember(self, name: str, key: str, stamp: tuple, table: pa.Table) -> pa.Table:
+        """A file's index rows, from its table (a file read for the index, or a part this store just
+        wrote), kept for this store object's next questions."""
+        if name == "curves":
+            table = _curve_runs(table)
+        else:
+            table = table.select([c for c in INDEXED if c in table.column_names and c not in ("file", "repeats")])
+        n = table.num_rows
+        table = table.append_column("file", pa.array([key] * n, pa.string()))
+        for col, value in zip(("size", "mtime", "inode"), stamp, strict=True):
+            table = table.append_column(col, pa.array([value] * n, pa.int64()))
+        self._entries[key] = (stamp, table)
+        return table
 
     def _parts_holding(self, folder: Path, files: list[Path], ids: set[str]) -> tuple[set[str], set[str]]:
         """Of the parts among `files` (the folder's parts: the index written back keeps them), those
@@ -389,10 +440,11 @@ class ResultsStore:
             return {folder.name: self._compact(folder, min_files, merge_parts) for folder in (self.runs_dir, self.curves_dir)}
 
     def _compact(self, folder: Path, min_files: int, merge_parts: bool) -> int:
-        """This table's fresh files (and with `merge_parts` its parts) into one part. A fresh file is
-        a run's latest commit (a file is named by its run id, and a commit replaces it whole), so a
-        run it holds that a part holds too was run again (--retry-failed, a lost run retried): the
-        part is rewritten without that run's older rows, as reads take the latest row."""
+        """This table's fresh files (and with `merge_parts` its parts) into one part, then parts of one
+        tier into one (`_merge_tiers`). A fresh file is a run's latest commit (a file is named by its
+        run id, and a commit replaces it whole), so a run it holds that a part holds too was run again
+        (--retry-failed, a lost run retried): the part is rewritten without that run's older rows, as
+        reads take the latest row."""
         files = self.files(folder)
         fresh = [f for f in files if not f.name.startswith("part-")]
         if len(fresh if not merge_parts else files) < min_files:
@@ -418,12 +470,64 @@ class ResultsStore:
             keep = pc.invert(pc.is_in(table.column("run_id"), value_set=pa.array(sorted(rerun), pa.string())))
             tables.append(table.filter(keep))
         tables += fresh_tables.values()
-        sources = read
+        merged = self._replace(folder, tables, read)
+        return merged + (self._merge_tiers(folder) if not merge_parts else 0)
+
+    def _merge_tiers(self, folder: Path) -> int:
+        """Merge FANOUT parts of one tier (a part of r runs is in tier floor(log_FANOUT r)) into one
+        of the next, lowest tier first, until no tier holds FANOUT parts that together are within
+        MAX_MERGE_BYTES. A study then keeps a few parts per tier (a million runs' runs in about 30
+        files, which a read opens at a few ms each), and each run is rewritten once per tier it
+        climbs: the compactions of a study cost O(n log n), not one rewrite of everything each time."""
+        merged = 0
+        while True:
+            parts = [f for f in self.files(folder) if f.name.startswith("part-")]
+            if len(parts) < FANOUT:
+                return merged
+            self._indexed(folder.name, parts, ("run_id",), write_back=False)  # each readable part's rows in _entries
+            tiers: dict[int, list[tuple[int, Path]]] = {}
+            for f in parts:
+                if (entry := self._entries.get(str(f.relative_to(self.root)))) is not None:
+                    stamp, rows = entry  # a curves part's index rows are its runs, too: one per run
+                    tiers.setdefault(_tier(rows.num_rows), []).append((stamp[0], f))
+            smallest = [sorted(g)[:FANOUT] for _, g in sorted(tiers.items()) if len(g) >= FANOUT]
+            group = next(([f for _, f in g] for g in smallest if sum(size for size, _ in g) <= MAX_MERGE_BYTES), None)
+            if group is None:
+                return merged
+            tables = [t for f in group if (t := self._read_or_quarantine(f)) is not None]
+            merged += self._replace(folder, tables, group)
+
+    def _replace(self, folder: Path, tables: list[pa.Table], sources: list[Path]) -> int:
+        """One part of `tables` in place of the files `sources` (what they held, less any rows left
+        out of `tables`), committed atomically: the sources are moved aside into a batch folder, then
+        the part appears under the batch's name (the commit), then the batch folder goes; a crash
+        between is finished or undone by `_recover`. Returns how many files it replaced."""
         tables = [t for t in tables if t.num_rows]
         if not tables:
             for f in sources:
                 f.unlink()
             return len(sources)
+        batch = uuid.uuid4().hex[:12]
+        hidden = folder / f".part-{batch}.tmp"
+        merged = pa.concat_tables(tables, promote_options="permissive")
+        if folder == self.runs_dir:
+            merged = latest_rows(merged)  # merged parts of an older store may repeat a run
+        with open(hidden, "wb") as sink:
+            pq.write_table(merged, sink, write_page_checksum=True)
+            sink.flush()
+            os.fsync(sink.fileno())
+        os.chmod(hidden, SHARED_MODE)
+        moved = self._compacting / batch / folder.name
+        moved.mkdir(parents=True)
+        for f in sources:
+            os.replace(f, moved / f.name)
+        part = folder / f"part-{batch}.parquet"
+        os.replace(hidden, part)  # the commit of the compaction
+        shutil.rmtree(self._compacting)  # only this compactor (it holds the lock) has anything there
+        for f in sources:
+            self._entries.pop(str(f.relative_to(self.root)), None)
+        self._remember(folder.name, str(part.relative_to(self.root)), _stamp(part), merged)  # its next compaction reads no part
+        return len(sources)
         batch = uuid.uuid4().hex[:12]
         hidden = folder / f".part-{batch}.tmp"
         merged = pa.concat_tables(tables, promote_options="permissive")

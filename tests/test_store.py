@@ -3,6 +3,7 @@ table, a crash at any step of a compaction loses and doubles nothing, and a left
 compacted run is dropped."""
 
 import os
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -98,3 +99,52 @@ def test_a_run_committed_again_after_compaction_is_read_once_and_replaces_its_co
     runs = pd.read_parquet(store.runs_dir)
     assert len(runs) == 3 and len(pd.read_parquet(store.curves_dir)) == 6 and len(store.files(store.runs_dir)) == 1
     assert runs.set_index("run_id").loc[again.run_id, "best_eval_normalized_mean"] == 99.0
+
+
+def test_parts_merge_by_tier_so_a_long_study_keeps_few_files_and_every_run_once(tmp_path, monkeypatch):
+    import jobs.store
+
+    store = ResultsStore(tmp_path)
+    counts = []
+    for seed in range(64):  # a compaction after every commit: 64 parts of one run each, had parts never merged
+        store.commit(_run(seed))
+        store.compact(min_files=1)
+        counts.append(len(store.files(store.runs_dir)))
+    assert counts[:9] == [1, 2, 3, 4, 5, 6, 7, 1, 2]  # the eighth part of one run: eight merged into one of 8 (the next tier)
+    assert counts[-1] == 1 and counts[-1] == len(store.files(store.curves_dir))  # eight of 8 merged into one of 64
+    runs, curves = pd.read_parquet(store.runs_dir), pd.read_parquet(store.curves_dir)
+    assert sorted(runs["seed"]) == list(range(64)) and len(curves) == 128 and not curves.duplicated(["run_id", "step"]).any()
+    assert sorted(ResultsStore(tmp_path).statuses()) == sorted(runs["run_id"])  # a new reader's index agrees
+    monkeypatch.setattr(jobs.store, "MAX_MERGE_BYTES", 0)  # parts too large together to merge stay apart
+    for seed in range(64, 72):
+        store.commit(_run(seed))
+        store.compact(min_files=1)
+    assert len(store.files(store.runs_dir)) == 9 and len(pd.read_parquet(store.runs_dir)) == 72
+
+
+def test_a_crash_inside_a_tier_merge_loses_and_doubles_nothing(tmp_path, monkeypatch):
+    store = ResultsStore(tmp_path)
+    for seed in range(7):
+        store.commit(_run(seed))
+        store.compact(min_files=1)
+    store.commit(_run(7))
+    real_replace, renames = os.replace, []
+
+    def crashing_replace(src, dst):
+        real_replace(src, dst)
+        if Path(dst).name.startswith("part-") and Path(dst).parent == store.runs_dir:
+            renames.append(dst)
+            if len(renames) == 2:  # the fresh file's part, then the tier merge's part: killed before its batch folder goes
+                raise SystemExit("killed after the tier merge's rename")
+
+    monkeypatch.setattr(os, "replace", crashing_replace)
+    with pytest.raises(SystemExit):
+        store.compact(min_files=1)
+    monkeypatch.setattr(os, "replace", real_replace)
+    ids = _visible_ids(store)
+    assert len(ids) == len(set(ids)) == 8  # the merged part holds all eight; the parts it replaced are out of sight
+    reopened = ResultsStore(tmp_path)
+    assert sorted(reopened.statuses()) == sorted(_run(s).run_id for s in range(8))
+    reopened.recover()
+    assert sorted(_visible_ids(reopened)) == sorted(_run(s).run_id for s in range(8)) and not (tmp_path / ".compacting").exists()
+    assert len(pd.read_parquet(reopened.curves_dir)) == 16  # curves untouched by the kill: 7 parts and the eighth run's fresh file
