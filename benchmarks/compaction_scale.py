@@ -1,89 +1,78 @@
-"""What a study's compactions cost in all, from one compaction timed at several store sizes.
+"""What a study's compactions cost in all: one driver's whole study, committed and compacted.
 
-A driver compacts every 256 commits (jobs/driver.py), so a study of N runs compacts N / 256 times,
-each time merging 256 fresh runs into a store of n runs with a warm index. This builds real-format
-stores of figure_main's cells at S seeds (benchmarks/store_scale.py's writer: parts of 1,024 runs,
-256 fresh), warms the index as the driver's commits leave it, and times `ResultsStore.compact()`
-in-process (CPU seconds, the median of `--repeats` copies) after committing the fresh runs again
-through `ResultsStore.commit`, so that it merges the tables the commits wrote, as a running driver
-does (`--from-disk`: it reads them back, as a driver resumed after a stop does); then it fits
-cost = a + b * n and sums it over the compactions of a `--study`-run study. A benchmark, not a test.
+A driver holds one ResultsStore for the study, commits each finished run through it and compacts
+every 256 commits (jobs/driver.py), merging the fresh files into a part and then parts of one tier
+into one (jobs/store.py, `_merge_tiers`). This does the same for `--runs` runs of the real format
+(figure_main's first run as a template: its runs row and `--curve-rows` curve rows, each copy under
+its own run id) and sums the CPU seconds of the compactions alone (the commits are timed apart),
+printing a line at each doubling, then the total, the costliest compaction and the parts left.
+A benchmark, not a test.
 
-    python benchmarks/compaction_scale.py [--seeds 8 32 128] [--study 262144]
+    python benchmarks/compaction_scale.py [--runs 262144] [--every 256] [--curve-rows 100]
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
-import shutil
-import statistics
 import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 import pyarrow.parquet as pq
-from store_scale import SPEC, write_store  # beside this file (a script's folder is on its path)
+from store_scale import SPEC  # beside this file (a script's folder is on its path)
 
+from analysis.synthetic import write_synthetic_store
 from jobs.rows import Finished
 from jobs.store import ResultsStore
 from recipe.machine import cpu_name
+from sweeps.expand import iter_runs
+from sweeps.spec import load_spec
 
 EVERY = 256  # jobs.driver.Driver's compact_every (--every: another)
 
 
-def recommit(store: ResultsStore) -> None:
-    """Commit each fresh run again through the store's own write path, as the driver did: its
-    compaction then merges the tables those commits wrote, reading none of them back."""
-    for f in [f for f in store.files(store.runs_dir) if not f.name.startswith("part-")]:
-        row = pq.read_table(f).to_pylist()[0]
-        curves = pq.read_table(store.curves_dir / f.name).to_pylist()
-        store.commit(Finished(row["run_id"], row, curves))
+def template(root: Path, curve_rows: int) -> tuple[dict, list[dict]]:
+    """One real-format run: figure_main's first, its runs row and its curve rows."""
+    write_synthetic_store(root, [next(iter_runs(load_spec(SPEC)))], lambda cfg: 0.5, curve_rows=curve_rows)
+    row = pq.read_table(root / "runs" / "part-synthetic.parquet").to_pylist()[0]
+    return row, pq.read_table(root / "curves" / "part-synthetic.parquet").to_pylist()
 
 
-def one(seeds: int, curve_rows: int, repeats: int, committed: bool, every: int) -> dict:
+def study(runs: int, every: int, curve_rows: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
-        spec = Path(tmp) / "scale.yaml"
-        spec.write_text(SPEC.read_text().replace("name: figure_main", "name: scale").replace("seeds: 8", f"seeds: {seeds}"))
-        pristine = Path(tmp) / "pristine"
-        runs = write_store(pristine, spec, curve_rows, fresh=every)
-        cpu, wall = [], []
-        for _ in range(repeats):
-            copy = Path(tmp) / "copy"
-            shutil.copytree(pristine, copy)
-            store = ResultsStore(copy)
-            store.statuses()  # the index, as the study's earlier compactions left it (a copy's files are new to it)
-            if committed:
-                recommit(store)
-            start, started = time.process_time(), time.perf_counter()
-            merged = store.compact()
-            cpu.append(time.process_time() - start)
-            wall.append(time.perf_counter() - started)
-            assert merged == {"runs": every, "curves": every}, merged
-            shutil.rmtree(copy)
-    cpu_s, wall_s = round(statistics.median(cpu), 3), round(statistics.median(wall), 3)
-    return {"runs": runs, "committed_here": committed, "cpu_s": cpu_s, "wall_s": wall_s}
+        row, curves = template(Path(tmp) / "template", curve_rows)
+        store = ResultsStore(Path(tmp) / "store")
+        commit_cpu, compact_cpu, worst, start = 0.0, 0.0, 0.0, time.perf_counter()
+        for i in range(runs):
+            run_id = hashlib.sha256(str(i).encode()).hexdigest()[:16]
+            finished = Finished(run_id, {**row, "run_id": run_id}, [{**r, "run_id": run_id} for r in curves])
+            t = time.process_time()
+            store.commit(finished)
+            commit_cpu += time.process_time() - t
+            if (i + 1) % every == 0:
+                t = time.process_time()
+                store.compact()
+                took = time.process_time() - t
+                compact_cpu, worst = compact_cpu + took, max(worst, took)
+                if ((i + 1) // every) & ((i + 1) // every - 1) == 0:  # at each doubling
+                    line = {"runs": i + 1, "compactions_cpu_s": round(compact_cpu, 1), "commits_cpu_s": round(commit_cpu, 1)}
+                    print(json.dumps({**line, "wall_s": round(time.perf_counter() - start)}), flush=True)
+        parts = {name: len(store.files(store.root / name)) for name in ("runs", "curves")}
+    return {"runs": runs, "every": every, "compactions_cpu_s": round(compact_cpu, 1), "worst_s": round(worst, 2), "parts": parts}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, nargs="*", default=[8, 32, 128], help="seeds per cell: 2,048 runs each")
-    parser.add_argument("--curve-rows", type=int, default=100)
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--study", type=int, default=262_144, help="the study whose compactions are summed")
+    parser.add_argument("--runs", type=int, default=262_144)
     parser.add_argument("--every", type=int, default=EVERY, help="commits between compactions")
-    parser.add_argument("--from-disk", action="store_true", help="read the fresh files back (a driver resumed after a stop)")
+    parser.add_argument("--curve-rows", type=int, default=100)
     args = parser.parse_args()
-    rows = []
-    for seeds in args.seeds:
-        rows.append(one(seeds, args.curve_rows, args.repeats, committed=not args.from_disk, every=args.every))
-        print(json.dumps(rows[-1]), flush=True)
-    b, a = np.polyfit([r["runs"] for r in rows], [r["cpu_s"] for r in rows], 1)
-    sizes = np.arange(1, args.study // args.every + 1) * args.every
-    total = float(np.sum(a + b * sizes))
-    print(f"\n{cpu_name()}; one compaction of {args.every} fresh runs: {a * 1e3:.0f} ms + {b * 1e9:.0f} ns per stored run (CPU)")
-    print(f"a study of {args.study:,} runs compacts {len(sizes):,} times: about {total:.0f} CPU-s ({total / 60:.1f} CPU-min) in all")
+    out = study(args.runs, args.every, args.curve_rows)
+    print(json.dumps(out))
+    print(f"\n{cpu_name()}; a study of {args.runs:,} runs compacting every {args.every}: {out['compactions_cpu_s']:.0f} CPU-s")
+    print(f"({out['compactions_cpu_s'] / 60:.1f} CPU-min) in all, the costliest {out['worst_s']:.2f} s; parts left: {out['parts']}")
 
 
 if __name__ == "__main__":

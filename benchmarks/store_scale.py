@@ -1,7 +1,7 @@
 """How a study's commands scale with its size: real-format stores of the paper's design grid
 (sweeps/figure_main.yaml, 2,048 cells) at S seeds each (2,048 x S runs, `--curve-rows` rows per
-run), laid out as a study leaves them (parts of 1,024 runs from the driver's compactions, plus 64
-runs' fresh files), and each command timed as a user runs it, in a process of its own, with its
+run), laid out as a study leaves them (the driver's compactions: parts of 256 runs merged by tier,
+plus 64 runs' fresh files), and each command timed as a user runs it, in a process of its own, with its
 peak RSS (/usr/bin/time):
 
 - `plan` (expanding the spec: the first command builds the run index), `status_first` (it
@@ -36,13 +36,14 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from analysis.synthetic import write_synthetic_store
+from jobs.store import ResultsStore
 from recipe.machine import cpu_name
 from sweeps.expand import iter_runs
 from sweeps.spec import load_spec
 
 REPO = Path(__file__).resolve().parent.parent
 SPEC = REPO / "sweeps" / "figure_main.yaml"
-PART = 1024
+EVERY = 256  # jobs.driver.Driver's compact_every
 FRESH = 64
 CHUNK = 65_536
 CLI = "import sys; from recipe.cli import main; sys.exit(main(sys.argv[1:]))"
@@ -52,21 +53,24 @@ COMPACT = "import sys; from jobs.store import ResultsStore; print(ResultsStore(s
 
 
 def layout(chunk: Path, root: Path, name: str, fresh: int) -> None:
-    """A synthetic store's one part per table (in `chunk`) moved into `root` as parts of PART runs
-    named `name`-k, its last `fresh` runs as fresh files."""
+    """A synthetic store's one part per table (in `chunk`) moved into `root` as a driver's
+    compactions leave it: parts of EVERY runs merged by tier (ResultsStore.compact, min_files=0:
+    the tiers alone), then its last `fresh` runs as fresh files."""
+    tables = {}
     for folder in ("runs", "curves"):
-        part = chunk / folder / "part-synthetic.parquet"
         (root / folder).mkdir(parents=True, exist_ok=True)
-        table = pq.read_table(part).sort_by("run_id")
+        table = tables[folder] = pq.read_table(chunk / folder / "part-synthetic.parquet").sort_by("run_id")
         ids, starts = np.unique(table.column("run_id").to_numpy(zero_copy_only=False), return_index=True)
-        ends = [*starts[1:], table.num_rows]
-        cut = len(ids) - fresh
-        for k in range(0, cut, PART):
-            a, b = starts[k], ends[min(k + PART, cut) - 1]
+        ends, cut = [*starts[1:], table.num_rows], len(ids) - fresh
+        for k in range(0, cut, EVERY):
+            a, b = starts[k], ends[min(k + EVERY, cut) - 1]
             pq.write_table(table.slice(a, b - a), root / folder / f"part-{name}-{k:08d}.parquet", write_page_checksum=True)
+    ResultsStore(root).compact(min_files=0)
+    for folder, table in tables.items():
+        ids, starts = np.unique(table.column("run_id").to_numpy(zero_copy_only=False), return_index=True)
+        ends, cut = [*starts[1:], table.num_rows], len(ids) - fresh
         for run_id, a, b in zip(ids[cut:], starts[cut:], ends[cut:], strict=True):
             pq.write_table(table.slice(a, b - a), root / folder / f"{run_id}.parquet", write_page_checksum=True)
-        del table
     shutil.rmtree(chunk)
 
 

@@ -433,8 +433,9 @@ class ResultsStore:
         shutil.rmtree(self._compacting)
 
     def compact(self, min_files: int = 2, merge_parts: bool = False) -> dict[str, int]:
-        """Merge fresh files (and with `merge_parts`, the parts too) into one part per table;
-        returns the number of files merged per table."""
+        """Merge fresh files (and with `merge_parts`, the parts too) into one part per table, then
+        parts of one tier into one; returns the number of files merged per table. `min_files=0`:
+        the tiers are merged even where no fresh file is there."""
         with self._lock():
             self._recover()
             return {folder.name: self._compact(folder, min_files, merge_parts) for folder in (self.runs_dir, self.curves_dir)}
@@ -470,20 +471,19 @@ class ResultsStore:
             keep = pc.invert(pc.is_in(table.column("run_id"), value_set=pa.array(sorted(rerun), pa.string())))
             tables.append(table.filter(keep))
         tables += fresh_tables.values()
-        merged = self._replace(folder, tables, read)
-        return merged + (self._merge_tiers(folder) if not merge_parts else 0)
+        part = self._replace(folder, tables, read)
+        if merge_parts:
+            return len(read)
+        return len(read) + self._merge_tiers(folder, [f for f in parts if f not in read] + ([part] if part else []))
 
-    def _merge_tiers(self, folder: Path) -> int:
+    def _merge_tiers(self, folder: Path, parts: list[Path]) -> int:
         """Merge FANOUT parts of one tier (a part of r runs is in tier floor(log_FANOUT r)) into one
         of the next, lowest tier first, until no tier holds FANOUT parts that together are within
         MAX_MERGE_BYTES. A study then keeps a few parts per tier (a million runs' runs in about 30
         files, which a read opens at a few ms each), and each run is rewritten once per tier it
         climbs: the compactions of a study cost O(n log n), not one rewrite of everything each time."""
-        merged = 0
-        while True:
-            parts = [f for f in self.files(folder) if f.name.startswith("part-")]
-            if len(parts) < FANOUT:
-                return merged
+        merged, parts = 0, [f for f in parts if f.exists()]  # not one quarantined meanwhile
+        while len(parts) >= FANOUT:
             self._indexed(folder.name, parts, ("run_id",), write_back=False)  # each readable part's rows in _entries
             tiers: dict[int, list[tuple[int, Path]]] = {}
             for f in parts:
@@ -493,20 +493,23 @@ class ResultsStore:
             smallest = [sorted(g)[:FANOUT] for _, g in sorted(tiers.items()) if len(g) >= FANOUT]
             group = next(([f for _, f in g] for g in smallest if sum(size for size, _ in g) <= MAX_MERGE_BYTES), None)
             if group is None:
-                return merged
-            tables = [t for f in group if (t := self._read_or_quarantine(f)) is not None]
-            merged += self._replace(folder, tables, group)
+                break
+            read = {f: t for f in group if (t := self._read_or_quarantine(f)) is not None}  # unreadable: quarantined
+            part = self._replace(folder, list(read.values()), list(read))
+            merged += len(read)
+            parts = [f for f in parts if f not in group] + ([part] if part else [])
+        return merged
 
-    def _replace(self, folder: Path, tables: list[pa.Table], sources: list[Path]) -> int:
+    def _replace(self, folder: Path, tables: list[pa.Table], sources: list[Path]) -> Path | None:
         """One part of `tables` in place of the files `sources` (what they held, less any rows left
         out of `tables`), committed atomically: the sources are moved aside into a batch folder, then
         the part appears under the batch's name (the commit), then the batch folder goes; a crash
-        between is finished or undone by `_recover`. Returns how many files it replaced."""
+        between is finished or undone by `_recover`. Returns the part (None: nothing left to keep)."""
         tables = [t for t in tables if t.num_rows]
         if not tables:
             for f in sources:
                 f.unlink()
-            return len(sources)
+            return None
         batch = uuid.uuid4().hex[:12]
         hidden = folder / f".part-{batch}.tmp"
         merged = pa.concat_tables(tables, promote_options="permissive")
@@ -527,7 +530,7 @@ class ResultsStore:
         for f in sources:
             self._entries.pop(str(f.relative_to(self.root)), None)
         self._remember(folder.name, str(part.relative_to(self.root)), _stamp(part), merged)  # its next compaction reads no part
-        return len(sources)
+        return part
         batch = uuid.uuid4().hex[:12]
         hidden = folder / f".part-{batch}.tmp"
         merged = pa.concat_tables(tables, promote_options="permissive")
