@@ -44,7 +44,7 @@ import pyarrow.dataset as ds
 import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
-from recipe.io import CHECKED_READS, FRESH, SHARED_MODE, rows_table, write_parquet_atomic
+from recipe.io import CHECKED_READS, FRESH, SHARED_MODE, rows_table, write_parquet_atomic, write_parquets_atomic
 
 if TYPE_CHECKING:  # a status reads the store without the trainer's imports
     from jobs.rows import Finished
@@ -128,18 +128,14 @@ class ResultsStore:
 
     # --- writing
     def commit(self, run: Finished) -> None:
-        if run.curves:
-            self._write(rows_table(run.curves), self.curves_dir / f"{run.run_id}.parquet")
         from recipe.config import RunConfig
 
         config = {k: run.row[k] for k in RunConfig.model_fields}
         table = pa.Table.from_pylist([run.row]).replace_schema_metadata({b"recipe.config": json.dumps(config).encode()})
-        self._write(table, self.runs_dir / f"{run.run_id}.parquet")  # the commit: the run is done from here
-
-    def _write(self, table: pa.Table, path: Path) -> None:
-        """A run's own file, and its table kept until the compaction that merges it reads it from here."""
-        write_parquet_atomic(table, path, **FRESH)
-        self._written[path] = (_stamp(path), table)
+        writes = [(rows_table(run.curves), self.curves_dir / f"{run.run_id}.parquet")] if run.curves else []
+        writes.append((table, self.runs_dir / f"{run.run_id}.parquet"))  # renamed last, the commit: the run is done from here
+        for (table, path), written in zip(writes, write_parquets_atomic(writes, **FRESH), strict=True):
+            self._written[path] = (_stamp(written), table)  # kept until the compaction that merges it reads it from here
 
     def _fresh_table(self, f: Path) -> pa.Table | None:
         """A fresh file's table: as this store wrote it where the file is still that one, else read."""

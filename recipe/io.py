@@ -24,27 +24,40 @@ SHARED_MODE = _shared_mode()  # what open() would give a new file: collaborators
 def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
     """`write(tmp)` under a hidden temporary name in the same folder, flushed to disk, then renamed
     over `path`: a crash or a power loss leaves the old file or the new one, never half of one."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
+    return atomic_writes([(path, write)])[0]
+
+
+def atomic_writes(writes: list[tuple[str | Path, Callable[[str], None]]]) -> list[Path]:
+    """`atomic_write` of several files: every one written, then every one flushed, then renamed in
+    order (a run's curves before its row, the commit). Flushing them together costs about one flush:
+    a flush after each made the next file's creation wait for the journal (a third of a commit)."""
+    staged = []
     try:
-        write(tmp)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.chmod(tmp, SHARED_MODE)
-        os.replace(tmp, path)
+        for path, write in writes:
+            path = Path(path)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+            os.close(fd)
+            staged.append((path, tmp))
+            write(tmp)
+        for _, tmp in staged:
+            with open(tmp, "rb") as f:
+                os.fsync(f.fileno())
+            os.chmod(tmp, SHARED_MODE)
+        for path, tmp in staged:
+            os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        for _, tmp in staged:
+            Path(tmp).unlink(missing_ok=True)
         raise
-    return path
+    return [path for path, _ in staged]
 
 
 def rows_table(rows: list[dict[str, Any]]) -> pa.Table:
     """Every column any row has (evaluation columns appear only on evaluation rows); from_pylist
     alone would take the columns of the first row."""
-    columns = list(dict.fromkeys(key for row in rows for key in row))
-    return pa.Table.from_pylist([{k: row.get(k) for k in columns} for row in rows])
+    columns = dict.fromkeys(key for row in rows for key in row)
+    return pa.table({k: [row.get(k) for row in rows] for k in columns})
 
 
 # A run's own file (a row, or its curves) is merged into a part by the next compaction: written plain
@@ -53,7 +66,14 @@ FRESH = {"write_statistics": False, "use_dictionary": False, "compression": "non
 
 
 def write_parquet_atomic(table: pa.Table, path: str | Path, **options: Any) -> Path:
-    return atomic_write(path, lambda tmp: pq.write_table(table, tmp, write_page_checksum=True, **options))  # see CHECKED_READS
+    return write_parquets_atomic([(table, path)], **options)[0]
+
+
+def write_parquets_atomic(tables: list[tuple[pa.Table, str | Path]], **options: Any) -> list[Path]:
+    def writer(table: pa.Table) -> Callable[[str], None]:
+        return lambda tmp: pq.write_table(table, tmp, write_page_checksum=True, **options)  # see CHECKED_READS
+
+    return atomic_writes([(path, writer(table)) for table, path in tables])
 
 
 # Parquet's page checksums (CRC32 of every data page), written by every writer of the store and
