@@ -160,7 +160,8 @@ class Driver:
             for run in runs:
                 if run.status == "lost":
                     run.row["attempts"] = self._attempts().get(run.run_id, 0) + 1
-                self.store.commit(run)
+            self.store.commit(*runs)  # a pack's runs together
+            for run in runs:
                 self.claims.done(run.run_id)
                 self.counts[run.status] = self.counts.get(run.status, 0) + 1
             self._fresh += len(runs)

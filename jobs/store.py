@@ -127,13 +127,19 @@ class ResultsStore:
         self._on_disk: dict[str, set[str]] = {}  # table -> the files its index on disk holds, where this object read or wrote it
 
     # --- writing
-    def commit(self, run: Finished) -> None:
+    def commit(self, *runs: Finished) -> None:
+        """Each run's curves file, then its row's file (the commit: the run is done from there). Runs
+        committed together (a pack's) are written, then flushed, then renamed together: one wait for
+        the disk, not one per file."""
         from recipe.config import RunConfig
 
-        config = {k: run.row[k] for k in RunConfig.model_fields}
-        table = pa.Table.from_pylist([run.row]).replace_schema_metadata({b"recipe.config": json.dumps(config).encode()})
-        writes = [(rows_table(run.curves), self.curves_dir / f"{run.run_id}.parquet")] if run.curves else []
-        writes.append((table, self.runs_dir / f"{run.run_id}.parquet"))  # renamed last, the commit: the run is done from here
+        curves, rows = [], []
+        for run in runs:
+            config = {k: run.row[k] for k in RunConfig.model_fields}
+            table = pa.Table.from_pylist([run.row]).replace_schema_metadata({b"recipe.config": json.dumps(config).encode()})
+            curves += [(rows_table(run.curves), self.curves_dir / f"{run.run_id}.parquet")] if run.curves else []
+            rows.append((table, self.runs_dir / f"{run.run_id}.parquet"))
+        writes = curves + rows  # every curves file renamed before any row: a row's curves are there when it is
         for (table, path), written in zip(writes, write_parquets_atomic(writes, **FRESH), strict=True):
             self._written[path] = (_stamp(written), table)  # kept until the compaction that merges it reads it from here
 

@@ -148,3 +148,26 @@ def test_a_crash_inside_a_tier_merge_loses_and_doubles_nothing(tmp_path, monkeyp
     reopened.recover()
     assert sorted(_visible_ids(reopened)) == sorted(_run(s).run_id for s in range(8)) and not (tmp_path / ".compacting").exists()
     assert len(pd.read_parquet(reopened.curves_dir)) == 16  # curves untouched by the kill: 7 parts and the eighth run's fresh file
+
+
+def test_runs_committed_together_are_each_whole_and_a_crash_before_their_rows_commits_none(tmp_path, monkeypatch):
+    store = ResultsStore(tmp_path)
+    real_replace, renames = os.replace, []
+
+    def crashing_replace(src, dst):
+        renames.append(Path(dst).parent.name)
+        if len(renames) == 3:  # both curves files renamed, then killed before the first row's
+            raise SystemExit("killed between the curves and the rows")
+        real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", crashing_replace)
+    with pytest.raises(SystemExit):
+        store.commit(_run(0), _run(1))
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert renames == ["curves", "curves", "runs"] and store.statuses() == {}  # no row: neither run is committed
+    assert not [p for d in (store.runs_dir, store.curves_dir) for p in d.iterdir() if p.name.startswith(".")]  # no temporary left
+    store.commit(_run(0), _run(1))  # trained again, committed together
+    store.compact(min_files=1)
+    assert sorted(store.statuses()) == sorted(_run(s).run_id for s in (0, 1))
+    curves = pd.read_parquet(store.curves_dir)
+    assert len(curves) == 4 and not curves.duplicated(["run_id", "step"]).any()
