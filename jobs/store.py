@@ -100,7 +100,7 @@ def _group_starts(files: pa.ChunkedArray) -> dict[str, tuple[int, int]]:
 
 
 FANOUT = 8  # parts of one tier merged into one (ResultsStore._merge_tiers)
-MAX_MERGE_BYTES = 32 << 20  # parts larger together stay apart: a merge holds its parts in memory
+MAX_MERGE_BYTES = 256 << 20  # parts larger together (uncompressed, as a merge holds them in memory) stay apart
 
 
 def _tier(runs: int) -> int:
@@ -109,6 +109,16 @@ def _tier(runs: int) -> int:
     while runs >= FANOUT ** (tier + 1):
         tier += 1
     return tier
+
+
+def _unpacked_bytes(f: Path) -> int:
+    """What a part's data takes uncompressed (its footer says): a study's curves compress many times
+    over, so their size on disk says little of what a merge holds in memory."""
+    try:
+        meta = pq.read_metadata(f)
+    except (OSError, pa.ArrowInvalid):
+        return 0  # unreadable: the merge's read quarantines it
+    return sum(meta.row_group(i).total_byte_size for i in range(meta.num_row_groups))
 
 
 def _stamp(f: Path) -> tuple:
@@ -481,7 +491,7 @@ class ResultsStore:
     def _merge_tiers(self, folder: Path, parts: list[Path]) -> int:
         """Merge FANOUT parts of one tier (a part of r runs is in tier floor(log_FANOUT r)) into one
         of the next, lowest tier first, until no tier holds FANOUT parts that together are within
-        MAX_MERGE_BYTES. A study then keeps a few parts per tier (a million runs' runs in about 30
+        MAX_MERGE_BYTES uncompressed. A study then keeps a few parts per tier (a million runs' runs in about 30
         files, which a read opens at a few ms each), and each run is rewritten once per tier it
         climbs: the compactions of a study cost O(n log n), not one rewrite of everything each time."""
         merged, parts = 0, [f for f in parts if f.exists()]  # not one quarantined meanwhile
@@ -493,7 +503,7 @@ class ResultsStore:
                     stamp, rows = entry  # a curves part's index rows are its runs, too: one per run
                     tiers.setdefault(_tier(rows.num_rows), []).append((stamp[0], f))
             smallest = [sorted(g)[:FANOUT] for _, g in sorted(tiers.items()) if len(g) >= FANOUT]
-            group = next(([f for _, f in g] for g in smallest if sum(size for size, _ in g) <= MAX_MERGE_BYTES), None)
+            group = next(([f for _, f in g] for g in smallest if sum(map(_unpacked_bytes, (f for _, f in g))) <= MAX_MERGE_BYTES), None)
             if group is None:
                 break
             read = {f: t for f in group if (t := self._read_or_quarantine(f)) is not None}  # unreadable: quarantined
