@@ -205,6 +205,27 @@ def test_loader_reads_parts_skips_hidden_and_drops_duplicates(tmp_path, configs)
     assert len(results.curves) == 6 * 11
 
 
+def test_strings_read_encoded_load_as_the_plain_strings_would(tmp_path, configs):
+    """analysis.load reads a study's strings dictionary-encoded (a million runs' task names are four
+    values): the frame is the one plain strings give, None where a file lacks the value or the column."""
+    from analysis.results import runs_frame
+    from jobs.store import ResultsStore
+
+    write_synthetic_store(tmp_path, configs[:6], lambda c: 0.5)
+    runs = pq.read_table(tmp_path / "runs" / "part-synthetic.parquet")
+    pq.write_table(runs.slice(0, 3), tmp_path / "runs" / "part-synthetic.parquet")
+    host = runs.schema.get_field_index("host")
+    other_hosts = runs.slice(3, 2).set_column(host, "host", pa.array([None, "elsewhere"], pa.string()))
+    pq.write_table(other_hosts, tmp_path / "runs" / "part-b.parquet")
+    pq.write_table(runs.slice(5, 1).remove_column(host), tmp_path / "runs" / "part-c.parquet")  # a file without the column
+    loaded = load(tmp_path).runs
+    plain = runs_frame(ResultsStore(tmp_path).read_table("runs")[0])  # every string a string of its own
+    pd.testing.assert_frame_equal(loaded, plain, check_exact=True)
+    assert loaded["host"].dtype == object and [type(v).__name__ for v in loaded["host"]] == [type(v).__name__ for v in plain["host"]]
+    here = runs.column("host")[0].as_py()  # files in name order: part-b, part-c, then the synthetic part
+    assert loaded["host"].tolist() == [None, "elsewhere", None, here, here, here] and loaded["task"].map(type).eq(str).all()
+
+
 def test_curves_without_a_runs_row_are_not_results(tmp_path, configs):
     write_synthetic_store(tmp_path, configs[:3], lambda c: 0.5)
     runs = pq.read_table(tmp_path / "runs" / "part-synthetic.parquet")
