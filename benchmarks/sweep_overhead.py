@@ -5,6 +5,9 @@
   and `plan_seconds_fresh_files` against the same runs as one file each (before compaction).
 - `ray_start_seconds` and `ray_overhead_per_run_seconds`: tiny two-step-game runs on the embedded
   Ray; overhead = (wall x concurrency - the runs' own training seconds) / runs.
+- `serial_overhead_per_run_seconds` (`pack: 1`) and `serial_packed_overhead_per_run_seconds`
+  (`pack: 16`): the same runs on the serial driver; overhead = (wall - the time inside
+  `jobs.serial.execute`, which trains them) / runs: the driver's claims, commits and compactions.
 
     python benchmarks/sweep_overhead.py [--runs 64] [--skip-fresh]
 """
@@ -98,12 +101,42 @@ def ray_overhead(n_runs: int) -> dict[str, float]:
     }
 
 
+def serial_overhead(n_runs: int, pack: int) -> float:
+    import jobs.serial
+    from jobs.driver import run_grid
+    from jobs.store import ResultsStore
+    from recipe.config import RunConfig
+
+    inside, execute = [0.0], jobs.serial.execute
+
+    def timed_execute(*args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return execute(*args, **kwargs)
+        finally:
+            inside[0] += time.perf_counter() - start
+
+    jobs.serial.execute = timed_execute
+    configs = [RunConfig(task="two_step_game", num_updates=20, log_every=20, eval_every=20, seed=s) for s in range(n_runs + 16)]
+    with tempfile.TemporaryDirectory() as tmp:
+        store = ResultsStore(Path(tmp) / "store")
+        pool = jobs.serial.SerialPool()
+        run_grid(configs[:16], pool, store, pack=pack, progress=False)  # the first runs pay the imports
+        inside[0], start = 0.0, time.perf_counter()
+        run_grid(configs[16:], pool, store, pack=pack, progress=False)
+        wall = time.perf_counter() - start
+    jobs.serial.execute = execute
+    return round((wall - inside[0]) / n_runs, 4)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--runs", type=int, default=64)
     parser.add_argument("--skip-fresh", action="store_true", help="skip timing plan against 16,384 one-run files")
+    parser.add_argument("--serial-only", action="store_true", help="only the serial driver's overhead")
     args = parser.parse_args()
-    print(json.dumps({**plan_timings(args.skip_fresh), **ray_overhead(args.runs)}))
+    serial = {f"serial{'_packed' if pack > 1 else ''}_overhead_per_run_seconds": serial_overhead(args.runs, pack) for pack in (1, 16)}
+    print(json.dumps(serial if args.serial_only else {**plan_timings(args.skip_fresh), **ray_overhead(args.runs), **serial}))
 
 
 if __name__ == "__main__":
