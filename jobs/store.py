@@ -37,14 +37,14 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.dataset as ds
 import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
-from recipe.io import CHECKED_READS, FRESH, SHARED_MODE, rows_table, write_parquet_atomic, write_parquets_atomic
+from jobs.index import INDEXED, FileIndex, check_results_file, file_stamp
+from recipe.io import CHECKED_READS, FRESH, SHARED_MODE, rows_table, write_parquets_atomic
 
 if TYPE_CHECKING:  # a status reads the store without the trainer's imports
     from jobs.rows import Finished
@@ -64,40 +64,7 @@ def latest_rows(table: pa.Table) -> pa.Table:
     return table.take(sorted(best.values()))
 
 
-def _check_results_file(f: Path, table: pa.Table) -> pa.Table:
-    """`table` as read from `f`, if it is a results file: its rows keyed by a string run_id."""
-    if "run_id" not in table.schema.names or not pa.types.is_string(table.schema.field("run_id").type):
-        raise pa.ArrowTypeError(f"{f.name} has no string run_id column: not a file of this store")
-    return table
-
-
 IMPORTED = "marl-eval"  # `source_format` of a run imported from a marl-eval file
-
-# The columns the store's index keeps per file (what status, plan, resume and compaction read).
-INDEXED = (
-    "run_id", "status", "code_version", "source_format", "finished_at", "dataset_version", "dataset_checksum", "attempts", "error",
-    "file", "repeats",
-)  # fmt: skip
-
-
-def _curve_runs(table: pa.Table) -> pa.Table:
-    """The runs a curves file holds, once each, and whether a run's rows there repeat a step (its
-    curves twice in one file: a merge of parts from before compaction kept runs once)."""
-    runs = pc.unique(table.column("run_id"))
-    if "step" not in table.column_names:
-        return pa.table({"run_id": runs, "repeats": pa.array([False] * len(runs))})
-    counts = table.group_by(["run_id", "step"]).aggregate([("step", "count")])
-    repeated = pc.filter(counts.column("run_id"), pc.greater(counts.column("step_count"), 1)).combine_chunks()
-    return pa.table({"run_id": runs, "repeats": pc.is_in(runs, value_set=repeated)})
-
-
-def _group_starts(files: pa.ChunkedArray) -> dict[str, tuple[int, int]]:
-    """file -> (first row, rows) of an index whose rows are grouped by file."""
-    encoded = files.combine_chunks().dictionary_encode()
-    codes, names = encoded.indices.to_numpy(zero_copy_only=False), encoded.dictionary.to_pylist()
-    _, first, counts = np.unique(codes, return_index=True, return_counts=True)  # codes in order of first appearance
-    return {names[c]: (int(first[c]), int(counts[c])) for c in range(len(names))}
-
 
 FANOUT = 8  # parts of one tier merged into one (ResultsStore._merge_tiers)
 MAX_MERGE_BYTES = 256 << 20  # parts larger together (uncompressed, as a merge holds them in memory) stay apart
@@ -121,11 +88,6 @@ def _unpacked_bytes(f: Path) -> int:
     return sum(meta.row_group(i).total_byte_size for i in range(meta.num_row_groups))
 
 
-def _stamp(f: Path) -> tuple:
-    st = f.stat()
-    return (st.st_size, st.st_mtime_ns, st.st_ino)
-
-
 class ResultsStore:
     def __init__(self, root: str | Path):
         self.root = Path(root)
@@ -133,8 +95,7 @@ class ResultsStore:
         self.running_dir = self.root / ".running"  # hidden: readers of the store never see it
         self._compacting = self.root / ".compacting"
         self._written: dict[Path, tuple[tuple, pa.Table]] = {}  # what this store's commits wrote, for their compaction
-        self._entries: dict[str, tuple[tuple, pa.Table]] = {}  # file -> (stamp, index rows) this object has seen (_indexed)
-        self._on_disk: dict[str, set[str]] = {}  # table -> the files its index on disk holds, where this object read or wrote it
+        self.index = FileIndex(self.root)  # jobs/index.py
 
     # --- writing
     def commit(self, *runs: Finished) -> None:
@@ -151,12 +112,12 @@ class ResultsStore:
             rows.append((table, self.runs_dir / f"{run.run_id}.parquet"))
         writes = curves + rows  # every curves file renamed before any row: a row's curves are there when it is
         for (table, path), written in zip(writes, write_parquets_atomic(writes, **FRESH), strict=True):
-            self._written[path] = (_stamp(written), table)  # kept until the compaction that merges it reads it from here
+            self._written[path] = (file_stamp(written), table)  # kept until the compaction that merges it reads it from here
 
     def _fresh_table(self, f: Path) -> pa.Table | None:
         """A fresh file's table: as this store wrote it where the file is still that one, else read."""
         kept = self._written.pop(f, None)
-        if kept is not None and kept[0] == _stamp(f):
+        if kept is not None and kept[0] == file_stamp(f):
             return kept[1]
         return self._read_or_quarantine(f)
 
@@ -199,7 +160,7 @@ class ResultsStore:
             except (pa.ArrowInvalid, pa.ArrowTypeError, OSError):
                 for f in files:
                     try:
-                        _check_results_file(f, pq.read_table(f, **CHECKED_READS))
+                        check_results_file(f, pq.read_table(f, **CHECKED_READS))
                     except FileNotFoundError:
                         continue
                     except (pa.ArrowInvalid, pa.ArrowTypeError, OSError) as exc:
@@ -238,7 +199,7 @@ class ResultsStore:
     def _read_or_quarantine(self, f: Path, columns: list[str] | None = None) -> pa.Table | None:
         """The file's table; None if it is gone or unreadable (then moved into quarantine/, with a warning)."""
         try:
-            return _check_results_file(f, pq.read_table(f, columns=columns, **CHECKED_READS))
+            return check_results_file(f, pq.read_table(f, columns=columns, **CHECKED_READS))
         except FileNotFoundError:
             return None
         except (pa.ArrowInvalid, pa.ArrowTypeError, OSError) as exc:
@@ -306,104 +267,23 @@ class ResultsStore:
             if not files:
                 return None
             try:
-                return self._indexed(name, files, keep)
+                return self.index.rows(name, files, keep)
             except FileNotFoundError:  # a compaction moved a file between the listing and the read: list again
                 continue
         raise RuntimeError(f"{self.root / name}: its files kept changing while being read")
-
-    def _indexed(self, name: str, files: list[Path], columns: tuple[str, ...], write_back: bool = True) -> pa.Table | None:
-        """`indexed` over `files`; `write_back` false: the index is read, never rewritten (a
-        compaction asks of its parts alone, and the next read indexes what it merged). What this
-        store object has indexed or compacted it keeps (`_entries`), so a driver's compactions read
-        neither the index nor a part again: each costs what it merges, not what the study holds."""
-        index_file = self.root / ".index" / f"{name}.parquet"
-        parts, keys, fresh, on_disk = [], set(), False, None
-        for f in files:
-            key = str(f.relative_to(self.root))
-            keys.add(key)
-            stamp = _stamp(f)
-            entry = self._entries.get(key)
-            if entry is None or entry[0] != stamp:
-                if on_disk is None:
-                    on_disk = self._read_index(index_file)
-                    self._on_disk[name] = set(on_disk)
-                entry = on_disk.get(key)
-            if entry is not None and entry[0] == stamp and (name != "curves" or "repeats" in entry[1].column_names):
-                self._entries[key] = entry  # unchanged since indexed (an index from before `repeats`: read again)
-                parts.append(entry[1])
-                continue
-            table = self._read_or_skip(f, ["run_id", "step"] if name == "curves" else [c for c in INDEXED if c not in ("file", "repeats")])
-            if table is None:
-                continue
-            parts.append(self._remember(name, key, stamp, table))
-            fresh = True
-        for gone in [k for k in self._entries if k not in keys and Path(k).parent.name == name]:
-            del self._entries[gone]  # merged away, or deleted
-        if not parts:
-            return None
-        merged = pa.concat_tables(parts, promote_options="permissive")
-        if write_back and (fresh or self._on_disk.get(name) != keys):
-            try:
-                index_file.parent.mkdir(exist_ok=True)
-                write_parquet_atomic(merged, index_file)
-                self._on_disk[name] = keys
-            except OSError:
-                pass  # a read-only store: read, never written
-        return merged.select([c for c in dict.fromkeys([*columns, "file"]) if c in merged.column_names])
-
-    def _read_index(self, index_file: Path) -> dict[str, tuple[tuple, pa.Table]]:
-        """The index on disk: file -> (its stamp, its rows); empty where there is none or it is damaged
-        (then rebuilt from the files)."""
-        try:
-            index = pq.read_table(index_file, **CHECKED_READS)
-        except (OSError, pa.ArrowInvalid):
-            return {}
-        if not {"file", "size", "mtime", "inode"} <= set(index.column_names):
-            return {}
-        out = {}
-        for file, (start, length) in _group_starts(index.column("file")).items():
-            rows = index.slice(start, length)
-            out[file] = (tuple(rows.slice(0, 1).select(["size", "mtime", "inode"]).to_pylist()[0].values()), rows)
-        return out
-
-    def _remember(self, name: str, key: str, stamp: tuple, table: pa.Table) -> pa.Table:
-        """A file's index rows, from its table (a file read for the index, or a part this store just
-        wrote), kept for this store object's next questions."""
-        if name == "curves":
-            table = _curve_runs(table)
-        else:
-            table = table.select([c for c in INDEXED if c in table.column_names and c not in ("file", "repeats")])
-        n = table.num_rows
-        table = table.append_column("file", pa.array([key] * n, pa.string()))
-        for col, value in zip(("size", "mtime", "inode"), stamp, strict=True):
-            table = table.append_column(col, pa.array([value] * n, pa.int64()))
-        self._entries[key] = (stamp, table)
-        return table
 
     def _parts_holding(self, folder: Path, files: list[Path], ids: set[str]) -> tuple[set[str], set[str]]:
         """Of the parts among `files` (the folder's parts: the index written back keeps them), those
         the store's index knows, and those of them holding any of `ids`, from the index (a part's
         ids are read once, when first indexed), so a compaction reads only the parts it merges:
         linear over a study, not quadratic."""
-        table = self._indexed(folder.name, files, ("run_id", "file"), write_back=False)
+        table = self.index.rows(folder.name, files, ("run_id", "file"), write_back=False)
         if table is None:  # no part readable
             return set(), set()
         named = {f: Path(f).name for f in pc.unique(table.column("file")).to_pylist()}
         holding = table.filter(pc.is_in(table.column("run_id"), value_set=pa.array(sorted(ids), pa.string()))).column("file")
         known = {name for name in named.values() if name.startswith("part-")}
         return known, {named[f] for f in pc.unique(holding).to_pylist()} & known
-
-    def _read_or_skip(self, f: Path, columns: list[str]) -> pa.Table | None:
-        """The columns of `columns` a file has; None (with a warning) if it cannot be read. A read
-        never moves a file (a write quarantines it); a file gone since the listing raises."""
-        try:
-            schema = pq.read_schema(f)
-            return _check_results_file(f, pq.read_table(f, columns=[c for c in columns if c in schema.names], **CHECKED_READS))
-        except FileNotFoundError:
-            raise
-        except (pa.ArrowInvalid, pa.ArrowTypeError, OSError) as exc:
-            warnings.warn(f"unreadable results file {f} skipped ({exc}); its runs count as missing", stacklevel=4)
-            return None
 
     def bytes_per_run(self) -> float:
         """What one committed run takes on disk here (its runs and curves files, before compaction), on average."""
@@ -496,10 +376,10 @@ class ResultsStore:
         climbs: the compactions of a study cost O(n log n), not one rewrite of everything each time."""
         merged, parts = 0, [f for f in parts if f.exists()]  # not one quarantined meanwhile
         while len(parts) >= FANOUT:
-            self._indexed(folder.name, parts, ("run_id",), write_back=False)  # each readable part's rows in _entries
+            self.index.rows(folder.name, parts, ("run_id",), write_back=False)  # each readable part's rows held by the index
             tiers: dict[int, list[tuple[int, Path]]] = {}
             for f in parts:
-                if (entry := self._entries.get(str(f.relative_to(self.root)))) is not None:
+                if (entry := self.index.entry(f)) is not None:
                     stamp, rows = entry  # a curves part's index rows are its runs, too: one per run
                     tiers.setdefault(_tier(rows.num_rows), []).append((stamp[0], f))
             smallest = [sorted(g)[:FANOUT] for _, g in sorted(tiers.items()) if len(g) >= FANOUT]
@@ -540,8 +420,8 @@ class ResultsStore:
         os.replace(hidden, part)  # the commit of the compaction
         shutil.rmtree(self._compacting)  # only this compactor (it holds the lock) has anything there
         for f in sources:
-            self._entries.pop(str(f.relative_to(self.root)), None)
-        self._remember(folder.name, str(part.relative_to(self.root)), _stamp(part), merged)  # its next compaction reads no part
+            self.index.forget(f)
+        self.index.remember(folder.name, str(part.relative_to(self.root)), file_stamp(part), merged)  # its next compaction reads no part
         return part
         batch = uuid.uuid4().hex[:12]
         hidden = folder / f".part-{batch}.tmp"
