@@ -67,7 +67,7 @@ def latest_rows(table: pa.Table) -> pa.Table:
 IMPORTED = "marl-eval"  # `source_format` of a run imported from a marl-eval file
 
 FANOUT = 8  # parts of one tier merged into one (ResultsStore._merge_tiers)
-MAX_MERGE_BYTES = 256 << 20  # parts larger together (uncompressed, as a merge holds them in memory) stay apart
+MAX_MERGE_CELLS = 1 << 25  # parts larger together (rows x columns, about 8 bytes a cell held in memory) stay apart
 
 
 def _tier(runs: int) -> int:
@@ -78,14 +78,14 @@ def _tier(runs: int) -> int:
     return tier
 
 
-def _unpacked_bytes(f: Path) -> int:
-    """What a part's data takes uncompressed (its footer says): a study's curves compress many times
-    over, so their size on disk says little of what a merge holds in memory."""
+def _cells(f: Path) -> int:
+    """A part's rows x columns (its footer says): what a merge holds in memory. Its size on disk, or
+    even uncompressed, says little: a study's curves encode and compress many times over."""
     try:
         meta = pq.read_metadata(f)
     except (OSError, pa.ArrowInvalid):
         return 0  # unreadable: the merge's read quarantines it
-    return sum(meta.row_group(i).total_byte_size for i in range(meta.num_row_groups))
+    return meta.num_rows * meta.num_columns
 
 
 class ResultsStore:
@@ -371,8 +371,8 @@ class ResultsStore:
     def _merge_tiers(self, folder: Path, parts: list[Path]) -> int:
         """Merge FANOUT parts of one tier (a part of r runs is in tier floor(log_FANOUT r)) into one
         of the next, lowest tier first, until no tier holds FANOUT parts that together are within
-        MAX_MERGE_BYTES uncompressed. A study then keeps a few parts per tier (a million runs' runs in about 30
-        files, which a read opens at a few ms each), and each run is rewritten once per tier it
+        MAX_MERGE_CELLS. A study then keeps a few parts per tier (a million runs' runs in tens of
+        files, where a read opens each at a few ms), and each run is rewritten once per tier it
         climbs: the compactions of a study cost O(n log n), not one rewrite of everything each time."""
         merged, parts = 0, [f for f in parts if f.exists()]  # not one quarantined meanwhile
         while len(parts) >= FANOUT:
@@ -383,7 +383,7 @@ class ResultsStore:
                     stamp, rows = entry  # a curves part's index rows are its runs, too: one per run
                     tiers.setdefault(_tier(rows.num_rows), []).append((stamp[0], f))
             smallest = [sorted(g)[:FANOUT] for _, g in sorted(tiers.items()) if len(g) >= FANOUT]
-            group = next(([f for _, f in g] for g in smallest if sum(map(_unpacked_bytes, (f for _, f in g))) <= MAX_MERGE_BYTES), None)
+            group = next(([f for _, f in g] for g in smallest if sum(_cells(f) for _, f in g) <= MAX_MERGE_CELLS), None)
             if group is None:
                 break
             read = {f: t for f in group if (t := self._read_or_quarantine(f)) is not None}  # unreadable: quarantined

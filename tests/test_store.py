@@ -115,7 +115,7 @@ def test_parts_merge_by_tier_so_a_long_study_keeps_few_files_and_every_run_once(
     runs, curves = pd.read_parquet(store.runs_dir), pd.read_parquet(store.curves_dir)
     assert sorted(runs["seed"]) == list(range(64)) and len(curves) == 128 and not curves.duplicated(["run_id", "step"]).any()
     assert sorted(ResultsStore(tmp_path).statuses()) == sorted(runs["run_id"])  # a new reader's index agrees
-    monkeypatch.setattr(jobs.store, "MAX_MERGE_BYTES", 0)  # parts too large together to merge stay apart
+    monkeypatch.setattr(jobs.store, "MAX_MERGE_CELLS", 0)  # parts too large together to merge stay apart
     for seed in range(64, 72):
         store.commit(_run(seed))
         store.compact(min_files=1)
