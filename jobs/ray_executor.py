@@ -11,6 +11,7 @@ divergence is a result. A driver killed at any moment loses only the runs in fli
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import os
 import sys
@@ -44,6 +45,19 @@ def _task(configs: list[dict], cpus: float, running_dir: str) -> list[Finished]:
             marker.unlink(missing_ok=True)
 
 
+# The address space an embedded Ray needs (AMD EPYC, Ray 2.61): under `ulimit -v` of 3-6 GiB its node timed
+# out, at 8 it hung, at 16 it ran; under 3 its own threads failed to start and it aborted the process.
+RAY_ADDRESS_SPACE = 16 << 30
+
+
+def _address_space_limit() -> int | None:
+    """This process's address-space limit (bytes), where it is below what an embedded Ray needs."""
+    import resource
+
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    return soft if soft != resource.RLIM_INFINITY and soft < RAY_ADDRESS_SPACE else None
+
+
 @contextlib.contextmanager
 def _stderr_to(path: Path):
     """Ray's core writes its own lines ("Generated new authentication token ...") straight to file
@@ -58,7 +72,9 @@ def _stderr_to(path: Path):
                 yield
             except BaseException:
                 os.dup2(saved, 2)
-                sys.stderr.write(path.read_text(errors="replace")[-4000:])
+                with contextlib.suppress(Exception), open(path, "rb") as said:  # under a memory limit even this can fail
+                    said.seek(max(0, path.stat().st_size - 4000))
+                    sys.stderr.write(said.read().decode(errors="replace"))
                 raise
     finally:
         os.dup2(saved, 2)
@@ -116,6 +132,11 @@ class RayPool:
         if address == "local":  # Ray starts its workers at nice 15: beside any other job they got 3-4% of a core
             os.environ.setdefault("RAY_worker_niceness", "0")
         _check_reachable(address)
+        if address == "local" and not ray.is_initialized() and (limit := _address_space_limit()) is not None:
+            raise Infeasible(
+                f"embedded Ray did not start (this process's address space is limited to {limit / 2**30:.1f} GiB, `ulimit -v`; "
+                f"Ray's node needs about {RAY_ADDRESS_SPACE >> 30}: below that it hangs or aborts); run with --executor serial"
+            )
         if not ray.is_initialized():
             with _stderr_to(Path(running_dir).parent / ".ray.log"):
                 try:
@@ -126,9 +147,12 @@ class RayPool:
                     if address != "local":
                         raise
                     log = Path(running_dir).parent / ".ray.log"
+                    with contextlib.suppress(Exception):  # what it started, stopped now: at exit, under a memory limit, a traceback
+                        ray.shutdown()
+                    atexit.unregister(ray.shutdown)
+                    said = (str(exc).strip().splitlines() or [type(exc).__name__])[0]  # a MemoryError says nothing
                     raise Infeasible(
-                        f"embedded Ray did not start ({str(exc).splitlines()[0]}; its log: {log}); "
-                        "under a memory or process limit, run with --executor serial"
+                        f"embedded Ray did not start ({said}; its log: {log}); under a memory or process limit, run with --executor serial"
                     ) from None
         _check_feasible(ray, cpus, gpus)
         self._remote = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=retries, retry_exceptions=False)(_task)

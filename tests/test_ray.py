@@ -125,8 +125,9 @@ def test_an_address_where_no_cluster_answers_is_refused_in_one_line(tmp_path):
 
 
 def test_embedded_ray_that_cannot_start_under_a_memory_limit_is_said_in_one_line(tmp_path):
-    """Issue 41, fault 11: under a 3 GB address-space limit embedded Ray's node times out at startup;
-    that was a traceback. Now one line naming Ray's log and the serial executor, exit 2."""
+    """Issue 41, fault 11: under a 3 GB address-space limit embedded Ray's node times out at startup
+    (that was a traceback), or its threads fail and it aborts the process (a fresh plan leaves it less
+    room). Now it is refused before it starts: one line naming the limit and the serial executor, exit 2."""
     import resource
 
     spec = tmp_path / "spec.yaml"
