@@ -423,20 +423,3 @@ class ResultsStore:
             self.index.forget(f)
         self.index.remember(folder.name, str(part.relative_to(self.root)), file_stamp(part), merged)  # its next compaction reads no part
         return part
-        batch = uuid.uuid4().hex[:12]
-        hidden = folder / f".part-{batch}.tmp"
-        merged = pa.concat_tables(tables, promote_options="permissive")
-        if folder == self.runs_dir:
-            merged = latest_rows(merged)  # merged parts of an older store may repeat a run
-        with open(hidden, "wb") as sink:
-            pq.write_table(merged, sink, write_page_checksum=True)
-            sink.flush()
-            os.fsync(sink.fileno())
-        os.chmod(hidden, SHARED_MODE)
-        moved = self._compacting / batch / folder.name
-        moved.mkdir(parents=True)
-        for f in sources:
-            os.replace(f, moved / f.name)
-        os.replace(hidden, folder / f"part-{batch}.parquet")  # the commit of the compaction
-        shutil.rmtree(self._compacting)  # only this compactor (it holds the lock) has anything there
-        return len(sources)

@@ -119,7 +119,7 @@ def machine() -> dict[str, str]:
 
 @functools.cache
 def library_versions() -> dict[str, str]:
-    """Once per process: each lookup scans the installed distributions (6 ms a run for the four)."""
+    """Once per process: each lookup scans the installed distributions (6 ms a run for the four, AMD EPYC)."""
     libs = {}
     for name in LIBRARIES:
         try:
