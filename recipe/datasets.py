@@ -7,11 +7,15 @@ from __future__ import annotations
 import os
 import socket
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from recipe.data.episode_ends import TimeLimitEnds
-from recipe.data.offline import OfflineData, cached
+from recipe.data.steps import cached
 from recipe.data.store import files_version, is_dataset, load_meta, meta_sizes, open_dataset
 from recipe.data.vault import in_vault, read_vault, vault_header
+
+if TYPE_CHECKING:  # torch: imported when a run reads a dataset
+    from recipe.data.offline import OfflineData
 
 
 def _folder(name: str) -> Path:
@@ -57,6 +61,8 @@ def _read(task: str, name: str, time_limit: TimeLimitEnds | None) -> OfflineData
     if is_dataset(folder):
         return open_dataset(folder)
     if in_vault(folder):
+        from recipe.data.offline import OfflineData
+
         key = ("vault", str(folder.resolve()), time_limit)
         data = cached(key, files_version(folder), lambda: OfflineData.from_steps(*read_vault(folder, time_limit=time_limit)))
         return _as_tier(task, data)

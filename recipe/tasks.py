@@ -21,14 +21,17 @@ import socket
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from recipe.data.episode_ends import TimeLimitEnds
-from recipe.data.offline import OfflineData
 from recipe.data.store import is_dataset, open_dataset
 from recipe.data.vault import in_vault
 from recipe.datasets import _header, _is_path, _published, _published_qualities, _quality, _read, _scored_as_tier
 from recipe.envs.base import EnvSpec, MultiAgentEnv
 from recipe.envs.mamujoco import PAPER_TASKS
+
+if TYPE_CHECKING:  # torch: imported when a run reads its data, not by a plan or a report
+    from recipe.data.offline import OfflineData
 
 AUTO = "auto"
 
@@ -235,6 +238,8 @@ def _two_step_game(name: str) -> Task:
     from recipe.envs import two_step
 
     def load(quality: str, size: int = 0) -> OfflineData:
+        from recipe.data.offline import OfflineData
+
         return OfflineData.from_steps(two_step.uniform_dataset_arrays(), {"task": name, "quality": quality, "source": "recipe"})
 
     return Task(

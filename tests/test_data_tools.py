@@ -7,7 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from recipe.data.offline import steps_checksum
+from recipe.data.steps import steps_checksum
 from recipe.data.store import load_dataset
 from recipe.data.vault import write_vault
 from recipe.datatools import tools

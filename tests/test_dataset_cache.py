@@ -1,4 +1,4 @@
-"""A dataset is read once per process (recipe.data.offline.cached): consecutive runs on the same
+"""A dataset is read once per process (recipe.data.steps.cached): consecutive runs on the same
 dataset folder or vault share its tensors while its files stay the same, and its checksum is the
 one meta.json records (verified once per version of the files), never the arrays hashed again."""
 
@@ -13,7 +13,8 @@ import pytest
 import recipe.data.offline as offline
 from recipe.bench import SHAPES, random_data
 from recipe.config import RunConfig
-from recipe.data.offline import OfflineData, clear_cache, steps_checksum
+from recipe.data.offline import OfflineData
+from recipe.data.steps import CACHE_ENV, clear_cache, steps_checksum
 from recipe.data.store import CorruptDataset, load_dataset, open_dataset, save_dataset
 from recipe.datasets import _read
 from recipe.envs import two_step
@@ -122,14 +123,14 @@ def test_a_rewritten_folder_is_read_again(tmp_path):
 
 
 def test_the_cache_is_bounded(tmp_path, monkeypatch):
-    monkeypatch.setenv(offline.CACHE_ENV, "1")
+    monkeypatch.setenv(CACHE_ENV, "1")
     for name in "ab":
         _saved(tmp_path / name)
     a = open_dataset(tmp_path / "a")
     assert open_dataset(tmp_path / "a").obs is a.obs
     open_dataset(tmp_path / "b")
     assert open_dataset(tmp_path / "a").obs is not a.obs  # b pushed it out
-    monkeypatch.setenv(offline.CACHE_ENV, "0")
+    monkeypatch.setenv(CACHE_ENV, "0")
     clear_cache()
     assert open_dataset(tmp_path / "a").obs is not open_dataset(tmp_path / "a").obs
 

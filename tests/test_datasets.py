@@ -210,7 +210,8 @@ def test_non_finite_or_out_of_range_data_is_refused_naming_the_field(tmp_path, f
     # Fault 6 of issue 41: these trained to 'diverged' (or, actions x50, 'ok') results, and `data check`
     # passed NaN rewards. Refused where data is read, in one line naming the field.
     from recipe.cli import main
-    from recipe.data.offline import OfflineData, steps_checksums
+    from recipe.data.offline import OfflineData
+    from recipe.data.steps import steps_checksums
     from recipe.data.store import save_dataset
     from recipe.envs.two_step import SPEC
     from tests.conftest import random_data

@@ -181,7 +181,7 @@ def test_the_scripted_controller_assigns_landmarks_by_least_total_distance_and_s
 
 def test_the_scripted_controller_covers_the_landmarks_far_better_than_random():
     from recipe.data.build import rollout
-    from recipe.data.offline import episode_stats
+    from recipe.data.steps import episode_stats
     from recipe.evaluate import random_episode_return
 
     env = SimpleSpread(continuous=True)

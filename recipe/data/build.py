@@ -35,7 +35,7 @@ from tqdm import tqdm
 
 from recipe.data import parallel
 from recipe.data.meta import _recorded, cache_dir, dataset_path, policy_folder, qualities, tier_version, tiers_of
-from recipe.data.offline import STEP_FIELDS
+from recipe.data.steps import STEP_FIELDS
 from recipe.data.store import CorruptDataset, is_dataset, load_dataset, save_dataset
 from recipe.envs.base import MultiAgentEnv
 from recipe.evaluate import random_legal_actions

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from recipe.data.offline import episode_summary
+from recipe.data.steps import episode_summary
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 from recipe.data.build import _LOGGED, rollout, tier_files, tiers_of
 from recipe.data.meta import policy_folder
-from recipe.data.offline import episode_stats
+from recipe.data.steps import episode_stats
 from recipe.envs.base import MultiAgentEnv
 from recipe.policy import load_policy
 

@@ -11,11 +11,15 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from recipe.data.meta import CorruptDataset, is_dataset, load_meta
-from recipe.data.offline import STEP_FIELDS, OfflineData, cached, check_steps, episode_summary, steps_checksums
+from recipe.data.steps import STEP_FIELDS, cached, check_steps, episode_summary, steps_checksums
+
+if TYPE_CHECKING:  # torch: imported when a run reads a dataset, not by plans reading its metadata
+    from recipe.data.offline import OfflineData
 
 FORMAT = "marl-recipe-dataset/1"
 
@@ -144,11 +148,13 @@ def files_version(path: str | Path) -> tuple:
 
 def open_dataset(path: str | Path) -> OfflineData:
     """A dataset folder as OfflineData, read once per process while its files stay the same
-    (recipe.data.offline.cached); its checksum is meta.json's, which load_dataset verified (or
+    (recipe.data.steps.cached); its checksum is meta.json's, which load_dataset verified (or
     found stamped in `.verified`), not the arrays hashed again: the same string."""
     path = Path(path)
 
     def load() -> OfflineData:
+        from recipe.data.offline import OfflineData
+
         steps, meta = load_dataset(path)
         return OfflineData.from_steps(steps, meta, checksum=meta.get("checksum"))
 

@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from recipe.data.episode_ends import TimeLimitEnds, ends_summary, episode_flags
-from recipe.data.offline import episode_stats
+from recipe.data.steps import episode_stats
 
 METADATA_FILE = "metadata.json"
 INDEX_ARRAY = "vault_index"

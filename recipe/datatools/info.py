@@ -50,7 +50,7 @@ def dataset_info(target: str, task_name: str | None = None, layout: str | None =
 
     import numpy as np
 
-    from recipe.data.offline import STEP_FIELDS
+    from recipe.data.steps import STEP_FIELDS
     from recipe.data.store import is_dataset, load_meta, meta_sizes
     from recipe.data.vault import in_vault, vault_info
 

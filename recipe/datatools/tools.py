@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from recipe.data.offline import STEP_FIELDS, episode_stats, steps_checksum
+from recipe.data.steps import STEP_FIELDS, episode_stats, steps_checksum
 from recipe.data.store import is_dataset, load_dataset, save_dataset
 
 BY_RETURN = ("random", "top", "bottom", "like", "target")

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from recipe.data.build import rollout
-from recipe.data.offline import episode_stats
+from recipe.data.steps import episode_stats
 from recipe.evaluate import random_episode_return
 from recipe.policy import load_policy
 from recipe.tasks import get_task

@@ -31,7 +31,7 @@ import pyarrow.parquet as pq
 
 from recipe.data.build import rollout, tiers_of
 from recipe.data.meta import POLICY_ROOT
-from recipe.data.offline import episode_stats
+from recipe.data.steps import episode_stats
 from recipe.evaluate import random_episode_return
 from recipe.tasks import get_task
 
