@@ -123,7 +123,7 @@ def option_colour(axis: str, name: str, i: int = 0) -> str:
     """An option's own colour (its file's `colour`), the same in every figure; an option that
     declares none, or a name no axis knows, gets the i-th of OTHER_COLOURS."""
     registry = AXES.get(axis)
-    colour = registry[name].colour if registry is not None and name in registry else Option.colour
+    colour = registry.declared(name).colour if registry is not None and name in registry else Option.colour
     return colour if colour != Option.colour else OTHER_COLOURS[i % len(OTHER_COLOURS)]
 
 

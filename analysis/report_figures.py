@@ -321,7 +321,7 @@ def _with_variant(runs: pd.DataFrame) -> pd.Series:
 
     out = runs["extraction"].astype(str).copy()
     for (extraction, value), group in runs.groupby(["extraction", "value_learning"]):
-        own = [*EXTRACTIONS[extraction].owned(), *VALUE_LEARNING[value].owned()]
+        own = [*EXTRACTIONS.declared(extraction).owned(), *VALUE_LEARNING.declared(value).owned()]
         varying = [p for p in own if p in group and group[p].nunique() > 1]
         if varying:
             settings = group[varying].astype(str).apply(lambda r: ", ".join(f"{k}={v}" for k, v in r.items()), axis=1)

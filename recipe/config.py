@@ -230,7 +230,7 @@ class _RunConfig(BaseModel):
         merged = with_task_defaults(data, data.get("task", cls.model_fields["task"].default), SIZE_FIELDS if paper_sizes else ())
         decomposition = merged.get("decomposition", cls.model_fields["decomposition"].default)
         if "normalization" not in merged and decomposition in DECOMPOSITIONS:
-            merged["normalization"] = DECOMPOSITIONS[decomposition].default_normalization
+            merged["normalization"] = DECOMPOSITIONS.declared(decomposition).default_normalization
         for key in _unread_shared({axis: merged.get(axis, cls.model_fields[axis].default) for axis in ALL}):
             merged.pop(key, None)  # no chosen option reads it: its default, so one run, not one per value
         return merged
@@ -238,7 +238,7 @@ class _RunConfig(BaseModel):
     @model_validator(mode="after")
     def _compatible(self) -> RunConfig:
         for axis, registry in AXES.items():  # an option may need others (OMIGA's policy needs its values)
-            reason = registry[getattr(self, axis)].incompatible(self)
+            reason = registry.declared(getattr(self, axis)).incompatible(self)
             if reason:
                 raise ValueError(f"{axis}: {reason}")
         return self
@@ -320,7 +320,7 @@ def _inactive(model: type[RunConfig], choices: tuple, applies_on: tuple) -> tupl
     chosen = dict(zip(ALL, choices, strict=True))
     unchosen = set()
     for axis, registry in ALL.items():  # an option's own fields apply only when it is chosen
-        unchosen |= set(registry.owned()) - set(registry[chosen[axis]].owned())
+        unchosen |= set(registry.owned()) - set(registry.declared(chosen[axis]).owned())
     unread = {key: model.model_fields[key].default for key in _unread_shared(chosen)}  # as if left at its default
     never = set(EXECUTION_FIELDS) | {"paper_scale"}  # how the sizes were chosen, not what runs: the resolved sizes are hashed
     on = dict(zip(_APPLIES_ON, applies_on, strict=True))
@@ -335,7 +335,7 @@ def unread_fields(cfg: RunConfig, given) -> dict[str, str]:
     and mode leave them out of what it computes, each with who would read it."""
     out: dict[str, str] = {}
     for axis, registry in ALL.items():
-        own = registry[getattr(cfg, axis)].owned()
+        own = registry.declared(getattr(cfg, axis)).owned()
         for field in set(given) & registry.owned() - set(own):
             out[field] = " or ".join(f"{axis}={o.name}" for o in registry.options() if field in o.owned())
     for field in set(given) & _unread_shared({axis: getattr(cfg, axis) for axis in ALL}):
@@ -411,7 +411,7 @@ def _is_true(value: Any) -> bool:
 
 def default_normalization(decomposition: str) -> str | None:
     """The paper's recipe normalization of a decomposition (None for an unregistered name)."""
-    return DECOMPOSITIONS[decomposition].default_normalization if decomposition in DECOMPOSITIONS else None
+    return DECOMPOSITIONS.declared(decomposition).default_normalization if decomposition in DECOMPOSITIONS else None
 
 
 def config_error(exc: ValidationError) -> str:

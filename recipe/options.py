@@ -1,9 +1,12 @@
-"""The design axes' registries. An option is a class in its axis's folder that says everything about
-itself (name, its parameters, the shared fields it reads, figure label, colour and order, what it
-stands for and is compared with, and its behaviour behind the axis's interface) and registers with
-a decorator, `@DECOMPOSITIONS.register`. The folder's `__init__.py` imports each option file, one
-line each: that line is the registration. Options outside the package (a user's, a test's) are
-modules named in $RECIPE_OPTIONS (comma separated), imported with the folders.
+"""The design axes' registries. An option declares everything about itself (name, its parameters,
+the shared fields it reads, figure label, colour and order, what it stands for and is compared
+with, what it cannot run with) in a torch-free class registered with a decorator,
+`@DECOMPOSITIONS.register`, and behaves behind the axis's interface in a subclass of that
+declaration. The package's own are declared in their folder's `__init__.py` and behave in one file
+each, which the declaration's `behaviour` names ("module:Class"), imported when a run builds one:
+so plans, checks and reports, which read declarations only, never import torch. An option from
+outside the package (a user's, a test's: modules named in $RECIPE_OPTIONS, comma separated,
+imported with the folders) may be one class that is both.
 
     recipe/decompose/  cen, mix, vdn, dec, ...  recipe/value/      td, sarsa, iql, td3
     recipe/extract/    brac, awr, ...           recipe/normalize/  none, actor, svn_only, svn
@@ -61,6 +64,7 @@ class Option:
     colour: ClassVar[str] = "#9A9A9A"
     order: ClassVar[int] = 100  # position in figures and tables, then the name
     packs: ClassVar[bool] = True  # False: runs with this option train alone (random draws of its own)
+    behaviour: ClassVar[str] = ""  # "module:Class": the subclass of this declaration that behaves (empty: this class)
 
     @classmethod
     def incompatible(cls, cfg) -> str:
@@ -76,7 +80,8 @@ class Option:
 class Registry:
     def __init__(self, axis: str, package: str):
         self.axis, self.package = axis, package
-        self._options: dict[str, type] = {}
+        self._options: dict[str, type] = {}  # declarations
+        self._behaviours: dict[str, type] = {}
         self._owned: frozenset[str] | None = None
         self._imported = False
 
@@ -100,11 +105,13 @@ class Registry:
             if cls.colour != Option.colour and other.colour == cls.colour:
                 raise ValueError(f"{self.axis}={cls.name}: its colour {cls.colour} is {other.name}'s; give it a colour of its own")
         self._options[cls.name] = cls
+        self._behaviours.pop(cls.name, None)
         return cls
 
     def unregister(self, name: str) -> None:
         """Drop an option (tests that register a toy one)."""
         self._options.pop(name, None)
+        self._behaviours.pop(name, None)
         self._owned = None
 
     def owned(self) -> frozenset[str]:
@@ -123,11 +130,38 @@ class Registry:
     def __contains__(self, name: object) -> bool:
         return name in self._loaded()
 
-    def __getitem__(self, name: str) -> type:
+    def declared(self, name: str) -> type:
+        """The option's declaration: what plans, checks and reports read (torch-free)."""
         options = self._loaded()
         if name not in options:
             raise ValueError(f"{self.axis}: unknown option '{name}'; allowed: {', '.join(self.names())}")
         return options[name]
+
+    def __getitem__(self, name: str) -> type:
+        """The option with its behaviour: what a run builds (importing it imports torch)."""
+        if name not in self._behaviours:
+            self._behaviours[name] = self._behaviour(self.declared(name))
+        return self._behaviours[name]
+
+    def _behaviour(self, declared: type) -> type:
+        where = vars(declared).get("behaviour", "")  # one inherited from a parent: this class is its own
+        if not where:
+            return declared
+        module, _, qualname = where.partition(":")
+        try:
+            cls = getattr(importlib.import_module(module), qualname)
+        except (ImportError, AttributeError) as exc:
+            raise ImportError(f"{self.axis}={declared.name}: cannot import its behaviour '{where}' ({exc})") from exc
+        if not (isinstance(cls, type) and issubclass(cls, declared)):
+            raise TypeError(f"{self.axis}={declared.name}: its behaviour '{where}' must subclass its declaration {declared.__qualname__}")
+        # What a run does must be what plans and reports read: every declared value alike.
+        for attribute in declared_attributes(declared):
+            if getattr(cls, attribute) != getattr(declared, attribute):
+                raise TypeError(
+                    f"{self.axis}={declared.name}: its behaviour '{where}' has {attribute}={getattr(cls, attribute)!r}, "
+                    f"its declaration {getattr(declared, attribute)!r}; declare what the behaviour does"
+                )
+        return cls
 
     def names(self) -> list[str]:
         """Every registered name, in figure order."""
@@ -149,6 +183,11 @@ class Registry:
     def label(self, name: str) -> str:
         option = self._loaded().get(name)
         return (option.label or option.name) if option else str(name)
+
+
+def declared_attributes(declared: type) -> list[str]:
+    """Every value a declaration gives (its class attributes that are not methods), but `behaviour`."""
+    return [a for a in dir(declared) if not a.startswith("_") and a != "behaviour" and not callable(getattr(declared, a))]
 
 
 def plugin_modules() -> list[str]:

@@ -8,7 +8,7 @@ import torch.nn.functional as F
 from recipe.decompose.mix import MonotonicMixer
 from recipe.extract.awr import awr_weights
 from recipe.nets import EnsembleMLP
-from recipe.normalize import EPS, normalized_actor_q, svn_scale, td_loss
+from recipe.normalize.scale import EPS, normalized_actor_q, svn_scale, td_loss
 from recipe.value.base import bellman_target
 from recipe.value.iql import expectile_loss
 

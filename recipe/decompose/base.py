@@ -7,28 +7,24 @@ its agent's own reward.
 
 from __future__ import annotations
 
-from typing import ClassVar
-
 import torch
 from torch import nn
 
+from recipe.decompose import DecompositionOption
 from recipe.envs.base import EnvSpec
 from recipe.nets import EnsembleMLP, with_agent_ids
-from recipe.options import Option
 
 
-class Decomposition(Option, nn.Module):
+class Decomposition(DecompositionOption, nn.Module):
     n_groups: int = 1  # K
-    has_local: ClassVar[bool] = False  # per-agent utilities with weights (`local`, `mix_local`: OMIGA needs them); derived
-    default_normalization: ClassVar[str] = "actor"  # the paper's recipe: the actor-side remedy (mix: SVN)
 
     def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool):
         super().__init__()
         self.spec, self.heads = spec, heads
 
     def __init_subclass__(cls, **kwargs):
-        """has_local: `local` and `mix_local` are defined by the class whose `q_values` the option
-        computes, or below it. A mixer that changes Q but inherits its parent's per-agent methods
+        """has_local, derived (a declaration must agree): `local` and `mix_local` are defined by the
+        class whose `q_values` the option computes, or below it. A mixer that changes Q but inherits its parent's per-agent methods
         would give OMIGA another mixer's V_tot, so it has none until it defines its own."""
         super().__init_subclass__(**kwargs)
 

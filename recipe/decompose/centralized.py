@@ -4,16 +4,13 @@ from __future__ import annotations
 
 import torch
 
+from recipe import decompose
 from recipe.decompose.base import Decomposition
 from recipe.envs.base import EnvSpec
 from recipe.nets import EnsembleMLP
-from recipe.options import DECOMPOSITIONS
 
 
-@DECOMPOSITIONS.register
-class Centralized(Decomposition):
-    name, label, colour, order = "cen", "Cen", "#333F48", 0
-
+class Centralized(decompose.Centralized, Decomposition):
     def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool):
         super().__init__(spec, hidden_dim, hidden_layers, heads, layernorm)
         in_dim = spec.state_dim + spec.n_agents * spec.action_dim

@@ -4,16 +4,13 @@ from __future__ import annotations
 
 import torch
 
+from recipe import decompose
 from recipe.decompose.base import AgentUtilities, Decomposition
 from recipe.envs.base import EnvSpec
 from recipe.nets import with_agent_ids
-from recipe.options import DECOMPOSITIONS
 
 
-@DECOMPOSITIONS.register
-class Decentralized(Decomposition):
-    name, label, colour, order = "dec", "Dec", "#7A9A5A", 3
-
+class Decentralized(decompose.Decentralized, Decomposition):
     def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool):
         super().__init__(spec, hidden_dim, hidden_layers, heads, layernorm)
         self.n_groups = spec.n_agents

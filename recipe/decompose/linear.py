@@ -8,10 +8,10 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from recipe import decompose
 from recipe.decompose.base import AgentUtilities, Decomposition
 from recipe.envs.base import EnvSpec
 from recipe.nets import Linear
-from recipe.options import DECOMPOSITIONS
 
 
 class LinearMixer(nn.Module):
@@ -26,11 +26,7 @@ class LinearMixer(nn.Module):
         return self.w(h).abs(), self.b(h)
 
 
-@DECOMPOSITIONS.register
-class StateWeightedLinear(Decomposition):
-    name, label, colour, order = "lin", "Lin (OMIGA)", "#8C6BB1", 4
-    fields = ("hypernet_hidden_dim",)
-
+class StateWeightedLinear(decompose.StateWeightedLinear, Decomposition):
     def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool, mixer_hidden_dim: int = 64):
         super().__init__(spec, hidden_dim, hidden_layers, heads, layernorm)
         self.utilities = AgentUtilities(spec, hidden_dim, hidden_layers, heads, layernorm)

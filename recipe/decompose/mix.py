@@ -12,10 +12,11 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from recipe import decompose
 from recipe.decompose.base import AgentUtilities, Decomposition
 from recipe.envs.base import EnvSpec
 from recipe.nets import Linear, full_precision
-from recipe.options import DECOMPOSITIONS, STABILIZERS
+from recipe.options import STABILIZERS
 from recipe.stabilize.base import MixerStabilizer
 
 
@@ -45,13 +46,7 @@ class MonotonicMixer(nn.Module):
         return q_tot, slopes
 
 
-@DECOMPOSITIONS.register
-class Mix(Decomposition):
-    name, label, colour, order = "mix", "Mix", "#BF5700", 1
-    compared_with = ("cen", "vdn", "dec")
-    fields = ("mixer_embed_dim", "hypernet_hidden_dim", "freeze_mixer", "mixer_stabilizer")
-    default_normalization = "svn"  # the paper: SVN keeps the non-linear mixer stable
-
+class Mix(decompose.Mix, Decomposition):
     def __init__(
         self,
         spec: EnvSpec,

@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import torch
 
+from recipe import decompose
 from recipe.decompose.base import AgentUtilities, Decomposition
 from recipe.envs.base import EnvSpec
-from recipe.options import DECOMPOSITIONS
 
 
-@DECOMPOSITIONS.register
-class VDN(Decomposition):
-    name, label, colour, order = "vdn", "VDN", "#005F86", 2
-
+class VDN(decompose.VDN, Decomposition):
     def __init__(self, spec: EnvSpec, hidden_dim: int, hidden_layers: int, heads: int, layernorm: bool):
         super().__init__(spec, hidden_dim, hidden_layers, heads, layernorm)
         self.utilities = AgentUtilities(spec, hidden_dim, hidden_layers, heads, layernorm)

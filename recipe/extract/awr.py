@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import torch
 
+from recipe import extract
 from recipe.batch import Batch
 from recipe.decompose.base import Decomposition
 from recipe.extract.base import Extraction
 from recipe.nets import Actor
-from recipe.options import EXTRACTIONS, Param
 from recipe.value.base import ValueLearning
 
 
@@ -44,12 +44,7 @@ def awr_loss(
     }
 
 
-@EXTRACTIONS.register
-class AWR(Extraction):
-    name, label, colour, order = "awr", "AWR", "#4D9221", 1
-    compared_with = ("brac",)
-    params = (Param("awr_max_weight", 100.0, "AWR weights are clipped at this value.", gt=0.0),)
-    reads = ("alpha",)
+class AWR(extract.AWR, Extraction):
     uses_data_q = True
 
     def loss(self, agent, batch, data_q):

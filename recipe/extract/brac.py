@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import torch
 
+from recipe import extract
 from recipe.batch import Batch
 from recipe.decompose.base import Decomposition
 from recipe.extract.base import Extraction
 from recipe.nets import Actor, frozen_call
-from recipe.options import EXTRACTIONS
 
 
 def brac_loss(
@@ -25,10 +25,6 @@ def brac_loss(
     return loss, {"actor_loss": loss.detach(), "actor_q": q.detach().mean(), "bc_loss": bc.detach()}
 
 
-@EXTRACTIONS.register
-class BRAC(Extraction):
-    name, label, colour, order = "brac", "BRAC", "#B2182B", 0
-    reads = ("alpha",)
-
+class BRAC(extract.BRAC, Extraction):
     def loss(self, agent, batch, data_q):
         return brac_loss(batch, agent.actor, agent.critic, agent.alpha, agent.normalization)

@@ -38,10 +38,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from recipe import extract
 from recipe.extract.base import Extraction
 from recipe.nets import ILLEGAL_LOGIT, frozen_call, mlp, with_agent_ids
 from recipe.normalize.scale import actor_q_scale
-from recipe.options import EXTRACTIONS, Param
 
 
 class FlowActor(nn.Module):
@@ -114,26 +114,7 @@ def macflow_loss(agent, batch, steps: int, discrete_q: str = "argmax") -> tuple[
     return loss, metrics
 
 
-@EXTRACTIONS.register
-class MACFlow(Extraction):
-    name, label, colour, order = "macflow", "MAC-Flow", "#E6AB02", 3
-    stands_for = "MAC-Flow"
-    params = (
-        Param("flow_steps", 10, "MAC-Flow: Euler steps integrating the flow policy (the authors' 10).", ge=1),
-        Param(
-            "macflow_discrete_q",
-            "argmax",
-            "MAC-Flow, discrete actions: what the critic sees of the one-step actor. argmax: the one-hot argmax, "
-            "no gradient, so Q never reaches the actor (the authors' code, the paper's compatibility table); "
-            "softmax: the softmax over legal actions, so Q guides it (what runs before this setting did). "
-            "Continuous actions ignore it.",
-            choices=("argmax", "softmax"),
-            before="softmax",
-        ),
-    )
-    reads = ("alpha",)
-    packs = False  # its own random draws: vmap over members refuses them (recipe/packed.py)
-
+class MACFlow(extract.MACFlow, Extraction):
     @classmethod
     def build_actor(cls, spec, hidden_dim: int, hidden_layers: int, seed: int = 0) -> FlowActor:
         return FlowActor(spec.obs_dim, spec.n_agents, spec.action_dim, spec.discrete, hidden_dim, hidden_layers, seed)

@@ -7,21 +7,11 @@ from __future__ import annotations
 
 import torch
 
+from recipe import extract
 from recipe.extract.base import Extraction
-from recipe.options import EXTRACTIONS
 
 
-@EXTRACTIONS.register
-class OMIGAPolicy(Extraction):
-    name, label, colour, order = "omiga", "OMIGA (weighted BC)", "#8C6BB1", 2
-    stands_for = "OMIGA"
-
-    @classmethod
-    def incompatible(cls, cfg) -> str:
-        if cfg.value_learning == "omiga":
-            return ""
-        return f"'omiga' weighs BC by OMIGA's local values: it needs value_learning=omiga (got '{cfg.value_learning}')"
-
+class OMIGAPolicy(extract.OMIGAPolicy, Extraction):
     def loss(self, agent, batch, data_q):
         with torch.no_grad():
             z, _, _ = agent.value.exponent(batch, agent.target_critic)

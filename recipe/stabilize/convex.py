@@ -6,13 +6,10 @@ mixer stays monotonic (positive weights) and non-linear (ELU, state-dependent we
 
 from __future__ import annotations
 
-from recipe.options import STABILIZERS
+from recipe import stabilize
 from recipe.stabilize.base import MixerStabilizer
 
 
-@STABILIZERS.register
-class Convex(MixerStabilizer):
-    name, label, order = "convex", "convex mixing weights", 2
-
+class Convex(stabilize.Convex, MixerStabilizer):
     def weights(self, w1, w2):
         return w1.softmax(1), w2.softmax(-1)  # [B, N, E] over agents, [B, E] over units

@@ -5,15 +5,11 @@ undo (a scalar on the whole loss it can). Below the bound the mixer is untouched
 
 from __future__ import annotations
 
-from recipe.options import STABILIZERS, Param
+from recipe import stabilize
 from recipe.stabilize.base import MixerStabilizer
 
 
-@STABILIZERS.register
-class GainPenalty(MixerStabilizer):
-    name, label, order = "gain_penalty", "gain penalty", 3
-    params = (Param("mixer_gain_bound", 0.0, "Gain above which gain_penalty acts (0: the number of agents, VDN's gain).", ge=0.0),)
-
+class GainPenalty(stabilize.GainPenalty, MixerStabilizer):
     def __init__(self, n_agents, state_dim, cfg=None):
         super().__init__(n_agents, state_dim, cfg)
         self.bound = (cfg.mixer_gain_bound if cfg is not None else 0.0) or float(n_agents)

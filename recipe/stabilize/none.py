@@ -1,9 +1,8 @@
 """none: the paper's mixer (raw state into the hypernetworks, |w| as mixing weights)."""
 
-from recipe.options import STABILIZERS
+from recipe import stabilize
 from recipe.stabilize.base import MixerStabilizer
 
 
-@STABILIZERS.register
-class NoStabilizer(MixerStabilizer):
-    name, label, order = "none", "QMIX mixer", 0
+class NoStabilizer(stabilize.NoStabilizer, MixerStabilizer):
+    """The interface's defaults: the QMIX mixer."""

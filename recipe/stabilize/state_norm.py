@@ -7,16 +7,13 @@ from __future__ import annotations
 
 import torch
 
-from recipe.options import STABILIZERS
+from recipe import stabilize
 from recipe.stabilize.base import MixerStabilizer
 
 MIN_STD = 1e-3  # a constant feature (a padded slot) is centred, not blown up
 
 
-@STABILIZERS.register
-class StateNorm(MixerStabilizer):
-    name, label, order = "state_norm", "standardised state", 1
-
+class StateNorm(stabilize.StateNorm, MixerStabilizer):
     def __init__(self, n_agents, state_dim, cfg=None):
         super().__init__(n_agents, state_dim, cfg)
         self.register_buffer("mean", torch.zeros(state_dim))

@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import torch
 
+from recipe import value
 from recipe.decompose.base import Decomposition
 from recipe.nets import EnsembleMLP
-from recipe.options import VALUE_LEARNING, Param
 from recipe.value.base import ValueLearning
 
 
@@ -18,12 +18,7 @@ def expectile_loss(diff: torch.Tensor, expectile: float | torch.Tensor) -> torch
     return weight * diff.pow(2)
 
 
-@VALUE_LEARNING.register
-class IQL(ValueLearning):
-    name, label, colour, order = "iql", "IQL", "#E7298A", 2
-    compared_with = ("sarsa",)
-    params = (Param("expectile", 0.7, "IQL expectile tau.", gt=0.0, lt=1.0, tunable=True, per_member=True),)
-
+class IQL(value.IQL, ValueLearning):
     @classmethod
     def build(cls, cfg, critic: Decomposition) -> IQL:
         return cls(critic, cfg.expectile, cfg.hidden_dim, cfg.hidden_layers, cfg.critic_layernorm)

@@ -18,40 +18,14 @@ import copy
 
 import torch
 
+from recipe import value
 from recipe.nets import EnsembleMLP, with_agent_ids
-from recipe.options import DECOMPOSITIONS, VALUE_LEARNING, Param
 from recipe.value.base import ValueLearning
 
 Z_CLIP = 10.0  # the authors' clamp on the exponent
 
 
-@VALUE_LEARNING.register
-class OMIGA(ValueLearning):
-    name, label, colour, order = "omiga", "OMIGA", "#A6761D", 4
-    params = (
-        Param(
-            "omiga_alpha",
-            10.0,
-            "OMIGA's regularisation weight, dividing the local advantage (the authors': 10 on every task).",
-            gt=0.0,
-        ),
-        Param(
-            "omiga_grad_clip",
-            1.0,
-            "OMIGA: each network's gradient (policy, Q, V) clipped to this norm every update, as the authors' "
-            "three optimizers do (their 1.0; 0 = not clipped, what runs before this setting did).",
-            ge=0.0,
-            before=0.0,
-        ),
-    )
-
-    @classmethod
-    def incompatible(cls, cfg) -> str:
-        if not DECOMPOSITIONS[cfg.decomposition].has_local:
-            allowed = ", ".join(n for n in DECOMPOSITIONS.names() if DECOMPOSITIONS[n].has_local)
-            return f"'omiga' needs per-agent utilities; decomposition '{cfg.decomposition}' has none (allowed: {allowed})"
-        return ""
-
+class OMIGA(value.OMIGA, ValueLearning):
     @classmethod
     def build(cls, cfg, critic) -> OMIGA:
         return cls(critic.spec.obs_dim + critic.spec.n_agents, cfg.omiga_alpha, cfg.hidden_dim, cfg.hidden_layers, cfg.omiga_grad_clip)

@@ -2,15 +2,11 @@
 
 from __future__ import annotations
 
-from recipe.options import VALUE_LEARNING
+from recipe import value
 from recipe.value.base import ValueLearning
 
 
-@VALUE_LEARNING.register
-class TD(ValueLearning):
-    name, label, colour, order = "td", "TD", "#1B9E77", 0
-    compared_with = ("sarsa", "iql")
-
+class TD(value.TD, ValueLearning):
     def next_actions(self, batch, actor):
         """The action Q bootstraps from at s' [B, N, A]: the policy's mode."""
         return actor.mode(batch.next_obs, batch.next_legal)

@@ -10,19 +10,13 @@ from __future__ import annotations
 
 import torch
 
-from recipe.options import VALUE_LEARNING, Param
+from recipe import value
 from recipe.value.td import TD
 
 NOISE_CLIP = 2.5  # the clip in units of sigma (TD3: 0.5 / 0.2)
 
 
-@VALUE_LEARNING.register
-class TD3(TD):
-    name, label, colour, order = "td3", "TD3", "#66A61E", 3
-    compared_with = ()  # TD's comparisons are TD's own
-    params = (Param("target_noise", 0.2, "TD3 target policy smoothing: std of the clipped noise on the next action (TD3: 0.2).", ge=0.0),)
-    packs = False  # its own random draws: vmap over members refuses them (recipe/packed.py)
-
+class TD3(value.TD3, TD):
     def __init__(self, target_noise: float = 0.2, seed: int = 0):
         super().__init__()
         self.target_noise = target_noise
