@@ -7,10 +7,12 @@ from __future__ import annotations
 import socket
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from recipe.config import RunConfig
-from recipe.run import RunResult
+
+if TYPE_CHECKING:  # torch: a plan reads this module, only a trained run has a result
+    from recipe.run import RunResult
 
 
 @dataclass

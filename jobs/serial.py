@@ -29,12 +29,17 @@ def _error(exc: BaseException) -> str:
 
 def warm() -> None:
     """What a worker process imports before its first run (a task per Ray worker, sent as the pool
-    starts, while the driver still packs the runs): the trainers, and torch's optimizer, which pulls
-    torch._dynamo in on first use. Otherwise each worker's first run pays them in its own time."""
+    starts, while the driver still packs the runs): the trainers, every option's behaviour, and
+    torch's optimizer, which pulls torch._dynamo in on first use. Otherwise each worker's first run
+    pays them in its own time."""
     import torch
 
     import recipe.packed  # noqa: F401 - the import is the warm-up
+    from recipe.options import ALL
 
+    for registry in ALL.values():
+        for name in registry.names():
+            registry[name]  # imports its behaviour's module
     torch.optim.Adam([torch.zeros(1, requires_grad=True)], fused=True)
 
 

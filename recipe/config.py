@@ -351,7 +351,7 @@ def _unread_shared(choices: dict[str, str]) -> set[str]:
     name is not registered (its axis's own check refuses it)."""
     if not all(name in ALL[axis] for axis, name in choices.items()):
         return set()
-    return set(flagged("shared")) - {key for axis, name in choices.items() for key in ALL[axis][name].reads}
+    return set(flagged("shared")) - {key for axis, name in choices.items() for key in ALL[axis].declared(name).reads}
 
 
 def _option_fields() -> dict[str, Any]:

@@ -172,7 +172,7 @@ class Registry:
 
     def check(self, name: str) -> str:
         """For pydantic: the name, or a ValueError naming the allowed ones."""
-        self[name]
+        self.declared(name)
         return name
 
     def sort_key(self, name: str) -> tuple:

@@ -1,5 +1,5 @@
 """A grid's cached plan (sweeps/run_table.py): status, plan and a finished store's resume read it and
-answer exactly as an expansion does, without torch; a changed spec, changed code or a cut file is
+answer exactly as an expansion does (neither imports torch); a changed spec, changed code or a cut file is
 expanded again; a bound is still checked."""
 
 from __future__ import annotations
@@ -59,9 +59,9 @@ def test_status_and_plan_from_a_cached_plan_are_an_expansions_without_torch(stud
         cached, hit = _cli(args, cache)
         said[command] = [{k: v for k, v in json.loads(out).items() if k != "plan_seconds"} for out in (expanded, missed, cached)]
         assert said[command][0] == said[command][1] == said[command][2]
-        # status reads neither torch nor the run config from a cached plan; plan's dataset notes ask
-        # the tasks (recipe.tasks imports torch)
-        assert first["torch"] and (command == "plan" or not (hit["torch"] or hit["config"])), hit
+        # neither imports torch, expanding or not; status reads not even the run config from a kept
+        # plan (plan's dataset notes ask the tasks, and so the config)
+        assert not (first["torch"] or hit["torch"]) and first["config"] and (command == "plan" or not hit["config"]), hit
     status = said["status"][0]
     assert status["total"] == 18 and status["done"] == 15 and status["failed"] == 1 and status["missing"] == 2
     assert said["plan"][0]["counts"]["decomposition"] == {"vdn": 9, "mix": 9}
