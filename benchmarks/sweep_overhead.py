@@ -9,7 +9,7 @@
   (`pack: 16`): the same runs on the serial driver; overhead = (wall - the time inside
   `jobs.serial.execute`, which trains them) / runs: the driver's claims, commits and compactions.
 
-    python benchmarks/sweep_overhead.py [--runs 64] [--skip-fresh]
+    python benchmarks/sweep_overhead.py [--runs 64] [--skip-fresh] [--only plan ray serial]
 """
 
 from __future__ import annotations
@@ -133,10 +133,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--runs", type=int, default=64)
     parser.add_argument("--skip-fresh", action="store_true", help="skip timing plan against 16,384 one-run files")
-    parser.add_argument("--serial-only", action="store_true", help="only the serial driver's overhead")
+    parser.add_argument("--only", choices=("plan", "ray", "serial"), nargs="*", default=["plan", "ray", "serial"], help="the parts timed")
     args = parser.parse_args()
-    serial = {f"serial{'_packed' if pack > 1 else ''}_overhead_per_run_seconds": serial_overhead(args.runs, pack) for pack in (1, 16)}
-    print(json.dumps(serial if args.serial_only else {**plan_timings(args.skip_fresh), **ray_overhead(args.runs), **serial}))
+    out = plan_timings(args.skip_fresh) if "plan" in args.only else {}
+    out |= ray_overhead(args.runs) if "ray" in args.only else {}
+    if "serial" in args.only:
+        out |= {f"serial{'_packed' if pack > 1 else ''}_overhead_per_run_seconds": serial_overhead(args.runs, pack) for pack in (1, 16)}
+    print(json.dumps(out))
 
 
 if __name__ == "__main__":
