@@ -168,6 +168,7 @@ class Registry:
         return sorted(self._loaded(), key=lambda n: (self._options[n].order, n))
 
     def options(self) -> list[type]:
+        """Every declaration, in figure order (`registry[name]` for an option's behaviour)."""
         return [self._options[n] for n in self.names()]
 
     def check(self, name: str) -> str:

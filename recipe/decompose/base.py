@@ -23,9 +23,10 @@ class Decomposition(DecompositionOption, nn.Module):
         self.spec, self.heads = spec, heads
 
     def __init_subclass__(cls, **kwargs):
-        """has_local, derived (a declaration must agree): `local` and `mix_local` are defined by the
-        class whose `q_values` the option computes, or below it. A mixer that changes Q but inherits its parent's per-agent methods
-        would give OMIGA another mixer's V_tot, so it has none until it defines its own."""
+        """has_local, derived (its declaration must agree): `local` and `mix_local` are defined by
+        the class whose `q_values` the option computes, or below it. A mixer that changes Q but
+        inherits its parent's per-agent methods would give OMIGA another mixer's V_tot, so it has
+        none until it defines its own."""
         super().__init_subclass__(**kwargs)
 
         def owner(method: str) -> type:
