@@ -249,7 +249,7 @@ class ResultsStore:
             warnings.warn(said, stacklevel=2)
         for r in out.values():
             r.pop("source_format", None)
-        return {i: r for i, r in out.items() if i not in lost}
+        return {i: r for i, r in out.items() if i not in lost} if lost else out
 
     def indexed(self, name: str, columns: tuple[str, ...]) -> pa.Table | None:
         """`columns` (of INDEXED) of every visible file of table `name`, one row per run and file

@@ -17,26 +17,24 @@ def dataset_changes(runs: RunTable, stored: Mapping[str, Mapping[str, Any]]) -> 
     """run_id -> why its stored result is on other data than its dataset holds now (recipe.data.identity),
     for each finished run (done or diverged) whose recorded dataset checksum or tier version differs."""
     contents: dict[tuple, Any] = {}
-    verdicts: dict[tuple, str] = {}  # (dataset now, recorded version, checksum) -> why: runs share a few
+    verdicts: dict[tuple, str] = {}  # (task, dataset, size, recorded version, checksum) -> why
     changes = {}
     columns = (runs.column(name) for name in ("task", "dataset", "dataset_size", "mode"))
     for run_id, task, dataset, size, mode in zip(runs.ids, *columns, strict=True):
         row = stored.get(run_id)
         if row is None or row.get("status") not in ("ok", "diverged") or mode == "online":
             continue
-        key = (task, dataset, size)
-        if key not in contents:
-            from recipe.data.identity import now
+        seen = (task, dataset, size, row.get("dataset_version") or "", row.get("dataset_checksum") or "")
+        verdict = verdicts.get(seen)
+        if verdict is None:  # once per dataset and recorded version: a million runs share a few
+            from recipe.data.identity import now, recorded_version
 
-            contents[key] = now(*key)
-        checksum, version = str(row.get("dataset_checksum") or ""), str(row.get("dataset_version") or "")
-        seen = (key, version, checksum)
-        if seen not in verdicts:
-            from recipe.data.identity import recorded_version
-
-            verdicts[seen] = contents[key].change(recorded_version(task, version, checksum), checksum)
-        if verdicts[seen]:
-            changes[run_id] = f"{task}/{dataset}: {verdicts[seen]}"
+            key, version, checksum = (task, dataset, size), str(seen[3]), str(seen[4])
+            if key not in contents:
+                contents[key] = now(*key)
+            verdict = verdicts[seen] = contents[key].change(recorded_version(task, version, checksum), checksum)
+        if verdict:
+            changes[run_id] = f"{task}/{dataset}: {verdict}"
     return changes
 
 
@@ -55,7 +53,8 @@ def run_states(runs: RunTable, stored: Mapping[str, str], changed: Mapping[str, 
 def state_counts(states: Mapping[str, str], stored: Mapping[str, str], planned: int | None = None) -> dict[str, int]:
     """How many runs are in each state, with `missing` = planned minus the rest (a search plans
     more runs than it has chosen) and `not_in_spec` = stored runs the study no longer has."""
-    counts = {k: sum(v == k for v in states.values()) for k in STATES if k != "missing"}
+    seen = Counter(states.values())  # one pass: a million-run study's status counts it
+    counts = {k: seen[k] for k in STATES if k != "missing"}
     counts["missing"] = (len(states) if planned is None else planned) - sum(counts.values())
     counts["not_in_spec"] = len(set(stored) - set(states))
     return counts
