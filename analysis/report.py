@@ -191,7 +191,7 @@ def render_report(
         if s.figure is not None:
             s.figure.savefig(out / f"{s.name}.png", dpi=dpi)
             if s.figure.get_layout_engine() is not None:
-                s.figure.set_layout_engine("none")  # the PNG's layout, kept: solving it again is a third of a PDF's time
+                s.figure.set_layout_engine("none")  # the PNG's layout, kept: solving it again was a third of a PDF's time (AMD EPYC)
             s.figure.savefig(out / f"{s.name}.pdf", metadata={"CreationDate": None})  # re-renders of the same data: identical files
     # A figure the last render drew and this one skips would lie beside the new page as if current.
     for name in _linked_figures(out / "index.html") - drawn:

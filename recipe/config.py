@@ -229,8 +229,8 @@ class _RunConfig(BaseModel):
         paper_sizes = _is_true(data.get("paper_scale", False))  # the task's size defaults give way to the paper's
         merged = with_task_defaults(data, data.get("task", cls.model_fields["task"].default), SIZE_FIELDS if paper_sizes else ())
         decomposition = merged.get("decomposition", cls.model_fields["decomposition"].default)
-        if "normalization" not in merged and decomposition in DECOMPOSITIONS:
-            merged["normalization"] = DECOMPOSITIONS.declared(decomposition).default_normalization
+        if "normalization" not in merged and (normalization := default_normalization(decomposition)) is not None:
+            merged["normalization"] = normalization
         for key in _unread_shared({axis: merged.get(axis, cls.model_fields[axis].default) for axis in ALL}):
             merged.pop(key, None)  # no chosen option reads it: its default, so one run, not one per value
         return merged
