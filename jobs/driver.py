@@ -137,7 +137,7 @@ class Driver:
         # Long runs checkpoint by default (recipe.checkpoints.checkpoint_every) into the store's own folder,
         # unless the spec names one: an execution setting, so every run id stays as it is.
         folder = str(self.store.root.absolute() / ".checkpoints")
-        pack = [c if c.checkpoint_dir else c.model_copy(update={"checkpoint_dir": folder}) for c in pack]
+        pack = [c if c.checkpoint_dir else c.executing(checkpoint_dir=folder) for c in pack]
         self.pool.submit(pack)
         self._running += len(pack)
 

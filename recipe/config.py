@@ -255,6 +255,17 @@ class _RunConfig(BaseModel):
             found = _IDS[self] = _digest(_blob(_active(self)))
         return found
 
+    def executing(self, **settings: Any) -> RunConfig:
+        """This run with execution settings changed (where it checkpoints or logs): the same run, so
+        its id is carried over, not hashed again (a sweep's driver gives every run its folder)."""
+        fields = type(self).model_fields
+        for key in settings:
+            if key not in fields or not (fields[key].json_schema_extra or {}).get("execution"):
+                raise ValueError(f"executing: '{key}' is not an execution setting (it changes what the run computes)")
+        cfg = self.model_copy(update=settings)
+        _IDS[cfg] = self.run_id()
+        return cfg
+
     def with_seeds(self, seeds: list[int]) -> list[RunConfig]:
         """This config at each of `seeds` (ints in [0, 2**63): no other check reads a seed), each
         with its run id: what the run computes differs from this one's in the seed alone."""

@@ -23,7 +23,9 @@ SHARED_MODE = _shared_mode()  # what open() would give a new file: collaborators
 
 def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
     """`write(tmp)` under a hidden temporary name in the same folder, flushed to disk, then renamed
-    over `path`: a crash or a power loss leaves the old file or the new one, never half of one."""
+    over `path`: a crash or a power loss leaves the old file or the new one, never half of one.
+    `write` writes into the file at `tmp` (it is flushed through the descriptor that made it), never
+    renames another over it."""
     return atomic_writes([(path, write)])[0]
 
 
@@ -31,25 +33,27 @@ def atomic_writes(writes: list[tuple[str | Path, Callable[[str], None]]]) -> lis
     """`atomic_write` of several files: every one written, then every one flushed, then renamed in
     order (a run's curves before its row, the commit). Flushing them together costs about one flush:
     a flush after each made the next file's creation wait for the journal (a third of a commit)."""
-    staged = []
+    staged, fds = [], []
     try:
         for path, write in writes:
             path = Path(path)
             path.parent.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-            os.close(fd)
+            fds.append(fd)  # kept open to flush it: what `write` wrote through its own is the same file's
             staged.append((path, tmp))
             write(tmp)
-        for _, tmp in staged:
-            with open(tmp, "rb") as f:
-                os.fsync(f.fileno())
-            os.chmod(tmp, SHARED_MODE)
+        for fd in fds:
+            os.fsync(fd)
+            os.fchmod(fd, SHARED_MODE)
         for path, tmp in staged:
             os.replace(tmp, path)
     except BaseException:
         for _, tmp in staged:
             Path(tmp).unlink(missing_ok=True)
         raise
+    finally:
+        for fd in fds:
+            os.close(fd)
     return [path for path, _ in staged]
 
 
@@ -71,7 +75,12 @@ def write_parquet_atomic(table: pa.Table, path: str | Path, **options: Any) -> P
 
 def write_parquets_atomic(tables: list[tuple[pa.Table, str | Path]], **options: Any) -> list[Path]:
     def writer(table: pa.Table) -> Callable[[str], None]:
-        return lambda tmp: pq.write_table(table, tmp, write_page_checksum=True, **options)  # see CHECKED_READS
+        def write(tmp: str) -> None:
+            # buffered: one system call, where a path is written two per column (a runs row: 320, 1 ms)
+            with pa.output_stream(tmp, compression=None, buffer_size=1 << 20) as sink:
+                pq.write_table(table, sink, write_page_checksum=True, **options)  # see CHECKED_READS
+
+        return write
 
     return atomic_writes([(path, writer(table)) for table, path in tables])
 

@@ -123,4 +123,4 @@ def tracked(cfg: RunConfig, folder: str | Path, track: str = "", project: str = 
     kind = track or cfg.tracking
     if kind == "none":
         return cfg
-    return cfg.model_copy(update={"tracking": kind, "tracking_dir": str(folder), "tracking_project": cfg.tracking_project or project})
+    return cfg.executing(tracking=kind, tracking_dir=str(folder), tracking_project=cfg.tracking_project or project)

@@ -93,3 +93,15 @@ def test_run_ids_are_pinned():
     # Every results store keys its runs by these ids: a change here orphans every stored run.
     assert RunConfig().run_id() == "699f31c6a29a26ca"
     assert RunConfig(task="2ant", dataset="medium", paper_scale=True).run_id() == "ddbca2b0c383166a"  # the paper's sizes
+
+
+def test_execution_settings_keep_the_run_id_and_others_are_refused():
+    cfg = RunConfig(task="two_step_game", seed=3)
+    moved = cfg.executing(checkpoint_dir="/tmp/elsewhere", tracking="tensorboard")
+    assert moved.checkpoint_dir == "/tmp/elsewhere" and moved.tracking == "tensorboard"
+    # the id carried over is the one hashing it again gives (execution fields are not hashed)
+    assert moved.run_id() == cfg.run_id() == RunConfig(**moved.model_dump()).run_id()
+    with pytest.raises(ValueError, match="'seed' is not an execution setting"):
+        cfg.executing(seed=4)
+    with pytest.raises(ValueError, match="'no_such_field' is not an execution setting"):
+        cfg.executing(no_such_field=1)
