@@ -9,10 +9,14 @@ claim says `done` and stays, so a second driver whose plan is older never trains
 is a process of this host that no longer exists (a driver killed with -9): the next driver takes
 it over by renaming the stale file aside first (only one renamer wins), then creating its own.
 
-Done claims do not stay one file per run: each time the store compacts, a driver appends the done
-claims it wrote to its batch file, `<results>/.claims/_done-<driver id>.log` (a line "run_id
-when-done" each), flushed before the per-run files go. A claim created for a run a batch holds is given back at
-once (unless the run is retried on purpose), so a folded run is as done as an unfolded one.
+A committed run's claim does not stay one file per run: the driver appends a line "run_id
+when-done" to its batch file, `<results>/.claims/_done-<driver id>.log`, then removes the run's claim
+file (the line first: a crash between leaves both, and a run a batch holds is done). A claim created
+for a run a batch holds is given back at once (unless the run is retried on purpose). The lines are
+not flushed to disk one by one: a power loss may forget a run's line, and then at worst a driver
+whose plan is older trains it again (its results were flushed with its commit, and the store keeps
+a run's latest row). Stores of older versions kept a file saying `done` per run: they read as done,
+and `recipe sweep compact` folds them into a batch.
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ class Claims:
         self.ttl = ttl
         self.owner = {"host": socket.gethostname(), "pid": os.getpid(), "id": uuid.uuid4().hex[:12]}
         self._running: set[str] = set()
-        self._done: set[str] = set()  # done claims this driver wrote and has not folded yet
+        self._batch: int | None = None  # this driver's batch file, opened at its first done run
         self._folded: dict[str, float] = {}  # run_id -> when done, from the batch files read so far
         self._read_to: dict[str, int] = {}  # batch file -> bytes read (a batch only grows)
         self._lock = threading.Lock()
@@ -85,7 +89,7 @@ class Claims:
             (self.dir / f".{run_id}.{self.owner['id']}.expired").unlink(missing_ok=True)
             if not self._create(path):
                 return False
-        elif not again and self.folded_at(run_id) is not None:  # done, its claim folded into a batch
+        if not again and self.folded_at(run_id) is not None:  # done: a batch holds it (a stale claim: a crash after its line)
             path.unlink(missing_ok=True)
             return False
         with self._lock:
@@ -105,21 +109,18 @@ class Claims:
                     self._folded[i] = max(float(at), self._folded.get(i, 0.0))
         return self._folded.get(run_id)
 
-    def fold(self, everyone: bool = False) -> int:
-        """This driver's done claims appended to its batch file, then their per-run files removed (each
-        only while it still says done by this driver: a run retried since has a claim of its own).
-        `everyone` (`recipe sweep compact`): every driver's done claims older than the TTL, too."""
-        with self._lock:
-            done, self._done = self._done, set()
-        if everyone and self.dir.is_dir():
-            done |= {p.name for p in self.dir.iterdir() if not p.name.startswith((".", "_"))}
+    def fold(self) -> int:
+        """Per-run `done` claim files (a store of an older version) appended to this driver's batch,
+        then removed (each only while it still says done and is older than the TTL: a run retried
+        since has a claim of its own); `recipe sweep compact` calls it."""
         at: dict[str, float] = {}
-        for run_id in done:
-            claim, path = self._read(self.dir / run_id), self.dir / run_id
+        for path in self.dir.iterdir() if self.dir.is_dir() else []:
+            if path.name.startswith((".", "_")):
+                continue
+            claim = self._read(path)
             with contextlib.suppress(FileNotFoundError):
-                mine = claim and claim.get("id") == self.owner["id"]
-                if claim and claim.get("state") == "done" and (mine or time.time() - path.stat().st_mtime > self.ttl):
-                    at[run_id] = path.stat().st_mtime
+                if claim and claim.get("state") == "done" and time.time() - path.stat().st_mtime > self.ttl:
+                    at[path.name] = path.stat().st_mtime
         if not at:
             return 0
         with open(self.dir / f"_done-{self.owner['id']}.log", "ab") as f:  # whole lines, then fsync: a cut last line is not read
@@ -142,15 +143,16 @@ class Claims:
             return None
 
     def done(self, run_id: str) -> None:
-        """The run is committed: its claim says so for good."""
+        """The run is committed: a line in this driver's batch (one write), then its claim file goes."""
         with self._lock:
             self._running.discard(run_id)
-            self._done.add(run_id)
-        self.dir.mkdir(parents=True, exist_ok=True)
-        path = self.dir / run_id
-        tmp = self.dir / f".{run_id}.{self.owner['id']}.done"
-        tmp.write_text(json.dumps({**self.owner, "state": "done"}))
-        os.replace(tmp, path)
+        if self._batch is None:
+            self.dir.mkdir(parents=True, exist_ok=True)
+            self._batch = os.open(self.dir / f"_done-{self.owner['id']}.log", os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        at = time.time()
+        os.write(self._batch, f"{run_id} {at!r}\n".encode())  # one short append: whole, or not there
+        self._folded[run_id] = max(at, self._folded.get(run_id, 0.0))
+        (self.dir / run_id).unlink(missing_ok=True)
 
     def release(self) -> None:
         """Give back every run still in flight (a stopped driver): a resume can take them at once."""
@@ -169,6 +171,9 @@ class Claims:
     def stop(self) -> None:
         self._stop.set()
         self.release()
+        if self._batch is not None:
+            os.close(self._batch)
+            self._batch = None
 
     def _beat(self) -> None:
         while not self._stop.wait(self.ttl / 4):

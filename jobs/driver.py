@@ -167,7 +167,6 @@ class Driver:
             self._fresh += len(runs)
         if self._fresh >= self.compact_every:
             self.store.compact()
-            self.claims.fold()  # the done claims of what is committed: one file, not one per run
             self._fresh = 0
         # the counts first, then the bar moves (and redraws with them): never one run behind
         self._bar.set_postfix(
@@ -185,7 +184,6 @@ class Driver:
             # even one fresh file: a run trained again (--retry-failed, a lost run) replaces its older
             # row in a part only when compacted, and until then pandas.read_parquet sees both
             self.store.compact(min_files=1)
-            self.claims.fold()
         except OSError as exc:  # a full disk: what is committed stays as it is; the next run compacts
             if exc.errno != errno.ENOSPC:
                 raise

@@ -36,21 +36,46 @@ def test_two_drivers_on_one_folder_train_each_run_once(tmp_path):
     assert len(left) == 2 and all(n.startswith("_done-") for n in left), left  # one batch per driver, no file per run
 
 
-def test_done_claims_fold_into_one_batch_and_stay_done(tmp_path):
+def test_done_claims_are_lines_in_one_batch_and_stay_done(tmp_path):
     first, second = Claims(tmp_path), Claims(tmp_path)
     for run_id in ("a", "b"):
         assert first.take(run_id)
         first.done(run_id)
-    assert first.take("c")  # still running: not folded
-    assert first.fold() == 2 and first.fold() == 0
+    assert first.take("c")  # still running: a file of its own
     assert sorted(p.name for p in (tmp_path / ".claims").iterdir()) == ["_done-" + first.owner["id"] + ".log", "c"]
-    assert not second.take("a") and not (tmp_path / ".claims" / "a").exists()  # folded is done: the claim is given back
+    assert not second.take("a") and not (tmp_path / ".claims" / "a").exists()  # in a batch is done: the claim is given back
     assert not second.take("c")
     assert second.done_at("b") is not None and second.done_at("d") is None
     assert second.take("b", again=True)  # retried on purpose
     with open(tmp_path / ".claims" / f"_done-{first.owner['id']}.log", "a") as f:
         f.write("d 12")  # a line cut by a crash mid-append: not read, so d is not done
     assert second.take("d") and second.done_at("d") is None
+
+
+def test_a_crash_between_the_batch_line_and_the_claims_removal_leaves_the_run_done(tmp_path):
+    """kill -9 after done()'s append, before its unlink: the claim file says running, by a dead
+    driver of this host; the next driver takes the stale claim over and then finds the run done."""
+    first = Claims(tmp_path)
+    assert first.take("a")
+    claim = (tmp_path / ".claims" / "a").read_text()
+    first.done("a")
+    stale = json.loads(claim) | {"pid": _dead_pid()}
+    (tmp_path / ".claims" / "a").write_text(json.dumps(stale))
+    second = Claims(tmp_path)
+    assert not second.take("a") and not (tmp_path / ".claims" / "a").exists()
+    assert second.done_at("a") is not None and second.take("a", again=True)
+
+
+def test_an_older_stores_done_claim_files_read_as_done_and_fold(tmp_path):
+    claims = tmp_path / ".claims"
+    claims.mkdir()
+    (claims / "a").write_text(json.dumps({"host": "elsewhere", "pid": 1, "id": "z", "state": "done"}))
+    old = time.time() - 3600
+    os.utime(claims / "a", (old, old))
+    reader = Claims(tmp_path)
+    assert not reader.take("a") and reader.done_at("a") == old
+    assert reader.fold() == 1 and not (claims / "a").exists()
+    assert Claims(tmp_path).done_at("a") == old
 
 
 def _dead_pid() -> int:
@@ -72,7 +97,6 @@ def test_stale_claims_expire_and_done_ones_do_not(tmp_path):
     os.utime(far, (old, old))
     assert other.take("c")  # no heartbeat for longer than the TTL
     mine.done("a")
-    os.utime(tmp_path / ".claims" / "a", (old, old))
     assert not other.take("a") and other.take("a", again=True)  # done stays done, unless retried on purpose
     other.stop()
     assert not (tmp_path / ".claims" / "b").exists()  # given back when the driver stops

@@ -55,7 +55,7 @@ def cmd_sweep_compact(args: argparse.Namespace) -> int:
         print(f"recipe sweep compact: {args.results}: no results store (no runs/ folder)", file=sys.stderr)
         return 2
     merged = store.compact(min_files=1, merge_parts=args.all)
-    Claims(store.root).fold(everyone=True)  # committed runs' claims: one file, not one per run
+    Claims(store.root).fold()  # an older store's per-run done claims: one file, not one per run
     print(json.dumps({"results": str(store.root), "merged_files": merged, "files": {k: len(store.files(store.root / k)) for k in merged}}))
     return 0
 
