@@ -18,7 +18,8 @@ import statistics
 import torch
 
 from recipe.agent import Agent
-from recipe.config import RunConfig, parse_overrides
+from recipe.cli.common import parse_overrides
+from recipe.config import RunConfig
 from recipe.packed import train_packed
 
 CURVE_KEYS = ("td_loss_raw", "q_tot_mean", "actor_loss", "eval_return_mean")

@@ -39,7 +39,6 @@ class Claims:
         self.ttl = ttl
         self.owner = {"host": socket.gethostname(), "pid": os.getpid(), "id": uuid.uuid4().hex[:12]}
         self._running: set[str] = set()
-        self._batch: int | None = None  # this driver's batch file, opened at its first done run
         self._folded: dict[str, float] = {}  # run_id -> when done, from the batch files read so far
         self._read_to: dict[str, int] = {}  # batch file -> bytes read (a batch only grows)
         self._lock = threading.Lock()
@@ -143,14 +142,18 @@ class Claims:
             return None
 
     def done(self, run_id: str) -> None:
-        """The run is committed: a line in this driver's batch (one write), then its claim file goes."""
+        """The run is committed: a line appended to this driver's batch, then its claim file goes. The
+        batch is closed after each line: on a shared filesystem (NFS) the close is what shows the
+        line to other machines' drivers before they see the claim gone."""
         with self._lock:
             self._running.discard(run_id)
-        if self._batch is None:
-            self.dir.mkdir(parents=True, exist_ok=True)
-            self._batch = os.open(self.dir / f"_done-{self.owner['id']}.log", os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        self.dir.mkdir(parents=True, exist_ok=True)
         at = time.time()
-        os.write(self._batch, f"{run_id} {at!r}\n".encode())  # one short append: whole, or not there
+        fd = os.open(self.dir / f"_done-{self.owner['id']}.log", os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        try:
+            os.write(fd, f"{run_id} {at!r}\n".encode())  # one short append: whole, or not there
+        finally:
+            os.close(fd)
         self._folded[run_id] = max(at, self._folded.get(run_id, 0.0))
         (self.dir / run_id).unlink(missing_ok=True)
 
@@ -171,9 +174,6 @@ class Claims:
     def stop(self) -> None:
         self._stop.set()
         self.release()
-        if self._batch is not None:
-            os.close(self._batch)
-            self._batch = None
 
     def _beat(self) -> None:
         while not self._stop.wait(self.ttl / 4):

@@ -425,28 +425,6 @@ def default_normalization(decomposition: str) -> str | None:
     return DECOMPOSITIONS.declared(decomposition).default_normalization if decomposition in DECOMPOSITIONS else None
 
 
-def config_error(exc: ValidationError) -> str:
-    """pydantic's errors in one line, `field: message (got value)`, without its dump and URL."""
-    parts = []
-    for error in exc.errors():
-        where = ".".join(str(x) for x in error["loc"])
-        message = error["msg"].removeprefix("Value error, ")
-        got = f" (got {error['input']!r})" if where and not isinstance(error.get("input"), dict) else ""
-        parts.append(f"{where}: {message}{got}" if where else message)
-    return "; ".join(parts)
-
-
-def parse_overrides(pairs: list[str]) -> dict[str, str]:
-    """`key=value` strings from the command line; pydantic coerces the values."""
-    out: dict[str, str] = {}
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        if not sep or not key:
-            raise ValueError(f"expected key=value, got '{pair}'")
-        out[key.strip()] = value.strip()
-    return out
-
-
 def phases(cfg: RunConfig) -> list[tuple[str, int]]:
     """(phase, last update of the phase) in order."""
     match cfg.mode:

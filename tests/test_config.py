@@ -1,7 +1,8 @@
 import pytest
 from pydantic import ValidationError
 
-from recipe.config import RunConfig, parse_overrides
+from recipe.cli.common import parse_overrides
+from recipe.config import RunConfig
 from recipe.options import AXES, DECOMPOSITIONS
 
 

@@ -10,7 +10,8 @@ import yaml
 
 from analysis.adaptive import is_adaptive
 from recipe.cli import main
-from recipe.config import SIZE_FIELDS, RunConfig, parse_overrides
+from recipe.cli.common import parse_overrides
+from recipe.config import SIZE_FIELDS, RunConfig
 from recipe.tasks import STUDY_SIZE, get_task, study_size, task_names
 from sweeps.expand import expand
 from sweeps.spec import load_spec

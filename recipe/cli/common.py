@@ -1,9 +1,14 @@
-"""What the command line's modules share: argument types and how values are printed."""
+"""What the command line's modules share: argument types, `key=value` overrides, and how values
+and config errors are printed."""
 
 from __future__ import annotations
 
 import argparse
 import math
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from pydantic import ValidationError
 
 
 def _positive(text: str) -> int:
@@ -20,3 +25,25 @@ def _jsonable(value):
     if hasattr(value, "tolist"):
         return value.tolist()
     return value
+
+
+def config_error(exc: ValidationError) -> str:
+    """pydantic's errors in one line, `field: message (got value)`, without its dump and URL."""
+    parts = []
+    for error in exc.errors():
+        where = ".".join(str(x) for x in error["loc"])
+        message = error["msg"].removeprefix("Value error, ")
+        got = f" (got {error['input']!r})" if where and not isinstance(error.get("input"), dict) else ""
+        parts.append(f"{where}: {message}{got}" if where else message)
+    return "; ".join(parts)
+
+
+def parse_overrides(pairs: list[str]) -> dict[str, str]:
+    """`key=value` strings from the command line; pydantic coerces the values."""
+    out: dict[str, str] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ValueError(f"expected key=value, got '{pair}'")
+        out[key.strip()] = value.strip()
+    return out

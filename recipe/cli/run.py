@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from recipe.cli.common import _jsonable
+from recipe.cli.common import _jsonable, config_error, parse_overrides
 
 
 def _config_help() -> str:
@@ -49,7 +49,7 @@ _CONFIG_KEYS = "{config keys}"
 def cmd_train(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
-    from recipe.config import RunConfig, config_error, parse_overrides, unread_fields
+    from recipe.config import RunConfig, unread_fields
     from recipe.train import train
 
     try:
@@ -92,7 +92,6 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_didactic(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
-    from recipe.config import config_error
     from recipe.didactic import run_didactic
     from recipe.envs.two_step import format_matrices
 
