@@ -3,8 +3,8 @@ machine, or on several over a shared filesystem) split a study instead of traini
 
 A claim is the file `<results>/.claims/<run_id>`, created exclusively (O_EXCL) by the driver that
 will train the run and holding its owner (host, pid, a random id). While the run is in flight the
-driver's heartbeat thread touches the file every TTL / 4 seconds; once the run is committed the
-claim says `done` and stays, so a second driver whose plan is older never trains it again. A
+driver's heartbeat thread touches the file every TTL / 4 seconds; once the run is committed it is
+done for good (below), so a second driver whose plan is older never trains it again. A
 `running` claim expires when its heartbeat has stopped for TTL seconds, at once when its owner
 is a process of this host that no longer exists (a driver killed with -9): the next driver takes
 it over by renaming the stale file aside first (only one renamer wins), then creating its own.
@@ -122,10 +122,7 @@ class Claims:
                     at[path.name] = path.stat().st_mtime
         if not at:
             return 0
-        with open(self.dir / f"_done-{self.owner['id']}.log", "ab") as f:  # whole lines, then fsync: a cut last line is not read
-            f.write("".join(f"{i} {t!r}\n" for i, t in at.items()).encode())
-            f.flush()
-            os.fsync(f.fileno())
+        self._append(at, flush=True)
         for run_id in at:  # the batch first: a crash before the removals leaves both, each saying done
             (self.dir / run_id).unlink(missing_ok=True)
         return len(at)
@@ -142,20 +139,27 @@ class Claims:
             return None
 
     def done(self, run_id: str) -> None:
-        """The run is committed: a line appended to this driver's batch, then its claim file goes. The
-        batch is closed after each line: on a shared filesystem (NFS) the close is what shows the
-        line to other machines' drivers before they see the claim gone."""
+        """The run is committed: a line appended to this driver's batch, then its claim file goes."""
         with self._lock:
             self._running.discard(run_id)
-        self.dir.mkdir(parents=True, exist_ok=True)
         at = time.time()
-        fd = os.open(self.dir / f"_done-{self.owner['id']}.log", os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
-        try:
-            os.write(fd, f"{run_id} {at!r}\n".encode())  # one short append: whole, or not there
-        finally:
-            os.close(fd)
+        self._append({run_id: at})
         self._folded[run_id] = max(at, self._folded.get(run_id, 0.0))
         (self.dir / run_id).unlink(missing_ok=True)
+
+    def _append(self, done: dict[str, float], flush: bool = False) -> None:
+        """Lines "run_id when-done" in this driver's batch, in one write (a cut last line is not read),
+        closed at once (on NFS the close shows them to other machines); `flush`: to disk, too."""
+        self.dir.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.dir / f"_done-{self.owner['id']}.log", os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        try:
+            data = "".join(f"{i} {t!r}\n" for i, t in done.items()).encode()
+            while data:  # a long fold's lines may take more than one write
+                data = data[os.write(fd, data) :]
+            if flush:
+                os.fsync(fd)
+        finally:
+            os.close(fd)
 
     def release(self) -> None:
         """Give back every run still in flight (a stopped driver): a resume can take them at once."""

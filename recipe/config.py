@@ -258,9 +258,8 @@ class _RunConfig(BaseModel):
     def executing(self, **settings: Any) -> RunConfig:
         """This run with execution settings changed (where it checkpoints or logs): the same run, so
         its id is carried over, not hashed again (a sweep's driver gives every run its folder)."""
-        fields = type(self).model_fields
         for key in settings:
-            if key not in fields or not (fields[key].json_schema_extra or {}).get("execution"):
+            if key not in EXECUTION_FIELDS:
                 raise ValueError(f"executing: '{key}' is not an execution setting (it changes what the run computes)")
         cfg = self.model_copy(update=settings)
         _IDS[cfg] = self.run_id()

@@ -76,7 +76,7 @@ def write_parquet_atomic(table: pa.Table, path: str | Path, **options: Any) -> P
 def write_parquets_atomic(tables: list[tuple[pa.Table, str | Path]], **options: Any) -> list[Path]:
     def writer(table: pa.Table) -> Callable[[str], None]:
         def write(tmp: str) -> None:
-            # buffered: one system call, where a path is written two per column (a runs row: 320, 1 ms)
+            # buffered: one system call, where a path is written two per column (a runs row: 320, 1 ms on an AMD EPYC)
             with pa.output_stream(tmp, compression=None, buffer_size=1 << 20) as sink:
                 pq.write_table(table, sink, write_page_checksum=True, **options)  # see CHECKED_READS
 
